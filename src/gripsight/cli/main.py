@@ -1,0 +1,262 @@
+"""The ``gripsight`` command line: argument parsing only; the work is in the library."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+
+from gripsight import __version__
+from gripsight.config import Config, config_to_toml, load_config
+from gripsight.errors import GripsightError
+from gripsight.runner import SlipSummary, run_slip
+from gripsight.sources.base import Source
+
+__all__ = ["main", "build_parser"]
+
+_CONFIG_HELP = (
+    "TOML configuration file; see `gripsight config show` for every key and its default"
+)
+_SET_HELP = (
+    "override one configuration value, e.g. --set slip.threshold_px=1.5 "
+    "(repeatable; the value is read as TOML)"
+)
+
+
+def _add_config_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", type=Path, help=_CONFIG_HELP)
+    parser.add_argument(
+        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+        help=_SET_HELP,
+    )
+
+
+def _add_output_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--events", metavar="OUT.jsonl", type=Path,
+        help="write one JSON object per frame (flushed per line)",
+    )
+    parser.add_argument("--csv", metavar="OUT.csv", type=Path, help="write one CSV row per frame")
+    parser.add_argument(
+        "--video", metavar="OUT.mp4", type=Path,
+        help="write an annotated video: object ellipse, slip arrow and HSV flow panel",
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress line on stderr"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``gripsight`` command."""
+    parser = argparse.ArgumentParser(
+        prog="gripsight",
+        description=(
+            "Is the object in the gripper still held, is it slipping? "
+            "Slip detection from an RGB-D camera (S0)."
+        ),
+        epilog=(
+            "Exit status: 0 success, 1 unreadable or bad data, 2 usage or configuration "
+            "mistake. Examples:\n"
+            "  gripsight demo --video demo.mp4\n"
+            "  gripsight slip recording/ --events slip.jsonl --set slip.threshold_px=1.5\n"
+            "  gripsight config show > gripsight.toml"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"gripsight {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the full traceback when something fails"
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    slip = commands.add_parser(
+        "slip",
+        help="detect slip in a recording",
+        description=(
+            "Stream SOURCE through the S0 slip detector and print a summary. SOURCE is a "
+            "sequence folder (with sequence.json, see docs/sequence-format.md), a video "
+            "file or a folder of images. Depth is needed: frames without it are reported "
+            "as not valid."
+        ),
+    )
+    slip.add_argument("source", metavar="SOURCE", type=Path, help="sequence folder, video or image folder")
+    _add_output_options(slip)
+    _add_config_options(slip)
+    slip.set_defaults(handler=_cmd_slip)
+
+    demo = commands.add_parser(
+        "demo",
+        help="run the slip detector on the built-in sample",
+        description=(
+            "Run the slip detector on a built-in, procedurally generated RGB-D grasp "
+            "(fixed seed): a textured object lifted off a textured table, with clutter "
+            "moving behind it, that slips down part way through. Needs no files."
+        ),
+    )
+    _add_output_options(demo)
+    demo.add_argument(
+        "--save", metavar="DIR", type=Path,
+        help="also write the sample as a sequence folder that `gripsight slip DIR` reads",
+    )
+    _add_config_options(demo)
+    demo.set_defaults(handler=_cmd_demo)
+
+    config = commands.add_parser(
+        "config", help="show the effective configuration",
+        description="Configuration commands.",
+    )
+    config_commands = config.add_subparsers(dest="config_command", metavar="ACTION")
+    show = config_commands.add_parser(
+        "show",
+        help="print the effective configuration as TOML",
+        description=(
+            "Print the configuration that --config and --set give, as TOML that --config "
+            "reads back. Without options: every key with its default."
+        ),
+    )
+    _add_config_options(show)
+    show.set_defaults(handler=_cmd_config_show)
+    config.set_defaults(handler=lambda args: _missing(config))
+    return parser
+
+
+def _missing(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _load(args: argparse.Namespace) -> Config:
+    return load_config(args.config, args.overrides)
+
+
+def _progress(enabled: bool) -> object:
+    if not enabled or not sys.stderr.isatty():
+        return None
+    last = [0.0]
+
+    def report(done: int, total: int | None) -> None:
+        now = time.monotonic()
+        if now - last[0] < 0.25 and done != total:
+            return
+        last[0] = now
+        of = f"/{total}" if total else ""
+        sys.stderr.write(f"\rframe {done}{of}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return report
+
+
+def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
+    first = "none"
+    if summary.first_slip_frame is not None:
+        first = f"{summary.first_slip_frame} (t = {summary.first_slip_stamp_s:.3f} s)"
+    lines = [
+        f"frames            {summary.frames}",
+        f"valid frames      {summary.valid_frames}",
+        f"slip frames       {summary.slip_frames}",
+        f"first slip frame  {first}",
+        f"detector fps      {summary.fps:.1f}",
+    ]
+    for name in ("events", "csv", "video"):
+        path = getattr(args, name, None)
+        if path is not None:
+            lines.append(f"{name + ' written':<17} {path}")
+    print("\n".join(lines))
+
+
+def _run(source: Source, config: Config, args: argparse.Namespace) -> SlipSummary:
+    progress = _progress(not args.quiet)
+    return run_slip(
+        source,
+        config.slip,
+        events_path=args.events,
+        csv_path=args.csv,
+        video_path=args.video,
+        progress=progress,  # type: ignore[arg-type]
+    )
+
+
+def _cmd_slip(args: argparse.Namespace) -> int:
+    from gripsight.sources import open_source
+
+    config = _load(args)
+    source = open_source(args.source)
+    summary = _run(source, config, args)
+    print(f"source            {args.source}")
+    _print_summary(summary, args)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+
+    config = _load(args)
+    scene = demo_scene()
+    fingers = config.slip.fingers
+    if not fingers.left_closure_to_x_px and not fingers.right_closure_to_x_px:
+        left, right = finger_calibration(scene)
+        fingers = dataclasses.replace(
+            fingers, left_closure_to_x_px=left, right_closure_to_x_px=right
+        )
+        config = dataclasses.replace(
+            config, slip=dataclasses.replace(config.slip, fingers=fingers)
+        )
+    source = SyntheticGraspSource(scene)
+    if args.save is not None:
+        from gripsight.sinks.sequence import SequenceWriter
+
+        info = source.info
+        with SequenceWriter(
+            args.save, fps=info.fps, intrinsics=info.intrinsics, camera=info.camera,
+            label=info.label, object=info.object,
+        ) as writer:
+            for frame in source:
+                writer.write(frame)
+    summary = _run(source, config, args)
+    onset = source.info.label.onset_frame
+    print(
+        f"sample            built-in synthetic grasp, {scene.width}x{scene.height} "
+        f"at {scene.fps:g} fps (seed {scene.seed})"
+    )
+    _print_summary(summary, args)
+    print(f"slip starts at    frame {onset} in the sample (ground truth)")
+    if summary.first_slip_frame is not None and onset is not None:
+        delay = summary.first_slip_frame - onset
+        print(f"detection delay   {delay} frames ({delay / scene.fps:.3f} s)")
+    if args.save is not None:
+        print(f"sample saved to   {args.save}  (try: gripsight slip {args.save})")
+    return 0
+
+
+def _cmd_config_show(args: argparse.Namespace) -> int:
+    sys.stdout.write(config_to_toml(_load(args)))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``gripsight`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "handler"):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.handler(args))
+    except GripsightError as err:
+        if args.debug:
+            traceback.print_exc()
+        print(f"gripsight: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("gripsight: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

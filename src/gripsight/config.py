@@ -1,0 +1,390 @@
+"""Configuration: one TOML file maps onto a tree of frozen Params dataclasses.
+
+The defaults live only here, in the dataclass fields below. A TOML file names the fields
+it changes, section by section (``[slip]``, ``[slip.flow]``, ...); ``--set key=value``
+overrides one field by its dotted path (``slip.threshold_px=1.5``). Unknown keys and values
+of the wrong type are refused with a :class:`~gripsight.errors.ConfigError` that names the
+file and the key.
+
+Where a default comes from a paper, the comment names the section (S0 = the slip detection
+paper, see ``docs/slip.md``). Values marked *gripsight* are ours, where the paper is silent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+import tomli_w
+
+from gripsight.errors import ConfigError
+
+__all__ = [
+    "BackgroundParams",
+    "FingerParams",
+    "MorphologyParams",
+    "EllipseParams",
+    "FlowParams",
+    "FilterParams",
+    "StabiliseParams",
+    "SlipParams",
+    "Config",
+    "load_config",
+    "apply_overrides",
+    "config_to_dict",
+    "config_to_toml",
+]
+
+CalibrationPairs = tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class BackgroundParams:
+    """Depth background removal (S0 §2.2)."""
+
+    #: Keep pixels nearer than this. S0 §2.2: 0.30 m (the RealSense D435 minimum range).
+    max_depth_m: float = 0.30
+    #: Count pixels with no depth reading as near. S0 §2.2 relies on the D435 reporting 0
+    #: for everything nearer than its minimum range, so "no reading" means "near".
+    no_reading_as_near: bool = True
+
+    def __post_init__(self) -> None:
+        _check(self.max_depth_m > 0, "slip.background.max_depth_m", "> 0", self.max_depth_m)
+
+
+@dataclass(frozen=True)
+class FingerParams:
+    """Finger-closure mask (S0 §2.2): a cubic spline from closure to the finger's contact x.
+
+    Each calibration is a list of ``[closure, x_px]`` pairs measured on the camera image
+    (at least two, closures strictly increasing). With no calibration, or no gripper
+    readings on a frame, the finger mask is skipped.
+    """
+
+    left_closure_to_x_px: CalibrationPairs = ()
+    right_closure_to_x_px: CalibrationPairs = ()
+    #: S0 §2.2 weight correction: closure read is reduced by this much per kg of object
+    #: mass before the spline is evaluated (a larger grasp force on a heavier object
+    #: closes the fingers further). 0 = off. *gripsight* form of the correction; S0
+    #: gives no formula.
+    closure_per_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+class MorphologyParams:
+    """Dilate -> erode -> dilate clean-up of the object mask (S0 §2.2). Sizes: *gripsight*."""
+
+    kernel_px: int = 5
+    dilate_iterations: int = 2
+    erode_iterations: int = 4
+    restore_iterations: int = 2
+
+    def __post_init__(self) -> None:
+        _check(self.kernel_px >= 1, "slip.morphology.kernel_px", ">= 1", self.kernel_px)
+
+
+@dataclass(frozen=True)
+class EllipseParams:
+    """Ellipse fitted to the largest contour of the mask (S0 §2.2, Fig. 4)."""
+
+    #: Mirror a contour touching the image bottom by a 180° point rotation about its
+    #: bottom centre before fitting, so the ellipse is a half-dome (S0 Fig. 4).
+    half_dome: bool = True
+    #: A contour counts as touching the bottom when it reaches this many rows from it.
+    bottom_margin_px: int = 2
+    #: Smallest contour area that counts as an object (*gripsight*).
+    min_area_px: float = 200.0
+
+
+@dataclass(frozen=True)
+class FlowParams:
+    """Dense optical flow (S0 §2.3.1: Farneback with the values below)."""
+
+    method: Literal["farneback"] = "farneback"
+    pyr_scale: float = 0.5
+    levels: int = 3
+    winsize_px: int = 15
+    iterations: int = 3
+    poly_n: int = 5
+    poly_sigma: float = 1.2
+    #: Compute flow only inside the bounding box of the object mask, grown by
+    #: ``crop_margin_px`` (*gripsight*). Outside the mask both frames are black, so the
+    #: flow inside changes little; ``false`` runs Farneback on the full frame as in S0.
+    crop_to_mask: bool = True
+    crop_margin_px: int = 24
+
+    def __post_init__(self) -> None:
+        _check(0 < self.pyr_scale < 1, "slip.flow.pyr_scale", "in (0, 1)", self.pyr_scale)
+        _check(self.levels >= 1, "slip.flow.levels", ">= 1", self.levels)
+        _check(self.winsize_px >= 3, "slip.flow.winsize_px", ">= 3", self.winsize_px)
+        _check(self.poly_n in (5, 7), "slip.flow.poly_n", "5 or 7", self.poly_n)
+
+
+@dataclass(frozen=True)
+class FilterParams:
+    """Butterworth low-pass on the per-frame magnitude of the extra temporal layers.
+
+    S0 §2.3.5: first order, 1000 Hz sampling, 20 Hz cutoff. The filter runs once per
+    camera frame, so only ``cutoff_hz / sample_rate_hz`` matters (see ``docs/slip.md``).
+    """
+
+    order: int = 1
+    cutoff_hz: float = 20.0
+    sample_rate_hz: float = 1000.0
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        _check(self.order >= 1, "filter order", ">= 1", self.order)
+        _check(
+            0 < self.cutoff_hz < self.sample_rate_hz / 2,
+            "filter cutoff_hz",
+            f"in (0, sample_rate_hz / 2 = {self.sample_rate_hz / 2})",
+            self.cutoff_hz,
+        )
+
+
+@dataclass(frozen=True)
+class StabiliseParams:
+    """Template-matching stabilisation for an external camera (S0 §2.4, Fig. 10)."""
+
+    #: ``auto``: stabilise when the source says the camera is ``external``.
+    mode: Literal["auto", "on", "off"] = "auto"
+    #: Template ``[x, y, width, height]`` in pixels on the first frame (a patch of the
+    #: gripper). Empty: a centred patch of ``template_size_px`` at the image bottom.
+    template_box_px: tuple[int, ...] = ()
+    template_size_px: int = 64
+    #: How far the template may move between frames (*gripsight*).
+    search_margin_px: int = 48
+    #: S0 §2.4: second order, 1000 Hz sampling, 10 Hz cutoff on the track.
+    filter: FilterParams = field(
+        default_factory=lambda: FilterParams(order=2, cutoff_hz=10.0, sample_rate_hz=1000.0)
+    )
+
+    def __post_init__(self) -> None:
+        _check(
+            len(self.template_box_px) in (0, 4),
+            "slip.stabilise.template_box_px",
+            "[] or [x, y, width, height]",
+            list(self.template_box_px),
+        )
+
+
+@dataclass(frozen=True)
+class SlipParams:
+    """The S0 slip detector."""
+
+    #: A layer fires when the majority of its voting pixels move more than this.
+    #: S0 optimises it on its dataset and does not publish the value; 1.0 px is
+    #: *gripsight*'s default (see docs/slip.md for how it was chosen).
+    threshold_px: float = 1.0
+    #: S0 Algorithm 1: MAJORITY = 0.5.
+    majority: float = 0.5
+    #: Pixels at or below this magnitude do not vote. S0 Algorithm 1 drops exactly zero
+    #: (0.0); S0 §4.2 proposes a higher floor.
+    min_magnitude_px: float = 0.0
+    #: S0 §2.3.4: flow within ±25° of horizontal is the gripper's squeeze, not slip.
+    horizontal_band_deg: float = 25.0
+    #: S0 Algorithm 2: MAX_CALCULATIONS = 10,000 largest magnitudes give the direction.
+    direction_pixels: int = 10_000
+    #: S0 §2.3.5: the current frame against 1, 2, 4 and 8 frames back.
+    layers: tuple[int, ...] = (1, 2, 4, 8)
+    background: BackgroundParams = field(default_factory=BackgroundParams)
+    fingers: FingerParams = field(default_factory=FingerParams)
+    morphology: MorphologyParams = field(default_factory=MorphologyParams)
+    ellipse: EllipseParams = field(default_factory=EllipseParams)
+    flow: FlowParams = field(default_factory=FlowParams)
+    filter: FilterParams = field(default_factory=FilterParams)
+    stabilise: StabiliseParams = field(default_factory=StabiliseParams)
+
+    def __post_init__(self) -> None:
+        _check(self.threshold_px >= 0, "slip.threshold_px", ">= 0", self.threshold_px)
+        _check(0 < self.majority <= 1, "slip.majority", "in (0, 1]", self.majority)
+        _check(
+            0 <= self.horizontal_band_deg < 90,
+            "slip.horizontal_band_deg",
+            "in [0, 90)",
+            self.horizontal_band_deg,
+        )
+        _check(self.direction_pixels >= 1, "slip.direction_pixels", ">= 1", self.direction_pixels)
+        _check(
+            len(self.layers) >= 1 and all(d >= 1 for d in self.layers),
+            "slip.layers",
+            "a non-empty list of frame distances >= 1",
+            list(self.layers),
+        )
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration tree."""
+
+    slip: SlipParams = field(default_factory=SlipParams)
+
+
+def _check(ok: bool, name: str, expected: str, got: object) -> None:
+    if not ok:
+        raise ConfigError(f"{name}: expected {expected}, got {got!r}")
+
+
+# --------------------------------------------------------------------------- loading
+
+T = TypeVar("T")
+
+
+def load_config(
+    path: str | Path | None = None, overrides: Iterable[str] = ()
+) -> Config:
+    """Read a TOML configuration file and ``key=value`` overrides onto the defaults.
+
+    Parameters
+    ----------
+    path : path or None
+        TOML file; None for the defaults.
+    overrides : iterable of str
+        ``dotted.key=value`` strings; the value is read as TOML (``1.5``, ``true``,
+        ``[1, 2]``, ``"dis"``) and, failing that, as a bare string.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read or parsed, a key is unknown, or a value has the wrong type.
+    """
+    data: dict[str, Any] = {}
+    config = Config()
+    if path is not None:
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError as err:
+            raise ConfigError(f"{path}: no such configuration file") from err
+        except OSError as err:
+            raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{path}: not valid TOML: {err}") from err
+        try:
+            config = _build(Config, data, "")
+        except ConfigError as err:
+            raise ConfigError(f"{path}: {err}") from None
+    return apply_overrides(config, overrides)
+
+
+def apply_overrides(config: Config, overrides: Iterable[str]) -> Config:
+    """Return ``config`` with ``dotted.key=value`` overrides applied."""
+    overrides = list(overrides)
+    if not overrides:
+        return config
+    data = config_to_dict(config)
+    for item in overrides:
+        _merge_override(data, item)
+    try:
+        return _build(Config, data, "")
+    except ConfigError as err:
+        raise ConfigError(f"--set: {err}") from None
+
+
+def _merge_override(data: dict[str, Any], item: str) -> None:
+    key, sep, raw = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set {item!r}: expected key=value, e.g. slip.threshold_px=1.5")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    node = data
+    parts = key.split(".")
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set {key}: {part} is a value, not a section")
+        node = child
+    node[parts[-1]] = value
+
+
+def _build(cls: type[T], data: Mapping[str, Any], prefix: str) -> T:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'}: expected a table, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        known = ", ".join(sorted(fields))
+        raise ConfigError(f"unknown key {prefix}{unknown[0]} (known here: {known})")
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        kwargs[name] = _coerce(hints[name], value, f"{prefix}{name}")
+    return cls(**kwargs)
+
+
+def _coerce(hint: Any, value: Any, key: str) -> Any:
+    origin = typing.get_origin(hint)
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return _build(hint, value, f"{key}.")
+    if origin is Literal:
+        allowed = typing.get_args(hint)
+        if value not in allowed:
+            raise ConfigError(f"{key}: expected one of {list(allowed)}, got {value!r}")
+        return value
+    if origin in (types.UnionType, typing.Union):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        return _coerce(args[0], value, key)
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{key}: expected a list, got {value!r}")
+        item_hint = args[0]
+        return tuple(_coerce(item_hint, v, f"{key}[{i}]") for i, v in enumerate(value))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        return value
+    raise ConfigError(f"{key}: unsupported type {hint!r}")  # pragma: no cover
+
+
+# --------------------------------------------------------------------------- output
+
+
+def config_to_dict(config: object) -> dict[str, Any]:
+    """The configuration as plain nested dicts and lists (TOML- and JSON-ready)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config):  # type: ignore[arg-type]
+        value = getattr(config, f.name)
+        out[f.name] = _plain(value)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return config_to_dict(value)
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def config_to_toml(config: Config) -> str:
+    """The configuration as TOML text that :func:`load_config` reads back unchanged."""
+    return tomli_w.dumps(config_to_dict(config))

@@ -1,0 +1,349 @@
+"""Write frames as a recorded sequence folder (format ``gripsight-sequence/1``).
+
+:class:`~gripsight.sources.sequence.SequenceSource` reads back exactly what
+:class:`SequenceWriter` writes: colour bit for bit, depth to within half a depth unit,
+missing depth readings as NaN, gripper readings, per-frame labels and the sequence info.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import asdict
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.errors import InputError, SourceError
+from gripsight.frames import DepthImage, Frame, Intrinsics
+from gripsight.sources.base import CameraPlacement, ObjectInfo, SequenceLabel
+from gripsight.sources.sequence import (
+    DEFAULT_DEPTH_SCALE_M,
+    GRIPPER_COLUMNS,
+    GRIPPER_MASS_COLUMN,
+    LABEL_COLUMNS,
+    SEQUENCE_FORMAT,
+    SEQUENCE_VIDEO_NAMES,
+)
+
+__all__ = ["SequenceWriter", "depth_units_from_metres"]
+
+#: Largest value a 16-bit depth PNG holds.
+_DEPTH_MAX_UNITS = np.iinfo(np.uint16).max
+#: What the writer creates (and what ``overwrite=True`` removes first).
+_WRITTEN_ENTRIES: tuple[str, ...] = (
+    "sequence.json",
+    "rgb",
+    "depth",
+    "gripper.csv",
+    "labels.csv",
+    *SEQUENCE_VIDEO_NAMES,
+)
+
+
+def depth_units_from_metres(depth_m: DepthImage, *, depth_scale: float) -> NDArray[np.uint16]:
+    """Convert depth in metres to 16-bit depth units, 0 for no reading.
+
+    Parameters
+    ----------
+    depth_m : ndarray, shape (H, W), float32
+        Depth in metres, NaN where there is no reading.
+    depth_scale : float
+        Metres per depth unit.
+
+    Returns
+    -------
+    ndarray, shape (H, W), uint16
+        ``round(depth_m / depth_scale)``; 0 where the depth is NaN, infinite, negative or
+        beyond ``65535 * depth_scale`` (and so also where it rounds to 0).
+
+    Examples
+    --------
+    >>> depth = np.array([[0.5, np.nan]], dtype=np.float32)
+    >>> depth_units_from_metres(depth, depth_scale=0.001).tolist()
+    [[500, 0]]
+    """
+    units = np.rint(depth_m.astype(np.float64) / depth_scale)
+    valid = np.isfinite(units) & (units >= 0) & (units <= _DEPTH_MAX_UNITS)
+    return np.where(valid, units, 0).astype(np.uint16)
+
+
+def _format_float(value: float) -> str:
+    # repr round-trips a float exactly.
+    return repr(float(value))
+
+
+def _check_positive(name: str, value: float) -> None:
+    if isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+        raise InputError(f"{name}: expected a positive number, got {value}")
+
+
+class SequenceWriter:
+    """Write frames to a sequence folder, one at a time; use as a context manager.
+
+    Layout written: ``rgb/NNNNNN.png`` (8-bit, lossless), ``depth/NNNNNN.png`` (16-bit,
+    only for frames with depth), ``gripper.csv`` (only if some frame has gripper state;
+    ``object_mass_kg`` column only if some frame has a mass), ``labels.csv`` (only if
+    some frame has labels) and, on :meth:`close`, ``sequence.json`` with the frame count.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The sequence folder; created if missing. It must be empty or missing unless
+        ``overwrite`` is true.
+    fps : float
+        Frame rate in frames per second.
+    depth_scale : float
+        Metres per depth unit in the 16-bit depth PNGs.
+    intrinsics : Intrinsics, optional
+        Camera intrinsics to record.
+    camera : {"eye-in-hand", "external"}
+        Where the camera is mounted.
+    label : SequenceLabel, optional
+        Sequence-level ground truth.
+    object : ObjectInfo, optional
+        What is known of the grasped object.
+    overwrite : bool
+        Remove an existing sequence's files (``sequence.json``, ``rgb/``, ``depth/``,
+        the CSV files, ``rgb.*`` videos) from ``path`` first instead of refusing.
+
+    Raises
+    ------
+    InputError
+        For a bad argument, a non-empty folder without ``overwrite``, a frame whose size
+        differs from the first, a label other than ``slipping``/``held`` or not 0/1,
+        writing after :meth:`close`.
+    SourceError
+        When a file cannot be written; the message starts with its path.
+
+    Notes
+    -----
+    Frames are numbered in the order written; ``Frame.index`` is not used. ``stamp_s`` is
+    stored in ``gripper.csv``, so it survives the round trip only for frames with gripper
+    state (others read back as ``index / fps``). Depth that rounds to 0 units reads back
+    as NaN.
+
+    Examples
+    --------
+    >>> with SequenceWriter("out/grasp-001", fps=30.0) as writer:  # doctest: +SKIP
+    ...     for frame in source:
+    ...         writer.write(frame)
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        fps: float,
+        depth_scale: float = DEFAULT_DEPTH_SCALE_M,
+        intrinsics: Intrinsics | None = None,
+        camera: CameraPlacement = "eye-in-hand",
+        label: SequenceLabel | None = None,
+        object: ObjectInfo | None = None,
+        overwrite: bool = False,
+    ) -> None:
+        _check_positive("fps", fps)
+        _check_positive("depth_scale", depth_scale)
+        if camera not in ("eye-in-hand", "external"):
+            raise InputError(f"camera: expected 'eye-in-hand' or 'external', got {camera!r}")
+        if intrinsics is not None and not isinstance(intrinsics, Intrinsics):
+            raise InputError(f"intrinsics: expected Intrinsics, got {type(intrinsics).__name__}")
+        if label is not None and not isinstance(label, SequenceLabel):
+            raise InputError(f"label: expected SequenceLabel, got {type(label).__name__}")
+        if object is not None and not isinstance(object, ObjectInfo):
+            raise InputError(f"object: expected ObjectInfo, got {type(object).__name__}")
+        self._path = Path(path)
+        self._fps = float(fps)
+        self._depth_scale = float(depth_scale)
+        self._intrinsics = intrinsics
+        self._camera = camera
+        self._label = label
+        self._object = object
+        self._prepare_folder(overwrite)
+        self._count = 0
+        self._size: tuple[int, int] | None = None
+        # Small per-frame records (a few numbers each), written to CSV on close.
+        self._gripper_rows: list[tuple[int, float, float, float, float | None]] = []
+        self._label_rows: list[tuple[int, dict[str, int]]] = []
+        self._closed = False
+
+    @property
+    def path(self) -> Path:
+        """The sequence folder."""
+        return self._path
+
+    @property
+    def frames_written(self) -> int:
+        """How many frames have been written so far."""
+        return self._count
+
+    def _prepare_folder(self, overwrite: bool) -> None:
+        path = self._path
+        if path.exists() and not path.is_dir():
+            raise InputError(f"{path}: expected a folder to write a sequence into, got a file")
+        try:
+            if path.is_dir() and any(path.iterdir()):
+                if not overwrite:
+                    raise InputError(
+                        f"{path}: expected an empty or missing folder, got one with files "
+                        "(pass overwrite=True to replace a sequence)"
+                    )
+                for name in _WRITTEN_ENTRIES:
+                    entry = path / name
+                    if entry.is_dir() and not entry.is_symlink():
+                        shutil.rmtree(entry)
+                    elif entry.exists() or entry.is_symlink():
+                        entry.unlink()
+            (path / "rgb").mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise SourceError(f"{path}: cannot prepare folder: {err.strerror or err}") from err
+
+    def _write_bytes(self, target: Path, data: bytes) -> None:
+        try:
+            target.write_bytes(data)
+        except OSError as err:
+            raise SourceError(f"{target}: cannot write: {err.strerror or err}") from err
+
+    def _write_text(self, target: Path, text: str) -> None:
+        # Write beside the target, then rename: a reader never sees half a file.
+        partial = target.with_name(target.name + ".partial")
+        try:
+            partial.write_text(text, encoding="utf-8", newline="\n")
+            os.replace(partial, target)
+        except OSError as err:
+            raise SourceError(f"{target}: cannot write: {err.strerror or err}") from err
+
+    def write(self, frame: Frame) -> None:
+        """Append one frame.
+
+        Parameters
+        ----------
+        frame : Frame
+            Colour, and optionally depth, gripper state and labels, to store as the next
+            frame number.
+        """
+        if self._closed:
+            raise InputError(f"{self._path}: cannot write a frame after close()")
+        if not isinstance(frame, Frame):
+            raise InputError(f"frame: expected Frame, got {type(frame).__name__}")
+        size = (frame.height, frame.width)
+        if self._size is None:
+            self._size = size
+        elif size != self._size:
+            raise InputError(
+                f"frame {self._count}: expected size {self._size[1]}x{self._size[0]} like "
+                f"frame 0, got {size[1]}x{size[0]}"
+            )
+        unknown = sorted(set(frame.labels) - set(LABEL_COLUMNS))
+        if unknown:
+            raise InputError(
+                f"frame {self._count}: labels: expected keys among {list(LABEL_COLUMNS)}, "
+                f"got {unknown}"
+            )
+        for key, value in frame.labels.items():
+            if isinstance(value, bool) or value not in (0, 1):
+                raise InputError(
+                    f"frame {self._count}: labels[{key!r}]: expected 0 or 1, got {value!r}"
+                )
+        index = self._count
+        name = f"{index:06d}.png"
+
+        bgr = np.ascontiguousarray(frame.colour[:, :, ::-1])
+        ok, encoded = cv2.imencode(".png", bgr)
+        if not ok:
+            raise SourceError(f"{self._path / 'rgb' / name}: cannot encode colour as PNG")
+        self._write_bytes(self._path / "rgb" / name, encoded.tobytes())
+
+        if frame.depth is not None:
+            units = depth_units_from_metres(frame.depth, depth_scale=self._depth_scale)
+            depth_dir = self._path / "depth"
+            try:
+                depth_dir.mkdir(exist_ok=True)
+            except OSError as err:
+                raise SourceError(f"{depth_dir}: cannot create: {err.strerror or err}") from err
+            ok, encoded = cv2.imencode(".png", units)
+            if not ok:
+                raise SourceError(f"{depth_dir / name}: cannot encode depth as PNG")
+            self._write_bytes(depth_dir / name, encoded.tobytes())
+
+        if frame.gripper is not None:
+            state = frame.gripper
+            self._gripper_rows.append(
+                (
+                    index,
+                    float(frame.stamp_s),
+                    state.left_closure,
+                    state.right_closure,
+                    state.object_mass_kg,
+                )
+            )
+        if frame.labels:
+            self._label_rows.append((index, {key: int(v) for key, v in frame.labels.items()}))
+        self._count += 1
+
+    def _gripper_csv(self) -> str:
+        with_mass = any(row[4] is not None for row in self._gripper_rows)
+        header = [*GRIPPER_COLUMNS, GRIPPER_MASS_COLUMN] if with_mass else list(GRIPPER_COLUMNS)
+        lines = [",".join(header)]
+        for index, stamp_s, left, right, mass_kg in self._gripper_rows:
+            cells = [str(index), _format_float(stamp_s), _format_float(left), _format_float(right)]
+            if with_mass:
+                cells.append("" if mass_kg is None else _format_float(mass_kg))
+            lines.append(",".join(cells))
+        return "\n".join(lines) + "\n"
+
+    def _labels_csv(self) -> str:
+        present = {key for _, labels in self._label_rows for key in labels}
+        columns = [key for key in LABEL_COLUMNS if key in present]
+        lines = [",".join(["frame", *columns])]
+        for index, labels in self._label_rows:
+            cells = [str(labels[key]) if key in labels else "" for key in columns]
+            lines.append(",".join([str(index), *cells]))
+        return "\n".join(lines) + "\n"
+
+    def _sequence_json(self) -> str:
+        document: dict[str, Any] = {
+            "format": SEQUENCE_FORMAT,
+            "fps": self._fps,
+            "frames": self._count,
+            "depth_scale": self._depth_scale,
+        }
+        if self._intrinsics is not None:
+            document["intrinsics"] = asdict(self._intrinsics)
+        document["camera"] = self._camera
+        if self._label is not None:
+            document["label"] = asdict(self._label)
+        if self._object is not None:
+            document["object"] = asdict(self._object)
+        return json.dumps(document, indent=2) + "\n"
+
+    def close(self) -> None:
+        """Write the CSV files and ``sequence.json``; later calls do nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._gripper_rows:
+            self._write_text(self._path / "gripper.csv", self._gripper_csv())
+        if self._label_rows:
+            self._write_text(self._path / "labels.csv", self._labels_csv())
+        self._write_text(self._path / "sequence.json", self._sequence_json())
+
+    def __enter__(self) -> SequenceWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"SequenceWriter({str(self._path)!r}, fps={self._fps}, frames={self._count})"

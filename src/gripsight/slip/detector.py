@@ -1,0 +1,293 @@
+"""The S0 slip detector: per-frame analysis as pure functions, and a streaming holder."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import FlowParams, SlipParams
+from gripsight.events import SlipEvent
+from gripsight.frames import Frame
+from gripsight.slip.background import FingerModel, mask_outside_fingers, remove_background
+from gripsight.slip.flow import compute_flow, to_grey
+from gripsight.slip.masks import Ellipse, clean_mask, ellipse_mask, fit_object_ellipse
+from gripsight.slip.stabilise import Stabiliser
+from gripsight.slip.temporal import StreamingLowpass
+from gripsight.slip.voting import Direction, Vote, flow_direction, is_horizontal, vote_slip
+from gripsight.sources.base import CameraPlacement
+
+__all__ = [
+    "ObjectMask",
+    "LayerResult",
+    "SlipAnalysis",
+    "find_object",
+    "mask_box",
+    "analyse_layer",
+    "SlipDetector",
+]
+
+Box = tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class ObjectMask:
+    """Where the grasped object is on one frame.
+
+    ``ellipse`` is None and ``reason`` says why when no object is found.
+    """
+
+    ellipse: Ellipse | None
+    mask: NDArray[np.bool_] | None
+    finger_x_px: tuple[float | None, float | None]
+    reason: str | None = None
+
+
+def find_object(
+    frame: Frame, *, params: SlipParams = SlipParams(), fingers: FingerModel | None = None
+) -> ObjectMask:
+    """Depth background removal, finger mask, morphology and ellipse (S0 §2.2).
+
+    Parameters
+    ----------
+    frame : Frame
+        Needs depth; a frame without depth gives ``reason="no depth"``.
+    params : SlipParams
+    fingers : FingerModel or None
+        Built from ``params.fingers`` when None. The finger mask is skipped without
+        calibration or without gripper readings on the frame.
+
+    Returns
+    -------
+    ObjectMask
+    """
+    if frame.depth is None:
+        return ObjectMask(None, None, (None, None), "no depth")
+    near = remove_background(frame.depth, params=params.background)
+    model = fingers if fingers is not None else FingerModel.from_params(params.fingers)
+    finger_x: tuple[float | None, float | None] = (None, None)
+    if model.calibrated and frame.gripper is not None:
+        finger_x = model.positions_px(frame.gripper)
+        near = mask_outside_fingers(near, *finger_x)
+    cleaned = clean_mask(near, params=params.morphology)
+    ellipse = fit_object_ellipse(cleaned, params=params.ellipse)
+    if ellipse is None:
+        return ObjectMask(None, None, finger_x, "no object pixels")
+    mask = ellipse_mask(ellipse, cleaned.shape)
+    if not mask.any():
+        return ObjectMask(None, None, finger_x, "no object pixels")
+    return ObjectMask(ellipse, mask, finger_x)
+
+
+def mask_box(mask: NDArray[np.bool_], *, params: FlowParams = FlowParams()) -> Box:
+    """The region flow is computed on: the mask's bounding box grown by the margin.
+
+    The full frame when ``params.crop_to_mask`` is false. Returns ``(x, y, w, h)``.
+    """
+    height, width = mask.shape
+    if not params.crop_to_mask:
+        return 0, 0, width, height
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    m = params.crop_margin_px
+    x0, x1 = max(0, int(cols[0]) - m), min(width, int(cols[-1]) + 1 + m)
+    y0, y1 = max(0, int(rows[0]) - m), min(height, int(rows[-1]) + 1 + m)
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def analyse_layer(
+    previous: NDArray[np.uint8],
+    current: NDArray[np.uint8],
+    mask: NDArray[np.bool_],
+    *,
+    params: SlipParams = SlipParams(),
+    box: Box | None = None,
+) -> tuple[Vote, Direction | None, NDArray[np.float32]]:
+    """Flow between two grey frames under one mask, its majority vote and its direction.
+
+    Both frames are masked with the same (the current frame's) mask, as in S0 §2.2.
+
+    Parameters
+    ----------
+    previous, current : ndarray, shape (H, W), uint8
+        Grey frames.
+    mask : ndarray, shape (H, W), bool
+        Object mask of the current frame.
+    params : SlipParams
+    box : (x, y, w, h) or None
+        Region to compute flow on (see :func:`mask_box`); the full frame when None.
+
+    Returns
+    -------
+    vote : Vote
+    direction : Direction or None
+    flow : ndarray, shape (h, w, 2), float32
+        Flow inside ``box``, zero outside the mask.
+
+    References
+    ----------
+    S0 §2.3, Algorithms 1 and 2.
+    """
+    x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
+    m = mask[y : y + h, x : x + w]
+    prev = np.where(m, previous[y : y + h, x : x + w], 0).astype(np.uint8)
+    curr = np.where(m, current[y : y + h, x : x + w], 0).astype(np.uint8)
+    flow = compute_flow(prev, curr, params=params.flow)
+    flow[~m] = 0.0
+    dx = flow[..., 0][m]
+    dy = flow[..., 1][m]
+    magnitude = np.hypot(dx, dy)
+    vote = vote_slip(
+        magnitude, majority=params.majority, min_magnitude_px=params.min_magnitude_px
+    )
+    voting = magnitude > params.min_magnitude_px
+    direction = flow_direction(
+        dx[voting], dy[voting], magnitude[voting], max_pixels=params.direction_pixels
+    )
+    return vote, direction, flow
+
+
+@dataclass(frozen=True)
+class LayerResult:
+    """One temporal layer on one frame.
+
+    ``magnitude_px`` is the vote's magnitude after the Butterworth filter (layers beyond
+    the first, S0 §2.3.5); ``raw_magnitude_px`` before it.
+    """
+
+    distance: int
+    raw_magnitude_px: float
+    magnitude_px: float
+    voters: int
+    direction: Direction | None
+    horizontal: bool
+    fired: bool
+
+
+@dataclass(frozen=True)
+class SlipAnalysis:
+    """Everything the detector saw on one frame: the event and what led to it."""
+
+    event: SlipEvent
+    object: ObjectMask | None
+    layers: tuple[LayerResult, ...]
+    #: Flow of the decisive layer (or the first layer) inside ``flow_box``.
+    flow: NDArray[np.float32] | None
+    flow_box: Box | None
+
+
+class SlipDetector:
+    """Streaming S0 slip detector: feed frames in order, get one :class:`SlipEvent` each.
+
+    Holds only state: the last ``max(layers)`` grey frames, one low-pass filter per extra
+    layer, and the stabiliser for an external camera. All computation is in the pure
+    functions of this package.
+
+    Parameters
+    ----------
+    params : SlipParams
+    camera : {"eye-in-hand", "external"}
+        With ``params.stabilise.mode == "auto"``, an external camera is stabilised on the
+        gripper by template matching (S0 §2.4).
+
+    Examples
+    --------
+    >>> detector = SlipDetector()
+    >>> for frame in source:            # doctest: +SKIP
+    ...     event = detector.update(frame)
+    """
+
+    def __init__(
+        self, params: SlipParams = SlipParams(), *, camera: CameraPlacement = "eye-in-hand"
+    ) -> None:
+        self.params = params
+        self._fingers = FingerModel.from_params(params.fingers)
+        mode = params.stabilise.mode
+        stabilise = mode == "on" or (mode == "auto" and camera == "external")
+        self._stabiliser = Stabiliser(params.stabilise) if stabilise else None
+        self._history: deque[NDArray[np.uint8]] = deque(maxlen=max(params.layers))
+        self._filters = {
+            d: StreamingLowpass(params.filter) for d in params.layers if d > 1
+        }
+
+    def reset(self) -> None:
+        """Forget every past frame (call between grasps)."""
+        self._history.clear()
+        self._reset_filters()
+        if self._stabiliser is not None:
+            self._stabiliser.reset()
+
+    def _reset_filters(self) -> None:
+        for f in self._filters.values():
+            f.reset()
+
+    def update(self, frame: Frame) -> SlipEvent:
+        """Judge ``frame`` against the frames before it."""
+        return self.analyse(frame).event
+
+    def analyse(self, frame: Frame) -> SlipAnalysis:
+        """Like :meth:`update`, also returning the masks, per-layer results and flow."""
+        params = self.params
+        grey = to_grey(frame.colour)
+        if self._stabiliser is not None:
+            frame, grey = self._stabiliser.update(frame, grey)
+        history = list(self._history)
+        self._history.append(grey)
+        obj = find_object(frame, params=params, fingers=self._fingers)
+        if not history:
+            return self._invalid(frame, "first frame", obj)
+        if obj.mask is None:
+            self._reset_filters()
+            return self._invalid(frame, obj.reason or "no object pixels", obj)
+        box = mask_box(obj.mask, params=params.flow)
+        layers: list[LayerResult] = []
+        flows: dict[int, NDArray[np.float32]] = {}
+        for distance in params.layers:
+            if distance > len(history):
+                continue
+            vote, direction, flow = analyse_layer(
+                history[-distance], grey, obj.mask, params=params, box=box
+            )
+            flows[distance] = flow
+            magnitude = vote.magnitude_px
+            lowpass = self._filters.get(distance)
+            if lowpass is not None and params.filter.enabled:
+                magnitude = float(lowpass.step(magnitude)[0])
+            horizontal = direction is not None and is_horizontal(
+                direction.direction_deg, params.horizontal_band_deg
+            )
+            fired = (
+                vote.voters > 0
+                and direction is not None
+                and not horizontal
+                and magnitude > params.threshold_px
+            )
+            layers.append(
+                LayerResult(
+                    distance, vote.magnitude_px, magnitude, vote.voters, direction,
+                    horizontal, fired,
+                )
+            )
+        eligible = [r for r in layers if r.direction is not None and not r.horizontal]
+        strongest = max(layers, key=lambda r: r.magnitude_px)
+        decisive = max(eligible, key=lambda r: r.magnitude_px) if eligible else strongest
+        slip = bool(eligible) and decisive.fired
+        event = SlipEvent(
+            frame=frame.index,
+            stamp_s=frame.stamp_s,
+            slip=slip,
+            magnitude_px=decisive.magnitude_px if eligible else 0.0,
+            direction_deg=(
+                None if decisive.direction is None else decisive.direction.direction_deg
+            ),
+            layer=decisive.distance if slip else None,
+            valid=True,
+        )
+        return SlipAnalysis(event, obj, tuple(layers), flows[decisive.distance], box)
+
+    def _invalid(self, frame: Frame, reason: str, obj: ObjectMask | None) -> SlipAnalysis:
+        return SlipAnalysis(
+            SlipEvent.invalid(frame.index, frame.stamp_s, reason), obj, (), None, None
+        )

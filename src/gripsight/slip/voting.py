@@ -1,0 +1,149 @@
+"""Pixel majority vote (S0 Algorithm 1) and flow direction (S0 Algorithm 2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Vote", "vote_slip", "Direction", "flow_direction", "is_horizontal"]
+
+
+@dataclass(frozen=True)
+class Vote:
+    """Result of the majority vote over one flow field.
+
+    Parameters
+    ----------
+    magnitude_px : float
+        The magnitude that the majority of voting pixels reach: the ``k``-th largest
+        voting magnitude with ``k = max(1, floor(voters * majority))``. Slip is
+        ``magnitude_px > threshold``, so this one number lets a threshold be changed
+        afterwards without recomputing flow.
+    voters : int
+        Pixels inside the mask with magnitude above the floor.
+    """
+
+    magnitude_px: float
+    voters: int
+
+    def fires(self, threshold_px: float) -> bool:
+        """True when the majority of the voters move more than ``threshold_px``."""
+        return self.voters > 0 and self.magnitude_px > threshold_px
+
+
+def vote_slip(
+    magnitude_px: NDArray[np.float32],
+    *,
+    majority: float = 0.5,
+    min_magnitude_px: float = 0.0,
+) -> Vote:
+    """Majority vote of the pixels whose flow magnitude is above ``min_magnitude_px``.
+
+    Parameters
+    ----------
+    magnitude_px : ndarray, shape (N,), float32
+        Flow magnitudes of the pixels inside the object mask.
+    majority : float
+        S0 Algorithm 1: 0.5. The fraction of voters that must exceed the threshold.
+    min_magnitude_px : float
+        Pixels at or below this do not vote. S0 Algorithm 1 drops zero-magnitude pixels
+        (0.0), so an untextured region that shows no flow cannot outvote a moving one; a
+        higher floor is S0 §4.2's proposal.
+
+    Returns
+    -------
+    Vote
+
+    References
+    ----------
+    S0 §2.3.3, Algorithm 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vote_slip(np.array([0, 0, 3, 3, 0.1], np.float32)).magnitude_px
+    3.0
+    """
+    voters = magnitude_px[magnitude_px > min_magnitude_px]
+    n = int(voters.size)
+    if n == 0:
+        return Vote(0.0, 0)
+    k = max(1, int(n * majority))
+    # k-th largest = element n-k of the ascending order.
+    kth = float(np.partition(voters, n - k)[n - k])
+    return Vote(kth, n)
+
+
+@dataclass(frozen=True)
+class Direction:
+    """Mean flow direction of the strongest pixels.
+
+    Parameters
+    ----------
+    direction_deg : float
+        Image angle of the mean unit vector, 0 = +x right, 90 = +y down, in (-180, 180].
+    coherence : float
+        Length of the mean of unit vectors in [0, 1]: 1 when all point the same way.
+    """
+
+    direction_deg: float
+    coherence: float
+
+
+def flow_direction(
+    dx_px: NDArray[np.float32],
+    dy_px: NDArray[np.float32],
+    magnitude_px: NDArray[np.float32],
+    *,
+    max_pixels: int = 10_000,
+) -> Direction | None:
+    """Mean direction of the ``max_pixels`` largest flow vectors, as unit vectors.
+
+    Averaging unit vectors rather than angles keeps directions near ±180° from cancelling
+    into a wrong mean (S0 §2.3.4).
+
+    Parameters
+    ----------
+    dx_px, dy_px, magnitude_px : ndarray, shape (N,), float32
+        Flow components and magnitudes of the voting pixels.
+    max_pixels : int
+        S0 Algorithm 2: MAX_CALCULATIONS = 10,000.
+
+    Returns
+    -------
+    Direction or None
+        None when no pixel moves.
+
+    References
+    ----------
+    S0 §2.3.4, Algorithm 2.
+    """
+    moving = magnitude_px > 0
+    n = int(np.count_nonzero(moving))
+    if n == 0:
+        return None
+    dx, dy, mag = dx_px[moving], dy_px[moving], magnitude_px[moving]
+    if n > max_pixels:
+        top = np.argpartition(mag, n - max_pixels)[n - max_pixels :]
+        dx, dy, mag = dx[top], dy[top], mag[top]
+    ux = float(np.mean(dx / mag))
+    uy = float(np.mean(dy / mag))
+    length = float(np.hypot(ux, uy))
+    return Direction(float(np.degrees(np.arctan2(uy, ux))), length)
+
+
+def is_horizontal(direction_deg: float, band_deg: float = 25.0) -> bool:
+    """True when ``direction_deg`` lies within ``±band_deg`` of the horizontal (either way).
+
+    S0 §2.3.4: the gripper squeezes a compliant object sideways, so flow within ±25° of
+    horizontal is not slip.
+
+    Examples
+    --------
+    >>> is_horizontal(170.0), is_horizontal(90.0), is_horizontal(-20.0)
+    (True, False, True)
+    """
+    folded = abs(((direction_deg + 90.0) % 180.0) - 90.0)
+    return folded <= band_deg

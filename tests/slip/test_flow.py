@@ -1,0 +1,53 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gripsight.config import FlowParams
+from gripsight.slip.flow import compute_flow, endpoint_error, to_grey
+
+from .conftest import make_texture, shifted
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "flow" / "rubberwhale"
+
+
+def read_flo(path: Path) -> np.ndarray:
+    with open(path, "rb") as fh:
+        tag = np.fromfile(fh, np.float32, 1)[0]
+        assert tag == np.float32(202021.25)
+        w, h = np.fromfile(fh, np.int32, 2)
+        return np.fromfile(fh, np.float32, 2 * w * h).reshape(h, w, 2)
+
+
+@pytest.mark.parametrize("dx, dy", [(1.5, -0.7), (0.0, 2.0), (-3.0, 0.0)])
+def test_known_translation_is_recovered(dx: float, dy: float) -> None:
+    tex = make_texture(5, (400, 480))
+    a = shifted(tex, 0, 0, (240, 320))
+    b = shifted(tex, dx, dy, (240, 320))
+    flow = compute_flow(a, b)
+    inner = flow[40:-40, 40:-40]
+    assert np.median(inner[..., 0]) == pytest.approx(dx, abs=0.1)
+    assert np.median(inner[..., 1]) == pytest.approx(dy, abs=0.1)
+
+
+def test_identical_frames_give_zero_flow() -> None:
+    a = make_texture(6, (120, 160))
+    magnitude = np.hypot(*np.moveaxis(compute_flow(a, a), -1, 0))
+    # Farneback leaves a trace at the image border; inside, identical frames give no flow.
+    assert magnitude[20:-20, 20:-20].max() < 1e-3
+    assert np.percentile(magnitude, 99) < 0.05
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="shared/data not beside the checkout")
+def test_rubberwhale_endpoint_error() -> None:
+    import cv2
+
+    f1 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame1.png")), cv2.COLOR_BGR2RGB))
+    f2 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame2.png")), cv2.COLOR_BGR2RGB))
+    truth = read_flo(DATA / "flow_gt.flo")
+    valid = (np.abs(truth[..., 0]) < 1e9) & (np.abs(truth[..., 1]) < 1e9)
+    epe = endpoint_error(compute_flow(f1, f2, params=FlowParams()), truth, valid)
+    zero = endpoint_error(np.zeros_like(truth), truth, valid)
+    # Measured 0.361 px with S0's Farneback values (zero flow: 1.256 px).
+    assert epe < 0.40
+    assert epe < zero / 3
