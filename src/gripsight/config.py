@@ -190,6 +190,11 @@ class SlipParams:
     min_magnitude_px: float = 0.0
     #: S0 §2.3.4: flow within ±25° of horizontal is the gripper's squeeze, not slip.
     horizontal_band_deg: float = 25.0
+    #: What the band is tested on. ``mean``: the mean direction of S0 Algorithm 2.
+    #: ``axis``: the mean axis of motion, sign ignored (*gripsight*): also rejects a
+    #: symmetric squeeze whose left and right halves move apart, where the mean
+    #: direction of S0 is undefined.
+    horizontal_test: Literal["mean", "axis"] = "mean"
     #: S0 Algorithm 2: MAX_CALCULATIONS = 10,000 largest magnitudes give the direction.
     direction_pixels: int = 10_000
     #: S0 §2.3.5: the current frame against 1, 2, 4 and 8 frames back.

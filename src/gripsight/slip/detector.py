@@ -256,7 +256,9 @@ class SlipDetector:
             if lowpass is not None and params.filter.enabled:
                 magnitude = float(lowpass.step(magnitude)[0])
             horizontal = direction is not None and is_horizontal(
-                direction.direction_deg, params.horizontal_band_deg
+                direction.axis_deg if params.horizontal_test == "axis"
+                else direction.direction_deg,
+                params.horizontal_band_deg,
             )
             fired = (
                 vote.voters > 0

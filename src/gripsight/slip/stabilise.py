@@ -125,7 +125,9 @@ class Stabiliser:
         )
         self._last = (x, y)
         raw = (x - self._origin[0], y - self._origin[1])
-        dx, dy = self._filter.step(np.array(raw, dtype=np.float64))
+        dx, dy = raw
+        if self.params.filter.enabled:
+            dx, dy = self._filter.step(np.array(raw, dtype=np.float64))
         self.state = StabiliserState((float(dx), float(dy)), raw, score)
         if dx == 0.0 and dy == 0.0:
             return frame, grey

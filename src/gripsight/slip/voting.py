@@ -86,10 +86,15 @@ class Direction:
         Image angle of the mean unit vector, 0 = +x right, 90 = +y down, in (-180, 180].
     coherence : float
         Length of the mean of unit vectors in [0, 1]: 1 when all point the same way.
+    axis_deg : float
+        The mean axis of motion, sign ignored, in [0, 180): half the angle of the mean of
+        doubled-angle unit vectors. Flow that spreads left and right from a centre (a
+        symmetric squeeze) has no mean direction but a clear horizontal axis.
     """
 
     direction_deg: float
     coherence: float
+    axis_deg: float = 0.0
 
 
 def flow_direction(
@@ -128,10 +133,12 @@ def flow_direction(
     if n > max_pixels:
         top = np.argpartition(mag, n - max_pixels)[n - max_pixels :]
         dx, dy, mag = dx[top], dy[top], mag[top]
-    ux = float(np.mean(dx / mag))
-    uy = float(np.mean(dy / mag))
-    length = float(np.hypot(ux, uy))
-    return Direction(float(np.degrees(np.arctan2(uy, ux))), length)
+    cos, sin = dx / mag, dy / mag
+    ux, uy = float(np.mean(cos)), float(np.mean(sin))
+    # Doubled angle: cos 2a = cos^2 - sin^2, sin 2a = 2 sin cos.
+    ax, ay = float(np.mean(cos * cos - sin * sin)), float(np.mean(2.0 * sin * cos))
+    axis = (float(np.degrees(np.arctan2(ay, ax))) / 2.0) % 180.0
+    return Direction(float(np.degrees(np.arctan2(uy, ux))), float(np.hypot(ux, uy)), axis)
 
 
 def is_horizontal(direction_deg: float, band_deg: float = 25.0) -> bool:

@@ -79,6 +79,8 @@ _BACKGROUND_DEPTH_MAX_M = 1.5
 _EDGE_HOLE_BAND_REF_PX = 3.0  # depth holes lie within this distance of the box outline
 _NOISE_BANK_FRAMES = 9  # pre-drawn noise images, used in turn
 
+# Blur of the printed shapes: keeps subpixel motion smooth under bilinear warping.
+_BOX_TEXTURE_BLUR_REF_PX = 0.6
 _FINGER_RGB = (108, 110, 114)
 _OBJECT_PLAIN_RGB = (150, 172, 196)
 
@@ -423,7 +425,8 @@ def _periodic_noise(
 
 
 def _to_rgb(image: NDArray[np.floating]) -> NDArray[np.uint8]:
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    rgb: NDArray[np.uint8] = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return rgb
 
 
 def _random_rgb(rng: np.random.Generator, low: int = 30, high: int = 230) -> tuple[int, ...]:
@@ -469,7 +472,9 @@ def _render_table(
 ) -> NDArray[np.uint8]:
     """A wood-grain table top: stretched noise with a darker far edge."""
     grain = _periodic_noise(rng, (height, max(width // 8, 8)), 1.0 * scale)
-    grain = cv2.resize(grain, (width, height), interpolation=cv2.INTER_CUBIC)
+    grain = np.asarray(
+        cv2.resize(grain, (width, height), interpolation=cv2.INTER_CUBIC), dtype=np.float32
+    )
     fine = _periodic_noise(rng, (height, width), 1.2 * scale)
     wood = np.array((168.0, 122.0, 78.0), dtype=np.float32)
     colour = wood[None, None, :] * (1.0 + 0.12 * grain[..., None]) + 12.0 * fine[..., None]
@@ -517,7 +522,8 @@ def _render_box_texture(
         else:
             cv2.ellipse(canvas, (x, y), (max(w // 2, 3), max(h // 3, 2)), float(
                 rng.uniform(0, 180)), 0, 360, _random_rgb(rng), -1, cv2.LINE_AA)
-    return cv2.GaussianBlur(canvas, (0, 0), 0.6)
+    blurred = cv2.GaussianBlur(canvas, (0, 0), _BOX_TEXTURE_BLUR_REF_PX * scale)
+    return np.asarray(blurred, dtype=np.uint8)
 
 
 def _render_occluder(
@@ -646,7 +652,7 @@ def _draw_clutter(
     depth = cv2.warpAffine(
         assets.clutter_depth, shift, (w, h), flags=_WARP_FLAGS, borderMode=cv2.BORDER_REFLECT
     )
-    return colour, depth
+    return np.asarray(colour, dtype=np.uint8), np.asarray(depth, dtype=np.float32)
 
 
 def _draw_table(
@@ -867,7 +873,9 @@ class SyntheticGraspSource:
         _draw_fingers(s, assets, closure, colour, depth)
         slot = index % _NOISE_BANK_FRAMES
         if assets.colour_noise is not None:
-            colour = cv2.add(colour, assets.colour_noise[slot], dtype=cv2.CV_8U)
+            colour = np.asarray(
+                cv2.add(colour, assets.colour_noise[slot], dtype=cv2.CV_8U), dtype=np.uint8
+            )
         if assets.depth_noise is not None:
             depth += assets.depth_noise[(slot + 4) % _NOISE_BANK_FRAMES]
         return Frame(

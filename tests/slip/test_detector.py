@@ -1,0 +1,198 @@
+"""End-to-end behaviour of the S0 detector on scenes with known motion."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pytest
+
+from gripsight.config import FilterParams, SlipParams
+from gripsight.events import SlipEvent
+from gripsight.frames import Frame
+from gripsight.slip.detector import SlipDetector
+
+from .conftest import SceneFn
+
+
+def run(frames: Iterable[Frame], params: SlipParams = SlipParams(), camera: str = "eye-in-hand"
+        ) -> list[SlipEvent]:
+    detector = SlipDetector(params, camera=camera)  # type: ignore[arg-type]
+    return [detector.update(f) for f in frames]
+
+
+def slips(events: list[SlipEvent]) -> list[int]:
+    return [e.frame for e in events if e.slip]
+
+
+def test_identical_frames_give_no_slip(scene: SceneFn) -> None:
+    events = run(scene(12))
+    assert events[0].valid is False and events[0].reason == "first frame"
+    assert all(e.valid for e in events[1:])
+    assert slips(events) == []
+
+
+def test_vertical_slip_is_detected_with_its_direction(scene: SceneFn) -> None:
+    events = run(scene(20, object_motion=lambda i: (0.0, 2.0 * max(0, i - 10))))
+    assert slips(events)[0] == 11
+    assert all(e.slip for e in events[11:])
+    first = events[11]
+    assert first.layer == 1
+    assert first.direction_deg == pytest.approx(90.0, abs=5.0)
+    assert first.magnitude_px == pytest.approx(2.0, abs=0.3)
+    assert slips(events[:11]) == []
+
+
+def test_upward_slip_points_up(scene: SceneFn) -> None:
+    events = run(scene(14, object_motion=lambda i: (0.0, -2.0 * max(0, i - 10))))
+    assert slips(events) == [11, 12, 13]
+    assert events[12].direction_deg == pytest.approx(-90.0, abs=5.0)
+
+
+def test_one_sided_horizontal_squeeze_is_not_slip(scene: SceneFn) -> None:
+    # One finger pushes a compliant object sideways: its texture moves right ~1 px/frame.
+    def push(i: int) -> tuple[float, float]:
+        return (1.0 * max(0, i - 4), 0.0)
+
+    events = run(scene(16, object_motion=push), SlipParams(threshold_px=0.5))
+    assert slips(events) == []
+    assert all(e.direction_deg is not None and abs(e.direction_deg) < 25 for e in events[6:])
+    # The motion is seen: with no horizontal band it is called slip.
+    band_off = run(scene(16, object_motion=push),
+                   SlipParams(threshold_px=0.5, horizontal_band_deg=0.0))
+    assert slips(band_off) == list(range(5, 16))
+
+
+def test_symmetric_squeeze_needs_the_axis_test(scene: SceneFn) -> None:
+    # Both fingers squeeze: the texture stretches about the centre by 1.5 % a frame, the
+    # two halves move apart horizontally and S0's mean direction is undefined.
+    def stretch(i: int) -> float:
+        return 1.0 + 0.015 * max(0, i - 4)
+
+    mean = run(scene(16, squeeze=stretch), SlipParams(threshold_px=0.5))
+    axis = run(scene(16, squeeze=stretch), SlipParams(threshold_px=0.5, horizontal_test="axis"))
+    assert slips(mean) != []  # S0 as published is fooled
+    assert slips(axis) == []
+    # ... while the axis test still sees a vertical slip.
+    down = run(scene(14, object_motion=lambda i: (0.0, 2.0 * max(0, i - 10))),
+               SlipParams(horizontal_test="axis"))
+    assert slips(down) == [11, 12, 13]
+
+
+def test_thirty_percent_occlusion_is_still_detected(scene: SceneFn) -> None:
+    events = run(scene(14, object_motion=lambda i: (0.0, 2.0 * max(0, i - 10)), occlusion=0.3))
+    assert slips(events) == [11, 12, 13]
+
+
+def test_sixty_percent_occlusion_is_not(scene: SceneFn) -> None:
+    events = run(scene(14, object_motion=lambda i: (0.0, 2.0 * max(0, i - 10)), occlusion=0.6))
+    assert slips(events) == []
+
+
+def test_slow_slip_is_caught_only_by_the_eight_frame_layer(scene: SceneFn) -> None:
+    # 0.2 px a frame: layer 1 sees 0.2, layer 2 0.4, layer 4 0.8, layer 8 1.6 > 1.0 px.
+    def slow(i: int) -> tuple[float, float]:
+        return (0.0, 0.2 * max(0, i - 2))
+
+    events = run(scene(40, object_motion=slow))
+    fired = [e for e in events if e.slip]
+    assert fired, "the slow slip was missed"
+    assert {e.layer for e in fired} == {8}
+    assert run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4))) == [
+        e for e in run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4)))
+        if not e.slip
+    ]
+
+
+def test_filter_smooths_the_extra_layers(scene: SceneFn) -> None:
+    def late(i: int) -> tuple[float, float]:
+        return (0.0, 0.2 * max(0, i - 20))
+
+    filtered = run(scene(50, object_motion=late))
+    raw = run(scene(50, object_motion=late), SlipParams(filter=FilterParams(enabled=False)))
+    # Unfiltered, layer 8 fires as soon as it sees 8 frames of motion; filtered, later.
+    assert slips(raw)[0] < slips(filtered)[0]
+
+
+def test_moving_background_outside_the_mask_is_not_slip(scene: SceneFn) -> None:
+    events = run(scene(20, background_motion=lambda i: (3.0 * i, 4.0 * i)))
+    assert all(e.valid for e in events[1:])
+    assert slips(events) == []
+
+
+def test_no_depth_is_reported_not_guessed(scene: SceneFn) -> None:
+    events = run(scene(3, depth=False))
+    assert [e.reason for e in events] == ["first frame", "no depth", "no depth"]
+    assert not any(e.valid for e in events)
+
+
+def test_no_object_is_reported(scene: SceneFn) -> None:
+    frames = []
+    for f in scene(3):
+        assert f.depth is not None
+        far = np.full_like(f.depth, 2.0)
+        frames.append(Frame(f.colour, far, f.stamp_s, f.index))
+    events = run(frames, SlipParams())
+    assert [e.reason for e in events[1:]] == ["no object pixels"] * 2
+
+
+def test_crop_gives_the_same_verdicts_as_full_frame(scene: SceneFn) -> None:
+    from gripsight.config import FlowParams
+
+    def motion(i: int) -> tuple[float, float]:
+        return (0.0, 1.5 * max(0, i - 8))
+
+    cropped = run(scene(14, object_motion=motion))
+    full = run(scene(14, object_motion=motion), SlipParams(flow=FlowParams(crop_to_mask=False)))
+    assert slips(cropped) == slips(full)
+    for a, b in zip(cropped[1:], full[1:], strict=True):
+        assert a.magnitude_px == pytest.approx(b.magnitude_px, abs=0.05)
+
+
+def _moved(frames: Iterable[Frame], offsets: np.ndarray) -> list[Frame]:
+    import cv2
+
+    out = []
+    for f in frames:
+        dx, dy = (float(v) for v in offsets[f.index])
+        m = np.float32([[1, 0, dx], [0, 1, dy]])
+        colour = cv2.warpAffine(f.colour, m, (f.width, f.height), borderMode=cv2.BORDER_REPLICATE)
+        assert f.depth is not None
+        depth = cv2.warpAffine(f.depth, m, (f.width, f.height), flags=cv2.INTER_NEAREST,
+                               borderMode=cv2.BORDER_REPLICATE)
+        out.append(Frame(colour, depth, f.stamp_s, f.index))
+    return out
+
+
+def test_external_camera_is_stabilised_on_the_gripper(scene: SceneFn) -> None:
+    from gripsight.config import StabiliseParams
+
+    # An external camera sees the arm lift: gripper and object rise together, 2 px a
+    # frame from frame 5, with a one-pixel wobble. Relative to the gripper, nothing slips.
+    rng = np.random.default_rng(11)
+    lift = np.array([[0.0, -2.0 * max(0, i - 5)] for i in range(20)])
+    lift += rng.integers(-1, 2, size=lift.shape)
+    raw_track = StabiliseParams(
+        template_box_px=(130, 110, 60, 60),
+        filter=FilterParams(order=2, cutoff_hz=10.0, enabled=False),
+    )
+    shaken = run(_moved(scene(20), lift), camera="eye-in-hand")
+    stabilised = run(_moved(scene(20), lift), SlipParams(stabilise=raw_track), camera="external")
+    assert len(slips(shaken)) > 5
+    assert slips(stabilised) == []
+    # "auto" stabilises only an external camera; "on" forces it.
+    forced = run(_moved(scene(20), lift), SlipParams(stabilise=StabiliseParams(
+        mode="on", template_box_px=(130, 110, 60, 60), filter=raw_track.filter)))
+    assert slips(forced) == []
+
+
+def test_stabiliser_filter_removes_rounding_jitter() -> None:
+    from gripsight.config import StabiliseParams
+    from gripsight.slip.temporal import StreamingLowpass
+
+    # Template matching reports whole pixels: a still gripper reads as 0 or 1 at random.
+    rng = np.random.default_rng(5)
+    track = rng.integers(0, 2, size=300).astype(float)
+    f = StreamingLowpass(StabiliseParams().filter)
+    smooth = np.array([f.step(v)[0] for v in track])
+    assert smooth[100:].std() < track.std() / 5

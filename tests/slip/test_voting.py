@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from gripsight.slip.voting import flow_direction, is_horizontal, vote_slip
+
+
+def test_majority_magnitude_is_the_kth_largest_voter() -> None:
+    mags = np.array([0, 0, 0, 5, 4, 3, 2, 1], np.float32)  # five voters
+    vote = vote_slip(mags, majority=0.5)
+    assert vote.voters == 5
+    assert vote.magnitude_px == 4.0  # k = floor(5 * 0.5) = 2: second largest
+    assert vote.fires(3.9) and not vote.fires(4.0)
+
+
+def test_zero_pixels_do_not_vote_but_a_floor_can_drop_more() -> None:
+    mags = np.array([0] * 90 + [2.0] * 10, np.float32)
+    assert vote_slip(mags).magnitude_px == 2.0  # the still, untextured 90 % abstain
+    low = np.array([0.05] * 60 + [2.0] * 40, np.float32)
+    assert vote_slip(low).magnitude_px == pytest.approx(0.05)
+    assert vote_slip(low, min_magnitude_px=0.1).magnitude_px == 2.0
+
+
+def test_no_voters() -> None:
+    vote = vote_slip(np.zeros(10, np.float32))
+    assert vote.voters == 0 and not vote.fires(0.0)
+
+
+def test_direction_averages_unit_vectors_across_the_wrap() -> None:
+    # Vectors pointing left, just above and below the x axis: angles +179 and -179.
+    angles = np.radians(np.array([179.0, -179.0] * 50))
+    dx, dy = np.cos(angles).astype(np.float32), np.sin(angles).astype(np.float32)
+    d = flow_direction(dx, dy, np.ones_like(dx))
+    assert d is not None
+    assert abs(abs(d.direction_deg) - 180.0) < 1e-3
+    assert d.coherence == pytest.approx(np.cos(np.radians(1.0)), abs=1e-4)
+
+
+def test_direction_uses_the_largest_magnitudes() -> None:
+    # 10 strong pixels point down, 100 weak ones right; only the 10 strongest count.
+    dx = np.array([0.0] * 10 + [0.5] * 100, np.float32)
+    dy = np.array([3.0] * 10 + [0.0] * 100, np.float32)
+    d = flow_direction(dx, dy, np.hypot(dx, dy), max_pixels=10)
+    assert d is not None and d.direction_deg == pytest.approx(90.0)
+    d_all = flow_direction(dx, dy, np.hypot(dx, dy), max_pixels=10_000)
+    assert d_all is not None and d_all.direction_deg < 10.0
+
+
+@pytest.mark.parametrize(
+    "angle, expected",
+    [(0, True), (25, True), (26, False), (90, False), (-90, False), (155, True),
+     (154, False), (180, True), (-170, True), (-120, False)],
+)
+def test_horizontal_band(angle: float, expected: bool) -> None:
+    assert is_horizontal(angle, 25.0) is expected
