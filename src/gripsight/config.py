@@ -341,15 +341,15 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
             raise ConfigError(f"{key}: expected one of {list(allowed)}, got {value!r}")
         return value
     if origin in (types.UnionType, typing.Union):
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        members = [a for a in typing.get_args(hint) if a is not type(None)]
         if value is None:
             return None
-        return _coerce(args[0], value, key)
+        return _coerce(members[0], value, key)
     if origin is tuple:
         args = typing.get_args(hint)
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{key}: expected a list, got {value!r}")
-        item_hint = args[0]
+        item_hint: Any = args[0]
         return tuple(_coerce(item_hint, v, f"{key}[{i}]") for i, v in enumerate(value))
     if hint is bool:
         if not isinstance(value, bool):

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gripsight.config import SlipParams
+from gripsight.events import SlipEvent
 from gripsight.sinks.events import CsvSink, JsonLinesSink
 from gripsight.sinks.video import VideoSink
-from gripsight.events import SlipEvent
 from gripsight.slip.detector import SlipDetector
 from gripsight.sources.base import Source
 

@@ -196,3 +196,54 @@ def test_stabiliser_filter_removes_rounding_jitter() -> None:
     f = StreamingLowpass(StabiliseParams().filter)
     smooth = np.array([f.step(v)[0] for v in track])
     assert smooth[100:].std() < track.std() / 5
+
+
+def _synthetic_params(scene: object) -> SlipParams:
+    import dataclasses
+
+    from gripsight.config import FingerParams
+    from gripsight.sources.synthetic import finger_calibration
+
+    left, right = finger_calibration(scene)  # type: ignore[arg-type]
+    return dataclasses.replace(
+        SlipParams(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+    )
+
+
+def test_wrist_lift_off_a_textured_table_is_not_slip() -> None:
+    import dataclasses
+
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+
+    scene = dataclasses.replace(demo_scene(), frames=70, slip_onset_frame=None)
+    source = SyntheticGraspSource(scene)
+    detector = SlipDetector(_synthetic_params(scene))
+    table_in_mask = 0
+    events = []
+    for frame in source:
+        analysis = detector.analyse(frame)
+        events.append(analysis.event)
+        obj = analysis.object
+        if 30 < frame.index < 45 and obj is not None and obj.mask is not None:
+            assert frame.depth is not None
+            # Table pixels: near enough to pass the depth mask, above the box (row 220).
+            near_table = (frame.depth[:215] < 0.30) & obj.mask[:215]
+            table_in_mask += int(near_table.sum())
+    # The table really is inside the object mask while it slides down the image ...
+    assert table_in_mask > 1000
+    # ... and the box, still between the fingers, outvotes it.
+    assert slips(events) == []
+    assert all(e.valid for e in events[1:])
+
+
+def test_demo_sample_slip_is_found_at_its_onset() -> None:
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+
+    scene = demo_scene()
+    source = SyntheticGraspSource(scene)
+    events = run(source, _synthetic_params(scene))
+    onset = source.info.label.onset_frame
+    assert onset is not None
+    fired = slips(events)
+    assert fired and 0 <= fired[0] - onset <= 2
+    assert all(events[i].slip for i in range(onset + 1, onset + 15))

@@ -28,18 +28,30 @@ PATCH_ROWS = slice(250, 410)
 PATCH_COLS = slice(240, 400)
 
 
-def _grey(frame: Frame) -> NDArray[np.float64]:
+def _grey(frame: Frame) -> NDArray[np.float32]:
     grey = cv2.cvtColor(frame.colour, cv2.COLOR_RGB2GRAY)
-    return np.asarray(grey, dtype=np.float64)
+    return np.asarray(grey, dtype=np.float32)
 
 
 def _shift(a: Frame, b: Frame, rows: slice, cols: slice) -> tuple[float, float]:
-    """Shift (dx, dy) of the content of ``b`` relative to ``a`` within a patch."""
-    pa = _grey(a)[rows, cols]
-    pb = _grey(b)[rows, cols]
+    """Shift (dx, dy) of the content of ``b`` relative to ``a`` within a patch.
+
+    Phase correlation gives the shift to about a quarter pixel (its peak centroid is
+    biased near half-pixel shifts); ECC with a translation model, started there and
+    restricted to the patch, refines it to a few hundredths of a pixel.
+    """
+    ga, gb = _grey(a), _grey(b)
+    pa = ga[rows, cols].astype(np.float64)
+    pb = gb[rows, cols].astype(np.float64)
     window = cv2.createHanningWindow((pa.shape[1], pa.shape[0]), cv2.CV_64F)
     (dx, dy), _ = cv2.phaseCorrelate(pa, pb, window)
-    return float(dx), float(dy)
+    assert abs(dx) < 40 and abs(dy) < 40
+    warp = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]], dtype=np.float32)
+    mask = np.zeros(ga.shape, dtype=np.uint8)
+    mask[rows, cols] = 1
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
+    _, warp = cv2.findTransformECC(ga, gb, warp, cv2.MOTION_TRANSLATION, criteria, mask, 5)
+    return float(warp[0, 2]), float(warp[1, 2])
 
 
 def test_is_a_source_with_info() -> None:

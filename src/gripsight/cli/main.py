@@ -83,7 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
             "as not valid."
         ),
     )
-    slip.add_argument("source", metavar="SOURCE", type=Path, help="sequence folder, video or image folder")
+    slip.add_argument(
+        "source", metavar="SOURCE", type=Path, help="sequence folder, video or image folder"
+    )
     _add_output_options(slip)
     _add_config_options(slip)
     slip.set_defaults(handler=_cmd_slip)

@@ -7,7 +7,7 @@ import json
 import math
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Protocol
+from typing import IO, Any, ClassVar, Protocol
 
 from gripsight.errors import SourceError
 
@@ -17,7 +17,7 @@ __all__ = ["Record", "JsonLinesSink", "CsvSink", "open_for_writing"]
 class Record(Protocol):
     """Anything with ``to_dict()`` and a ``FIELDS`` tuple, such as :class:`SlipEvent`."""
 
-    FIELDS: tuple[str, ...]
+    FIELDS: ClassVar[tuple[str, ...]]
 
     def to_dict(self) -> dict[str, Any]: ...
 

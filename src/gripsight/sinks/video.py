@@ -39,7 +39,7 @@ class VideoSink:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             codec = "MJPG" if self.path.suffix.lower() == ".avi" else "mp4v"
             writer = cv2.VideoWriter(
-                str(self.path), cv2.VideoWriter_fourcc(*codec), self.fps, size
+                str(self.path), cv2.VideoWriter.fourcc(*codec), self.fps, size
             )
             if not writer.isOpened():
                 raise SourceError(f"{self.path}: cannot open for writing a {codec} video")

@@ -31,7 +31,7 @@ def flow_to_hsv(flow: NDArray[np.float32], *, max_magnitude_px: float | None = N
     hsv[..., 0] = (angle / 2.0).astype(np.uint8)
     hsv[..., 1] = 255
     hsv[..., 2] = np.clip(magnitude / scale * 255.0, 0, 255).astype(np.uint8)
-    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    return np.asarray(cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB), dtype=np.uint8)
 
 
 def draw_slip(frame: Frame, analysis: SlipAnalysis, *, threshold_px: float) -> NDArray[np.uint8]:
@@ -50,9 +50,10 @@ def draw_slip(frame: Frame, analysis: SlipAnalysis, *, threshold_px: float) -> N
         if obj.ellipse is not None:
             colour = _RED if event.slip else _GREEN
             cv2.ellipse(left, obj.ellipse.as_cv(), colour, 2)
-    if event.slip and event.direction_deg is not None and obj is not None and obj.ellipse:
-        cx, cy = obj.ellipse.centre_px
-        cy = min(cy, height - 1.0)
+    if event.slip and event.direction_deg is not None and obj is not None and obj.mask is not None:
+        # From the centre of the visible object (a half-dome's centre is on the border).
+        ys, xs = np.nonzero(obj.mask)
+        cx, cy = float(xs.mean()), float(ys.mean())
         length = min(width, height) * 0.2
         rad = np.radians(event.direction_deg)
         tip = (round(cx + length * np.cos(rad)), round(cy + length * np.sin(rad)))

@@ -14,7 +14,7 @@ __all__ = ["to_grey", "compute_flow", "endpoint_error"]
 
 def to_grey(colour: NDArray[np.uint8]) -> NDArray[np.uint8]:
     """RGB ``(H, W, 3)`` uint8 to grey ``(H, W)`` uint8."""
-    return cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY)
+    return np.asarray(cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY), dtype=np.uint8)
 
 
 def compute_flow(
@@ -49,7 +49,7 @@ def compute_flow(
             f"current: expected a grey image of shape {previous.shape} like previous, "
             f"got {current.shape}"
         )
-    return cv2.calcOpticalFlowFarneback(
+    flow = cv2.calcOpticalFlowFarneback(
         previous,
         current,
         None,
@@ -61,6 +61,7 @@ def compute_flow(
         poly_sigma=params.poly_sigma,
         flags=0,
     )
+    return np.asarray(flow, dtype=np.float32)
 
 
 def endpoint_error(

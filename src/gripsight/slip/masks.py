@@ -59,10 +59,14 @@ def clean_mask(
     kernel = cv2.getStructuringElement(
         cv2.MORPH_ELLIPSE, (params.kernel_px, params.kernel_px)
     )
-    img = mask.astype(np.uint8) * 255
-    img = cv2.dilate(img, kernel, iterations=params.dilate_iterations)
-    img = cv2.erode(img, kernel, iterations=params.erode_iterations)
-    return cv2.dilate(img, kernel, iterations=params.restore_iterations)
+    img = np.asarray(mask, dtype=np.uint8) * 255
+    for op, iterations in (
+        (cv2.dilate, params.dilate_iterations),
+        (cv2.erode, params.erode_iterations),
+        (cv2.dilate, params.restore_iterations),
+    ):
+        img = np.asarray(op(img, kernel, iterations=iterations), dtype=np.uint8)
+    return img
 
 
 def fit_object_ellipse(

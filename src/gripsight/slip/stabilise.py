@@ -72,7 +72,7 @@ def shift_image(
     border = float("nan") if np.issubdtype(image.dtype, np.floating) else 0.0
     flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
     out = cv2.warpAffine(
-        image,
+        np.asarray(image),
         matrix,
         (image.shape[1], image.shape[0]),
         flags=flags,

@@ -1,0 +1,123 @@
+"""The command line, run as a user runs it: a real process, its output and exit status."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def gripsight(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gripsight", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, timeout=600,
+    )
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess[str], Path]:
+    out = tmp_path_factory.mktemp("demo")
+    result = gripsight("demo", "--events", out / "e.jsonl", "--csv", out / "e.csv",
+                       "--video", out / "demo.mp4", "--save", out / "sample")
+    return result, out
+
+
+def test_demo_finds_the_slip_of_its_sample(demo: tuple[subprocess.CompletedProcess[str], Path]
+                                           ) -> None:
+    result, out = demo
+    assert result.returncode == 0, result.stderr
+    lines = {line[:18].strip(): line[18:].strip() for line in result.stdout.splitlines()}
+    onset = int(lines["slip starts at"].split()[1])
+    first = int(lines["first slip frame"].split()[0])
+    assert 0 <= first - onset <= 3
+    events = [json.loads(line) for line in (out / "e.jsonl").read_text().splitlines()]
+    assert len(events) == 150
+    # No slip during the lift off the table, before the onset.
+    assert not any(e["slip"] for e in events[:onset])
+    assert events[onset + 2]["slip"]
+    assert 60 < events[onset + 2]["direction_deg"] < 120  # it slips down
+    assert (out / "e.csv").read_text().count("\n") == 151
+
+
+def test_demo_video_is_a_readable_mp4(demo: tuple[subprocess.CompletedProcess[str], Path]
+                                      ) -> None:
+    import cv2
+
+    _, out = demo
+    cap = cv2.VideoCapture(str(out / "demo.mp4"))
+    assert cap.isOpened()
+    ok, image = cap.read()
+    assert ok and image.shape == (480, 1280, 3)  # frame beside its flow panel
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 150
+
+
+def test_saved_sample_replays_through_slip(demo: tuple[subprocess.CompletedProcess[str], Path]
+                                           ) -> None:
+    _, out = demo
+    events = [json.loads(line) for line in (out / "e.jsonl").read_text().splitlines()]
+    # The saved folder carries no finger calibration (that is the demo's own config) and
+    # its depth is quantised to 1 mm; the slip must still be found where it starts.
+    replay = gripsight("slip", out / "sample", "--events", out / "replay.jsonl")
+    assert replay.returncode == 0, replay.stderr
+    again = [json.loads(line) for line in (out / "replay.jsonl").read_text().splitlines()]
+    assert len(again) == len(events)
+    lines = {line[:18].strip(): line[18:].strip() for line in replay.stdout.splitlines()}
+    assert lines["frames"] == "150"
+    first = int(lines["first slip frame"].split()[0])
+    onset = json.loads((out / "sample" / "sequence.json").read_text())["label"]["onset_frame"]
+    assert 0 <= first - onset <= 3
+
+
+def test_help_answers(tmp_path: Path) -> None:
+    for args in (["--help"], ["slip", "--help"], ["demo", "--help"], ["config", "show", "--help"]):
+        result = gripsight(*args)
+        assert result.returncode == 0
+        assert "usage: gripsight" in result.stdout
+    assert "--set" in gripsight("slip", "--help").stdout
+
+
+def test_config_show_reads_back(tmp_path: Path) -> None:
+    shown = gripsight("config", "show", "--set", "slip.threshold_px=1.75")
+    assert shown.returncode == 0
+    path = tmp_path / "c.toml"
+    path.write_text(shown.stdout)
+    again = gripsight("config", "show", "--config", path)
+    assert again.stdout == shown.stdout
+    assert "threshold_px = 1.75" in again.stdout
+
+
+@pytest.mark.parametrize(
+    "args, code, needle",
+    [
+        (["slip", "does/not/exist"], 1, "does/not/exist: no such file or folder"),
+        (["config", "show", "--set", "slip.threshold_px=abc"], 2, "slip.threshold_px"),
+        (["config", "show", "--config", "nope.toml"], 2, "nope.toml"),
+        (["slip"], 2, "SOURCE"),
+        ([], 2, "usage"),
+    ],
+)
+def test_errors_are_one_line_with_exit_status(
+    args: list[str], code: int, needle: str, tmp_path: Path
+) -> None:
+    result = gripsight(*args, cwd=tmp_path)
+    assert result.returncode == code
+    assert needle in result.stderr
+    if code == 1 or "--set" in args or "--config" in args:
+        assert len(result.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in result.stderr
+
+
+def test_unreadable_data_exits_1_and_debug_shows_traceback(tmp_path: Path) -> None:
+    seq = tmp_path / "seq"
+    (seq / "rgb").mkdir(parents=True)
+    (seq / "sequence.json").write_text('{"format": "gripsight-sequence/1", "fps": 30}')
+    (seq / "rgb" / "000000.png").write_bytes(b"not a png at all")
+    result = gripsight("slip", seq)
+    assert result.returncode == 1
+    assert "000000.png" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    debug = gripsight("--debug", "slip", seq)
+    assert debug.returncode == 1 and "Traceback" in debug.stderr
