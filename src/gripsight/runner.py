@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from gripsight.config import SlipParams
@@ -34,6 +35,8 @@ class SlipSummary:
     first_slip_stamp_s: float | None
     detector_seconds: float
     seconds: float
+    #: How many frames could not be judged, by reason ("no depth", "first frame", ...).
+    invalid_reasons: dict[str, int] = field(default_factory=dict)
 
     @property
     def fps(self) -> float:
@@ -80,6 +83,7 @@ def run_slip(
 
         draw = draw_slip
     frames = valid = slips = 0
+    reasons: Counter[str] = Counter()
     first: SlipEvent | None = None
     spent = 0.0
     start = time.perf_counter()
@@ -91,6 +95,8 @@ def run_slip(
             event = analysis.event
             frames += 1
             valid += event.valid
+            if not event.valid:
+                reasons[event.reason or "unknown"] += 1
             slips += event.slip
             if event.slip and first is None:
                 first = event
@@ -116,4 +122,5 @@ def run_slip(
         first_slip_stamp_s=None if first is None else first.stamp_s,
         detector_seconds=spent,
         seconds=time.perf_counter() - start,
+        invalid_reasons=dict(reasons.most_common()),
     )

@@ -161,6 +161,11 @@ def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
     lines = [
         f"frames            {summary.frames}",
         f"valid frames      {summary.valid_frames}",
+    ]
+    if summary.invalid_reasons:
+        why = ", ".join(f"{reason} ({n})" for reason, n in summary.invalid_reasons.items())
+        lines.append(f"not judged        {why}")
+    lines += [
         f"slip frames       {summary.slip_frames}",
         f"first slip frame  {first}",
         f"detector fps      {summary.fps:.1f}",

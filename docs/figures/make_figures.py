@@ -1,0 +1,41 @@
+"""Regenerate the figures of docs/slip.md from the built-in sample.
+
+    python docs/figures/make_figures.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import cv2
+
+from gripsight.config import FingerParams, SlipParams
+from gripsight.slip.detector import SlipDetector
+from gripsight.slip.draw import draw_slip
+from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+
+HERE = Path(__file__).resolve().parent
+WANTED = {40: "demo_lift_no_slip.png", 100: "demo_slip.png"}
+
+
+def main() -> None:
+    scene = demo_scene()
+    left, right = finger_calibration(scene)
+    params = dataclasses.replace(
+        SlipParams(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+    )
+    detector = SlipDetector(params)
+    for frame in SyntheticGraspSource(scene):
+        analysis = detector.analyse(frame)
+        if frame.index in WANTED:
+            image = draw_slip(frame, analysis, threshold_px=params.threshold_px)
+            small = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
+                               interpolation=cv2.INTER_AREA)
+            cv2.imwrite(str(HERE / WANTED[frame.index]), cv2.cvtColor(small, cv2.COLOR_RGB2BGR))
+        if frame.index >= max(WANTED):
+            break
+
+
+if __name__ == "__main__":
+    main()
