@@ -119,5 +119,6 @@ def test_unreadable_data_exits_1_and_debug_shows_traceback(tmp_path: Path) -> No
     assert result.returncode == 1
     assert "000000.png" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-    debug = gripsight("--debug", "slip", seq)
-    assert debug.returncode == 1 and "Traceback" in debug.stderr
+    for args in (["--debug", "slip", seq], ["slip", seq, "--debug"]):
+        debug = gripsight(*args)
+        assert debug.returncode == 1 and "Traceback" in debug.stderr

@@ -71,10 +71,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--debug", action="store_true", help="show the full traceback when something fails"
     )
+    # --debug also after the command name; SUPPRESS keeps a global --debug from being reset.
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS,
+        help="show the full traceback when something fails",
+    )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     slip = commands.add_parser(
         "slip",
+        parents=[common],
         help="detect slip in a recording",
         description=(
             "Stream SOURCE through the S0 slip detector and print a summary. SOURCE is a "
@@ -92,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser(
         "demo",
+        parents=[common],
         help="run the slip detector on the built-in sample",
         description=(
             "Run the slip detector on a built-in, procedurally generated RGB-D grasp "
@@ -114,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     config_commands = config.add_subparsers(dest="config_command", metavar="ACTION")
     show = config_commands.add_parser(
         "show",
+        parents=[common],
         help="print the effective configuration as TOML",
         description=(
             "Print the configuration that --config and --set give, as TOML that --config "

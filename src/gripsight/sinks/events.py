@@ -6,10 +6,10 @@ import csv
 import json
 import math
 from pathlib import Path
-from types import TracebackType
 from typing import IO, Any, ClassVar, Protocol
 
 from gripsight.errors import SourceError
+from gripsight.sinks.base import Sink
 
 __all__ = ["Record", "JsonLinesSink", "CsvSink", "open_for_writing"]
 
@@ -38,7 +38,7 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-class JsonLinesSink:
+class JsonLinesSink(Sink):
     """Writes one JSON object per line, flushed after every line (safe to ``tail -f``)."""
 
     def __init__(self, path: str | Path) -> None:
@@ -55,19 +55,9 @@ class JsonLinesSink:
         """Close the file."""
         self._fh.close()
 
-    def __enter__(self) -> JsonLinesSink:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
-class CsvSink:
+class CsvSink(Sink):
     """Writes records as CSV rows with a header of the record's ``FIELDS``.
 
     Empty cells stand for None; booleans are written as 0 and 1.
@@ -98,13 +88,3 @@ class CsvSink:
         """Close the file."""
         self._fh.close()
 
-    def __enter__(self) -> CsvSink:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -13,7 +13,6 @@ import os
 import shutil
 from dataclasses import asdict
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import cv2
@@ -22,6 +21,7 @@ from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import DepthImage, Frame, Intrinsics
+from gripsight.sinks.base import Sink
 from gripsight.sources.base import CameraPlacement, ObjectInfo, SequenceLabel
 from gripsight.sources.sequence import (
     DEFAULT_DEPTH_SCALE_M,
@@ -84,7 +84,7 @@ def _check_positive(name: str, value: float) -> None:
         raise InputError(f"{name}: expected a positive number, got {value}")
 
 
-class SequenceWriter:
+class SequenceWriter(Sink):
     """Write frames to a sequence folder, one at a time; use as a context manager.
 
     Layout written: ``rgb/NNNNNN.png`` (8-bit, lossless), ``depth/NNNNNN.png`` (16-bit,
@@ -334,16 +334,6 @@ class SequenceWriter:
             self._write_text(self._path / "labels.csv", self._labels_csv())
         self._write_text(self._path / "sequence.json", self._sequence_json())
 
-    def __enter__(self) -> SequenceWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         return f"SequenceWriter({str(self._path)!r}, fps={self._fps}, frames={self._count})"

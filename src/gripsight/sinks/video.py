@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
-from types import TracebackType
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
+from gripsight.sinks.base import Sink
 
 __all__ = ["VideoSink"]
 
 
-class VideoSink:
+class VideoSink(Sink):
     """Writes RGB images to a video file; the size is fixed by the first image.
 
     ``.mp4`` files use the MPEG-4 Part 2 codec (``mp4v``), which OpenCV's wheels can
@@ -55,13 +55,3 @@ class VideoSink:
             self._writer.release()
             self._writer = None
 
-    def __enter__(self) -> VideoSink:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
