@@ -247,3 +247,20 @@ def test_demo_sample_slip_is_found_at_its_onset() -> None:
     fired = slips(events)
     assert fired and 0 <= fired[0] - onset <= 2
     assert all(events[i].slip for i in range(onset + 1, onset + 15))
+
+
+def test_analyse_layer_on_a_known_shift() -> None:
+    from gripsight.slip.detector import analyse_layer, mask_box
+
+    from .conftest import make_texture, shifted
+
+    tex = make_texture(8, (400, 500))
+    a, b = shifted(tex, 0, 0, (240, 320)), shifted(tex, 1.0, -1.5, (240, 320))
+    mask = np.zeros((240, 320), bool)
+    mask[60:200, 80:260] = True
+    vote, direction, flow = analyse_layer(a, b, mask, box=mask_box(mask))
+    assert vote.voters > 0.9 * mask.sum()
+    assert vote.magnitude_px == pytest.approx(np.hypot(1.0, 1.5), abs=0.15)
+    assert direction is not None
+    assert direction.direction_deg == pytest.approx(np.degrees(np.arctan2(-1.5, 1.0)), abs=3)
+    assert flow.shape[:2] == mask_box(mask)[3:1:-1]

@@ -132,8 +132,18 @@ def analyse_layer(
     """
     x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
     m = mask[y : y + h, x : x + w]
-    prev = np.where(m, previous[y : y + h, x : x + w], 0).astype(np.uint8)
-    curr = np.where(m, current[y : y + h, x : x + w], 0).astype(np.uint8)
+    return _vote_on_flow(_masked(previous, m, (x, y, w, h)), _masked(current, m, (x, y, w, h)),
+                         m, params)
+
+
+def _masked(grey: NDArray[np.uint8], m: NDArray[np.bool_], box: Box) -> NDArray[np.uint8]:
+    x, y, w, h = box
+    return np.where(m, grey[y : y + h, x : x + w], np.uint8(0))
+
+
+def _vote_on_flow(
+    prev: NDArray[np.uint8], curr: NDArray[np.uint8], m: NDArray[np.bool_], params: SlipParams
+) -> tuple[Vote, Direction | None, NDArray[np.float32]]:
     flow = compute_flow(prev, curr, params=params.flow)
     flow[~m] = 0.0
     dx = flow[..., 0][m]
@@ -242,13 +252,16 @@ class SlipDetector:
             self._reset_filters()
             return self._invalid(frame, obj.reason or "no object pixels", obj)
         box = mask_box(obj.mask, params=params.flow)
+        x, y, w, h = box
+        m = obj.mask[y : y + h, x : x + w]
+        current = _masked(grey, m, box)  # once per frame, shared by every layer
         layers: list[LayerResult] = []
         flows: dict[int, NDArray[np.float32]] = {}
         for distance in params.layers:
             if distance > len(history):
                 continue
-            vote, direction, flow = analyse_layer(
-                history[-distance], grey, obj.mask, params=params, box=box
+            vote, direction, flow = _vote_on_flow(
+                _masked(history[-distance], m, box), current, m, params
             )
             flows[distance] = flow
             magnitude = vote.magnitude_px
