@@ -98,10 +98,8 @@ def test_slow_slip_is_caught_only_by_the_eight_frame_layer(scene: SceneFn) -> No
     fired = [e for e in events if e.slip]
     assert fired, "the slow slip was missed"
     assert {e.layer for e in fired} == {8}
-    assert run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4))) == [
-        e for e in run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4)))
-        if not e.slip
-    ]
+    # Without the 8-frame layer the same slip goes unseen.
+    assert slips(run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4)))) == []
 
 
 def test_filter_smooths_the_extra_layers(scene: SceneFn) -> None:
