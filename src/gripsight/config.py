@@ -53,6 +53,10 @@ class BackgroundParams:
     #: Count pixels with no depth reading as near. S0 §2.2 relies on the D435 reporting 0
     #: for everything nearer than its minimum range, so "no reading" means "near".
     no_reading_as_near: bool = True
+    #: A frame without any depth image (an RGB-only camera or video): ``whole-frame``
+    #: judges it without the depth mask (the finger mask, morphology and ellipse still
+    #: apply); ``invalid`` reports it as not valid with reason "no depth" (*gripsight*).
+    missing_depth: Literal["whole-frame", "invalid"] = "whole-frame"
 
     def __post_init__(self) -> None:
         _check(self.max_depth_m > 0, "slip.background.max_depth_m", "> 0", self.max_depth_m)

@@ -118,10 +118,26 @@ def test_moving_background_outside_the_mask_is_not_slip(scene: SceneFn) -> None:
     assert slips(events) == []
 
 
-def test_no_depth_is_reported_not_guessed(scene: SceneFn) -> None:
-    events = run(scene(3, depth=False))
+def test_no_depth_is_reported_when_asked(scene: SceneFn) -> None:
+    from gripsight.config import BackgroundParams
+
+    params = SlipParams(background=BackgroundParams(missing_depth="invalid"))
+    events = run(scene(3, depth=False), params)
     assert [e.reason for e in events] == ["first frame", "no depth", "no depth"]
     assert not any(e.valid for e in events)
+
+
+def test_without_depth_the_whole_frame_is_judged(scene: SceneFn) -> None:
+    # No depth mask: the whole view is judged. A still view gives no slip; a view that
+    # moves as a whole does.
+    still = run(scene(6, depth=False))
+    assert all(e.valid for e in still[1:]) and slips(still) == []
+
+    def everything(i: int) -> tuple[float, float]:
+        return (0.0, 2.0 * max(0, i - 3))
+
+    moving = run(scene(8, object_motion=everything, background_motion=everything, depth=False))
+    assert slips(moving) == [4, 5, 6, 7]
 
 
 def test_no_object_is_reported(scene: SceneFn) -> None:

@@ -53,7 +53,9 @@ def find_object(
     Parameters
     ----------
     frame : Frame
-        Needs depth; a frame without depth gives ``reason="no depth"``.
+        A frame without depth is judged on the whole image when
+        ``params.background.missing_depth == "whole-frame"`` (the default), else gives
+        ``reason="no depth"``.
     params : SlipParams
     fingers : FingerModel or None
         Built from ``params.fingers`` when None. The finger mask is skipped without
@@ -63,9 +65,12 @@ def find_object(
     -------
     ObjectMask
     """
-    if frame.depth is None:
+    if frame.depth is not None:
+        near = remove_background(frame.depth, params=params.background)
+    elif params.background.missing_depth == "whole-frame":
+        near = np.ones(frame.colour.shape[:2], dtype=bool)
+    else:
         return ObjectMask(None, None, (None, None), "no depth")
-    near = remove_background(frame.depth, params=params.background)
     model = fingers if fingers is not None else FingerModel.from_params(params.fingers)
     finger_x: tuple[float | None, float | None] = (None, None)
     if model.calibrated and frame.gripper is not None:

@@ -1,0 +1,184 @@
+"""Find a dataset's sequences and run them in this process, a process pool or on Dask.
+
+The results do not depend on how the work ran: each sequence is computed by the same
+function with the same parameters, and results are ordered by sequence name.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from gripsight.config import SlipParams
+from gripsight.errors import GripsightError, SourceError, UsageError
+from gripsight.evaluation.slip import SequenceRun, Skipped, run_sequence
+
+__all__ = ["find_sequences", "RunResults", "run_dataset", "default_workers"]
+
+SEQUENCE_FILE = "sequence.json"
+
+Progress = Callable[[int, int], None]
+
+
+def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
+    """Every folder below ``dataset`` that holds a ``sequence.json``, with its name.
+
+    The name is the folder's path relative to ``dataset`` (``"."`` when ``dataset`` is
+    itself a sequence), sorted.
+
+    Raises
+    ------
+    SourceError
+        ``dataset`` is not a folder, or holds no sequence.
+    """
+    root = Path(dataset)
+    if not root.exists():
+        raise SourceError(f"{root}: no such folder")
+    if not root.is_dir():
+        raise SourceError(f"{root}: expected a dataset folder, got a file")
+    found = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames.sort()
+        if SEQUENCE_FILE in filenames:
+            folder = Path(dirpath)
+            found.append((folder, folder.relative_to(root).as_posix()))
+    if not found:
+        raise SourceError(f"{root}: no sequence found (no {SEQUENCE_FILE} in any folder below)")
+    return sorted(found, key=lambda item: item[1])
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+@dataclass
+class RunResults:
+    """What a dataset run produced; ``interrupted`` when Ctrl-C stopped it early."""
+
+    runs: list[SequenceRun] = field(default_factory=list)
+    skipped: list[Skipped] = field(default_factory=list)
+    interrupted: bool = False
+    total: int = 0
+
+    def add(self, result: SequenceRun | Skipped) -> None:
+        """Keep one result."""
+        if isinstance(result, SequenceRun):
+            self.runs.append(result)
+        else:
+            self.skipped.append(result)
+
+    def sort(self) -> None:
+        """Order by sequence name."""
+        self.runs.sort(key=lambda r: r.sequence)
+        self.skipped.sort(key=lambda s: s.sequence)
+
+
+def run_dataset(
+    sequences: list[tuple[Path, str]],
+    params: SlipParams,
+    *,
+    workers: int | None = None,
+    dask_address: str | None = None,
+    progress: Progress | None = None,
+) -> RunResults:
+    """Run the slip detector over ``sequences``.
+
+    Parameters
+    ----------
+    sequences : list of (path, name)
+        From :func:`find_sequences`.
+    params : SlipParams
+    workers : int or None
+        Local processes; None for :func:`default_workers`; 1 runs in this process.
+    dask_address : str or None
+        ``tcp://HOST:PORT`` of a running Dask scheduler; its workers need gripsight
+        installed. Overrides ``workers``.
+    progress : callable or None
+        ``progress(done, total)`` after every sequence.
+
+    Returns
+    -------
+    RunResults
+        Ctrl-C stops the run: what finished is kept and ``interrupted`` is set.
+    """
+    results = RunResults(total=len(sequences))
+    done = 0
+
+    def keep(result: SequenceRun | Skipped) -> None:
+        nonlocal done
+        results.add(result)
+        done += 1
+        if progress is not None:
+            progress(done, len(sequences))
+
+    try:
+        if dask_address is not None:
+            for result in _on_dask(sequences, params, dask_address):
+                keep(result)
+        else:
+            n = default_workers() if workers is None else workers
+            if n < 1:
+                raise UsageError(f"--workers: expected 1 or more, got {n}")
+            if n == 1 or len(sequences) == 1:
+                for path, name in sequences:
+                    keep(run_sequence(path, name, params))
+            else:
+                for result in _in_processes(sequences, params, n):
+                    keep(result)
+    except KeyboardInterrupt:
+        results.interrupted = True
+    results.sort()
+    return results
+
+
+def _in_processes(
+    sequences: list[tuple[Path, str]], params: SlipParams, workers: int
+) -> Iterator[SequenceRun | Skipped]:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(sequences)))
+    futures: set[Future[SequenceRun | Skipped]] = {
+        pool.submit(run_sequence, path, name, params, single_thread=True)
+        for path, name in sequences
+    }
+    try:
+        while futures:
+            finished, futures = wait(futures, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _on_dask(
+    sequences: list[tuple[Path, str]], params: SlipParams, address: str
+) -> Iterator[SequenceRun | Skipped]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as err:
+        raise UsageError(
+            "--dask needs Dask's distributed scheduler: pip install 'gripsight[dask]'"
+        ) from err
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as err:
+        raise GripsightError(f"--dask {address}: cannot reach the scheduler: {err}") from err
+    try:
+        futures = [
+            client.submit(run_sequence, str(path), name, params, single_thread=True, pure=False)
+            for path, name in sequences
+        ]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.cancel(futures)
+    finally:
+        client.close()

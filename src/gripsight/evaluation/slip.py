@@ -1,0 +1,321 @@
+"""Sequence-level evaluation of the slip detector on a labelled dataset (S0 §2.4, §3).
+
+Each sequence is run once through the detector and reduced to its per-frame decision
+statistic (``SlipEvent.magnitude_px``, NaN for frames that cannot be judged). Because a
+frame fires exactly when that statistic exceeds ``threshold_px``, every threshold can then
+be scored, and the best one found, without recomputing flow.
+
+A sequence is predicted to slip when any valid frame from the grasp start on fires. The
+grasp start is the first frame at which the mean finger closure of ``gripper.csv``
+reaches 95 % of its rise over the sequence (the fingers have closed on the object);
+without gripper readings, or when the closure never changes, it is frame 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from gripsight.config import Config, SlipParams, config_to_dict
+from gripsight.errors import GripsightError
+from gripsight.evaluation.metrics import Confusion, Objective, objective_value
+from gripsight.slip.detector import SlipDetector
+
+__all__ = [
+    "SequenceRun",
+    "Skipped",
+    "grasp_start_frame",
+    "run_sequence",
+    "predict",
+    "confusions",
+    "candidate_thresholds",
+    "optimize_threshold",
+    "summarise",
+    "GRASP_CLOSED_FRACTION",
+]
+
+#: The grasp counts as closed once the mean closure has risen by this fraction of its
+#: total rise over the sequence (*gripsight*).
+GRASP_CLOSED_FRACTION = 0.95
+#: A closure that changes by less than this over the whole sequence never closed.
+_MIN_CLOSURE_RISE = 0.01
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A sequence that could not be evaluated, and why."""
+
+    sequence: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class SequenceRun:
+    """One sequence run through the detector, reduced to what evaluation needs.
+
+    Parameters
+    ----------
+    sequence : str
+        Name: the path relative to the dataset folder.
+    label_slip : bool or None
+        ``sequence.json`` ``label.slip``.
+    onset_frame : int or None
+        ``label.onset_frame``.
+    textured : bool or None
+        ``object.textured`` (False when the object is transparent), None when unknown.
+    fps : float
+    grasp_start_frame : int
+        First frame whose verdict counts (see the module docstring).
+    scores_px : tuple of float
+        Per-frame ``magnitude_px``; NaN where the frame was not valid.
+    seconds : float
+        Wall time spent on this sequence (reading included).
+    """
+
+    sequence: str
+    path: str
+    label_slip: bool | None
+    onset_frame: int | None
+    textured: bool | None
+    fps: float
+    grasp_start_frame: int
+    scores_px: tuple[float, ...]
+    seconds: float
+
+    @property
+    def frames(self) -> int:
+        """Number of frames read."""
+        return len(self.scores_px)
+
+    def counted_scores(self) -> np.ndarray:
+        """Scores from the grasp start on (NaN where not valid)."""
+        return np.asarray(self.scores_px[self.grasp_start_frame :], dtype=np.float64)
+
+    @property
+    def max_magnitude_px(self) -> float | None:
+        """Largest valid score from the grasp start on; None when no frame was valid."""
+        scores = self.counted_scores()
+        finite = scores[np.isfinite(scores)]
+        return float(finite.max()) if finite.size else None
+
+
+def grasp_start_frame(closures: Sequence[float | None]) -> int:
+    """First frame at which the fingers have closed on the object.
+
+    Parameters
+    ----------
+    closures : sequence of float or None
+        Mean finger closure per frame in [0, 1], None where unknown.
+
+    Returns
+    -------
+    int
+        The first frame whose closure reaches ``GRASP_CLOSED_FRACTION`` of the rise from
+        the sequence's lowest to its highest closure; 0 without readings or rise.
+
+    Examples
+    --------
+    >>> grasp_start_frame([0.2, 0.4, 0.7, 0.8, 0.8])
+    3
+    >>> grasp_start_frame([None, None])
+    0
+    """
+    known = [(i, c) for i, c in enumerate(closures) if c is not None]
+    if not known:
+        return 0
+    values = [c for _, c in known]
+    low, high = min(values), max(values)
+    if high - low < _MIN_CLOSURE_RISE:
+        return 0
+    level = low + GRASP_CLOSED_FRACTION * (high - low)
+    return next(i for i, c in known if c >= level)
+
+
+def run_sequence(
+    path: str | Path, name: str, params: SlipParams, *, single_thread: bool = False
+) -> SequenceRun | Skipped:
+    """Run the detector over one sequence folder and keep its per-frame statistics.
+
+    A top-level function of picklable arguments, so it runs the same in this process, a
+    process pool or a Dask worker. Unreadable data is returned as :class:`Skipped`.
+    """
+    from gripsight.sources.sequence import SequenceSource
+
+    if single_thread:
+        cv2.setNumThreads(1)
+    start = time.perf_counter()
+    try:
+        source = SequenceSource(path)
+        info = source.info
+        detector = SlipDetector(params, camera=info.camera)
+        scores: list[float] = []
+        closures: list[float | None] = []
+        for frame in source:
+            event = detector.update(frame)
+            scores.append(
+                event.magnitude_px if event.valid and event.magnitude_px is not None
+                else math.nan
+            )
+            g = frame.gripper
+            closures.append(None if g is None else (g.left_closure + g.right_closure) / 2)
+    except (GripsightError, cv2.error, OSError) as err:
+        return Skipped(name, str(err))
+    if info.label.slip is None:
+        return Skipped(name, "sequence.json has no label.slip")
+    if not scores:
+        return Skipped(name, "no frames")
+    textured = info.object.textured
+    if info.object.transparent:
+        textured = False
+    return SequenceRun(
+        sequence=name,
+        path=str(path),
+        label_slip=info.label.slip,
+        onset_frame=info.label.onset_frame,
+        textured=textured,
+        fps=info.fps,
+        grasp_start_frame=grasp_start_frame(closures),
+        scores_px=tuple(scores),
+        seconds=time.perf_counter() - start,
+    )
+
+
+def predict(run: SequenceRun, threshold_px: float) -> tuple[bool, int | None]:
+    """``(predicted slip, first slip frame)`` of ``run`` at ``threshold_px``."""
+    scores = run.counted_scores()
+    with np.errstate(invalid="ignore"):
+        fired = np.flatnonzero(scores > threshold_px)
+    if fired.size == 0:
+        return False, None
+    return True, int(fired[0]) + run.grasp_start_frame
+
+
+def confusions(runs: Iterable[SequenceRun], threshold_px: float) -> dict[str, Confusion]:
+    """Confusion matrices ``{"overall", "textured", "untextured"}`` at ``threshold_px``."""
+    groups: dict[str, list[tuple[bool, bool]]] = {"overall": [], "textured": [], "untextured": []}
+    for run in runs:
+        assert run.label_slip is not None
+        pair = (run.label_slip, predict(run, threshold_px)[0])
+        groups["overall"].append(pair)
+        if run.textured is True:
+            groups["textured"].append(pair)
+        elif run.textured is False:
+            groups["untextured"].append(pair)
+    return {k: Confusion.from_pairs(v) for k, v in groups.items()}
+
+
+def candidate_thresholds(runs: Sequence[SequenceRun]) -> list[float]:
+    """Every threshold that gives a different set of predictions, as midpoints.
+
+    A sequence fires when its largest counted score exceeds the threshold, so the
+    predictions change only at those maxima: one candidate below the smallest, one between
+    each pair of neighbours, one above the largest.
+    """
+    maxima = sorted({m for r in runs if (m := r.max_magnitude_px) is not None})
+    if not maxima:
+        return [0.0]
+    out = [maxima[0] / 2.0]
+    out += [(a + b) / 2.0 for a, b in zip(maxima, maxima[1:], strict=False)]
+    out.append(maxima[-1] * 1.01 + 1e-6)
+    return out
+
+
+def optimize_threshold(
+    runs: Sequence[SequenceRun], objective: Objective
+) -> tuple[float, float]:
+    """The threshold that maximises ``objective`` over all sequences, and its value.
+
+    Ties go to the lowest threshold (the one that misses fewer slips).
+
+    References
+    ----------
+    S0 §3, Tables 1 (accuracy) and 2 (recall weighted 2:1 over accuracy).
+    """
+    best_value, best_threshold = -1.0, 0.0
+    for threshold in candidate_thresholds(runs):
+        value = objective_value(confusions(runs, threshold)["overall"], objective)
+        if value > best_value + 1e-12:
+            best_value, best_threshold = value, threshold
+    return best_threshold, best_value
+
+
+def _stats(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"median": None, "p90": None}
+    arr = np.asarray(values, dtype=np.float64)
+    return {"median": float(np.median(arr)), "p90": float(np.percentile(arr, 90))}
+
+
+def summarise(
+    runs: Sequence[SequenceRun],
+    skipped: Sequence[Skipped],
+    config: Config,
+    *,
+    seconds: float,
+    threshold_px: float | None = None,
+) -> dict[str, Any]:
+    """The evaluation as a JSON-ready dict with stable names.
+
+    Keys: ``task, sequences, skipped, threshold_px, overall, textured, untextured,
+    delay_frames, delay_s, false_alarms_before_onset, per_sequence, config, seconds,
+    frames``. ``threshold_px`` defaults to ``config.slip.threshold_px``.
+    """
+    threshold = config.slip.threshold_px if threshold_px is None else threshold_px
+    if threshold != config.slip.threshold_px:
+        config = dataclasses.replace(
+            config, slip=dataclasses.replace(config.slip, threshold_px=threshold)
+        )
+    runs = sorted(runs, key=lambda r: r.sequence)
+    groups = confusions(runs, threshold)
+    delays_frames: list[float] = []
+    delays_s: list[float] = []
+    early_sequences = early_frames = 0
+    per_sequence = []
+    for run in runs:
+        predicted, first = predict(run, threshold)
+        per_sequence.append(
+            {
+                "sequence": run.sequence,
+                "label": run.label_slip,
+                "predicted": predicted,
+                "first_slip_frame": first,
+                "max_magnitude_px": run.max_magnitude_px,
+            }
+        )
+        if run.label_slip and run.onset_frame is not None:
+            scores = np.asarray(run.scores_px, dtype=np.float64)
+            start = max(run.grasp_start_frame, 0)
+            with np.errstate(invalid="ignore"):
+                fired = scores > threshold
+            before = fired[start : run.onset_frame]
+            if before.any():
+                early_sequences += 1
+                early_frames += int(before.sum())
+            after = np.flatnonzero(fired[run.onset_frame :])
+            if after.size:
+                delays_frames.append(float(after[0]))
+                delays_s.append(float(after[0]) / run.fps)
+    return {
+        "task": "slip",
+        "sequences": len(runs),
+        "skipped": [{"sequence": s.sequence, "reason": s.reason} for s in skipped],
+        "threshold_px": threshold,
+        "overall": groups["overall"].to_dict(),
+        "textured": groups["textured"].to_dict(),
+        "untextured": groups["untextured"].to_dict(),
+        "delay_frames": _stats(delays_frames),
+        "delay_s": _stats(delays_s),
+        "false_alarms_before_onset": {"sequences": early_sequences, "frames": early_frames},
+        "per_sequence": per_sequence,
+        "config": config_to_dict(config),
+        "seconds": seconds,
+        "frames": sum(r.frames for r in runs),
+    }
