@@ -4,36 +4,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
-import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
 from gripsight import __version__
-from gripsight.config import Config, config_to_toml, load_config
+from gripsight.cli.common import add_config_options, debug_parent, load_args_config, progress_bar
+from gripsight.cli.evaluate import add_evaluate_parser
+from gripsight.config import Config, config_to_toml
 from gripsight.errors import GripsightError
 from gripsight.runner import SlipSummary, run_slip
 from gripsight.sources.base import Source
 
 __all__ = ["main", "build_parser"]
-
-_CONFIG_HELP = (
-    "TOML configuration file; see `gripsight config show` for every key and its default"
-)
-_SET_HELP = (
-    "override one configuration value, e.g. --set slip.threshold_px=1.5 "
-    "(repeatable; the value is read as TOML)"
-)
-
-
-def _add_config_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE", type=Path, help=_CONFIG_HELP)
-    parser.add_argument(
-        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
-        help=_SET_HELP,
-    )
-
 
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -71,12 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--debug", action="store_true", help="show the full traceback when something fails"
     )
-    # --debug also after the command name; SUPPRESS keeps a global --debug from being reset.
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument(
-        "--debug", action="store_true", default=argparse.SUPPRESS,
-        help="show the full traceback when something fails",
-    )
+    common = debug_parent()
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     slip = commands.add_parser(
@@ -94,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
         "source", metavar="SOURCE", type=Path, help="sequence folder, video or image folder"
     )
     _add_output_options(slip)
-    _add_config_options(slip)
+    add_config_options(slip)
     slip.set_defaults(handler=_cmd_slip)
 
     demo = commands.add_parser(
@@ -112,8 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--save", metavar="DIR", type=Path,
         help="also write the sample as a sequence folder that `gripsight slip DIR` reads",
     )
-    _add_config_options(demo)
+    add_config_options(demo)
     demo.set_defaults(handler=_cmd_demo)
+
+    add_evaluate_parser(commands, common)
 
     config = commands.add_parser(
         "config", help="show the effective configuration",
@@ -129,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
             "reads back. Without options: every key with its default."
         ),
     )
-    _add_config_options(show)
+    add_config_options(show)
     show.set_defaults(handler=_cmd_config_show)
     config.set_defaults(handler=lambda args: _missing(config))
     return parser
@@ -138,29 +120,6 @@ def build_parser() -> argparse.ArgumentParser:
 def _missing(parser: argparse.ArgumentParser) -> int:
     parser.print_help(sys.stderr)
     return 2
-
-
-def _load(args: argparse.Namespace) -> Config:
-    return load_config(args.config, args.overrides)
-
-
-def _progress(enabled: bool) -> object:
-    if not enabled or not sys.stderr.isatty():
-        return None
-    last = [0.0]
-
-    def report(done: int, total: int | None) -> None:
-        now = time.monotonic()
-        if now - last[0] < 0.25 and done != total:
-            return
-        last[0] = now
-        of = f"/{total}" if total else ""
-        sys.stderr.write(f"\rframe {done}{of}")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    return report
 
 
 def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
@@ -187,21 +146,21 @@ def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
 
 
 def _run(source: Source, config: Config, args: argparse.Namespace) -> SlipSummary:
-    progress = _progress(not args.quiet)
-    return run_slip(
-        source,
-        config.slip,
-        events_path=args.events,
-        csv_path=args.csv,
-        video_path=args.video,
-        progress=progress,  # type: ignore[arg-type]
-    )
+    with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
+        return run_slip(
+            source,
+            config.slip,
+            events_path=args.events,
+            csv_path=args.csv,
+            video_path=args.video,
+            progress=update,
+        )
 
 
 def _cmd_slip(args: argparse.Namespace) -> int:
     from gripsight.sources import open_source
 
-    config = _load(args)
+    config = load_args_config(args)
     source = open_source(args.source)
     summary = _run(source, config, args)
     print(f"source            {args.source}")
@@ -212,7 +171,7 @@ def _cmd_slip(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
 
-    config = _load(args)
+    config = load_args_config(args)
     scene = demo_scene()
     fingers = config.slip.fingers
     if not fingers.left_closure_to_x_px and not fingers.right_closure_to_x_px:
@@ -251,7 +210,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_config_show(args: argparse.Namespace) -> int:
-    sys.stdout.write(config_to_toml(_load(args)))
+    sys.stdout.write(config_to_toml(load_args_config(args)))
     return 0
 
 
@@ -272,6 +231,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gripsight: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of our output went away (`gripsight ... | head`): not an error.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

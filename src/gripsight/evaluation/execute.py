@@ -6,7 +6,9 @@ function with the same parameters, and results are ordered by sequence name.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -141,7 +143,13 @@ def run_dataset(
 def _in_processes(
     sequences: list[tuple[Path, str]], params: SlipParams, workers: int
 ) -> Iterator[SequenceRun | Skipped]:
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(sequences)))
+    # "spawn": a forked child inherits OpenCV's thread pool in an unknown state and can
+    # deadlock in its first parallel call.
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(sequences)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_ignore_interrupts,
+    )
     futures: set[Future[SequenceRun | Skipped]] = {
         pool.submit(run_sequence, path, name, params, single_thread=True)
         for path, name in sequences
@@ -155,6 +163,11 @@ def _in_processes(
         for future in futures:
             future.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ignore_interrupts() -> None:
+    # Ctrl-C goes to the whole process group: let the parent alone decide to stop.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _on_dask(

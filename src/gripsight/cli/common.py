@@ -1,0 +1,67 @@
+"""Options and helpers shared by the sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from gripsight.config import Config, load_config
+
+__all__ = ["add_config_options", "load_args_config", "progress_bar", "debug_parent"]
+
+_CONFIG_HELP = (
+    "TOML configuration file; see `gripsight config show` for every key and its default"
+)
+_SET_HELP = (
+    "override one configuration value, e.g. --set slip.threshold_px=1.5 "
+    "(repeatable; the value is read as TOML)"
+)
+
+
+def debug_parent() -> argparse.ArgumentParser:
+    """A parent parser giving a sub-command ``--debug`` (also accepted before it)."""
+    common = argparse.ArgumentParser(add_help=False)
+    # SUPPRESS keeps a --debug given before the command from being reset.
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS,
+        help="show the full traceback when something fails",
+    )
+    return common
+
+
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    """``--config FILE`` and repeatable ``--set KEY=VALUE``."""
+    parser.add_argument("--config", metavar="FILE", type=Path, help=_CONFIG_HELP)
+    parser.add_argument(
+        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+        help=_SET_HELP,
+    )
+
+
+def load_args_config(args: argparse.Namespace) -> Config:
+    """The configuration that ``--config`` and ``--set`` give."""
+    return load_config(args.config, args.overrides)
+
+
+@contextmanager
+def progress_bar(
+    total: int | None, unit: str, *, enabled: bool = True
+) -> Iterator[Callable[[int, int | None], None]]:
+    """A progress bar on stderr (only on a terminal); yields ``update(done, total)``."""
+    if not enabled or not sys.stderr.isatty():
+        yield lambda done, total: None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit=unit, file=sys.stderr, leave=False, dynamic_ncols=True)
+
+    def update(done: int, _total: int | None) -> None:
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()

@@ -1,0 +1,180 @@
+"""``gripsight evaluate``: the slip detector against a labelled dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from gripsight.cli.common import add_config_options, load_args_config, progress_bar
+from gripsight.errors import SourceError
+from gripsight.evaluation.execute import find_sequences, run_dataset
+from gripsight.evaluation.metrics import OBJECTIVES
+from gripsight.evaluation.slip import optimize_threshold, summarise
+
+__all__ = ["add_evaluate_parser", "format_table"]
+
+_DESCRIPTION = """\
+Run the slip detector over every sequence of DATASET (every folder below it holding a
+sequence.json) and compare with label.slip. A sequence is predicted to slip when any
+frame from the grasp start on fires; the grasp start is the first frame at which the mean
+finger closure of gripper.csv reaches 95 % of its rise (frame 0 without gripper.csv).
+Prints accuracy, precision, recall and F1 for all, textured and untextured objects, the
+confusion matrix, and where labels give onset_frame the detection delay and the false
+alarms before the onset. Sequences that cannot be read are listed as skipped; the exit
+status is 1 only when nothing could be evaluated.
+"""
+
+
+def add_evaluate_parser(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
+    common: argparse.ArgumentParser,
+) -> None:
+    """Declare ``gripsight evaluate`` on the main parser's sub-commands."""
+    parser = commands.add_parser(
+        "evaluate",
+        parents=[common],
+        help="score the slip detector on a labelled dataset",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder")
+    parser.add_argument(
+        "--task", choices=["slip"], default="slip", help="what to evaluate (default: slip)"
+    )
+    parser.add_argument("--json", metavar="OUT.json", type=Path, help="write the results as JSON")
+    parser.add_argument(
+        "--report", metavar="DIR", type=Path,
+        help="write an HTML report (tables, plots, worst misses) into DIR",
+    )
+    parser.add_argument(
+        "--optimize", choices=list(OBJECTIVES),
+        help="also find the threshold that maximises accuracy, or recall weighted 2:1 over "
+        "accuracy (recall2, S0 Table 2), and print the table at it (no flow is recomputed)",
+    )
+    parser.add_argument(
+        "--workers", metavar="N", type=int,
+        help="local processes (default: the number of cores; 1 = this process)",
+    )
+    parser.add_argument(
+        "--dask", metavar="tcp://HOST:PORT",
+        help="run the sequences on a running Dask scheduler instead of local processes",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_options(parser)
+    parser.set_defaults(handler=run_evaluate)
+
+
+def _pct(value: float) -> str:
+    return f"{100 * value:.2f}%"
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """The All / Textured / Untextured table and the confusion matrix as text."""
+    groups = [("All", summary["overall"]), ("Textured", summary["textured"]),
+              ("Untextured", summary["untextured"])]
+    lines = [f"threshold_px   {summary['threshold_px']:.4g}",
+             f"{'':<14}" + "".join(f"{name:>12}" for name, _ in groups)]
+    for key in ("accuracy", "precision", "recall", "f1"):
+        lines.append(f"{key:<14}" + "".join(
+            f"{_pct(g[key]) if g['tp'] + g['fp'] + g['tn'] + g['fn'] else '-':>12}"
+            for _, g in groups
+        ))
+    lines.append(
+        f"{'sequences':<14}" + "".join(f"{g['tp'] + g['fp'] + g['tn'] + g['fn']:>12}"
+                                      for _, g in groups)
+    )
+    for key in ("tp", "fp", "tn", "fn"):
+        lines.append(f"{key:<14}" + "".join(f"{g[key]:>12}" for _, g in groups))
+    o = summary["overall"]
+    lines += [
+        "",
+        "confusion matrix (all)   predicted slip   predicted no slip",
+        f"  labelled slip          {o['tp']:>14}   {o['fn']:>17}",
+        f"  labelled no slip       {o['fp']:>14}   {o['tn']:>17}",
+    ]
+    d, ds = summary["delay_frames"], summary["delay_s"]
+    if d["median"] is not None:
+        lines.append(
+            f"detection delay          median {d['median']:.1f} frames ({ds['median']:.3f} s), "
+            f"p90 {d['p90']:.1f} frames ({ds['p90']:.3f} s)"
+        )
+    fa = summary["false_alarms_before_onset"]
+    lines.append(
+        f"false alarms before onset  {fa['sequences']} sequences, {fa['frames']} frames"
+    )
+    return "\n".join(lines)
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """Handler of ``gripsight evaluate``."""
+    config = load_args_config(args)
+    sequences = find_sequences(args.dataset)
+    start = time.perf_counter()
+    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
+        results = run_dataset(
+            sequences, config.slip, workers=args.workers, dask_address=args.dask,
+            progress=update,
+        )
+    seconds = time.perf_counter() - start
+    if not results.runs:
+        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
+        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    summary = summarise(results.runs, results.skipped, config, seconds=seconds)
+    print(
+        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
+        f"{len(results.skipped)} skipped, {summary['frames']} frames, {seconds:.1f} s"
+    )
+    if results.interrupted:
+        print(f"interrupted    {summary['sequences'] + len(results.skipped)} of "
+              f"{results.total} sequences finished; the numbers cover those only")
+    for s in results.skipped:
+        print(f"skipped        {s.sequence}: {s.reason}")
+    print(format_table(summary))
+    optimized: dict[str, float] = {}
+    if args.optimize is not None:
+        threshold, value = optimize_threshold(results.runs, args.optimize)
+        optimized[args.optimize] = threshold
+        at = summarise(results.runs, results.skipped, config, seconds=seconds,
+                       threshold_px=threshold)
+        summary["optimized"] = {
+            "objective": args.optimize,
+            "threshold_px": threshold,
+            "value": value,
+            **{k: at[k] for k in ("overall", "textured", "untextured", "delay_frames",
+                                  "delay_s", "false_alarms_before_onset", "per_sequence")},
+        }
+        print()
+        print(f"optimized for {args.optimize}: threshold_px = {threshold:.4g} "
+              f"(objective {value:.4f}); use --set slip.threshold_px={threshold:.4g}")
+        print(format_table(at))
+    if args.json is not None:
+        _write_json(args.json, summary)
+        print(f"json written   {args.json}")
+    if args.report is not None:
+        from gripsight.evaluation.report import write_report
+
+        index = write_report(args.report, summary, results.runs, optimized=optimized or None)
+        print(f"report written {index}")
+    return 130 if results.interrupted else 0
+
+
+def _write_json(path: Path, summary: dict[str, Any]) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(_finite(summary), indent=2) + "\n", encoding="utf-8")
+    except OSError as err:
+        raise SourceError(f"{path}: cannot write: {err.strerror}") from err
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and value != value:  # NaN
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+

@@ -1,0 +1,174 @@
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gripsight.config import Config, SlipParams
+from gripsight.errors import SourceError
+from gripsight.evaluation.execute import find_sequences, run_dataset
+from gripsight.evaluation.metrics import Confusion, objective_value
+from gripsight.evaluation.slip import (
+    SequenceRun,
+    Skipped,
+    candidate_thresholds,
+    confusions,
+    grasp_start_frame,
+    optimize_threshold,
+    predict,
+    summarise,
+)
+
+from .conftest import CASES
+
+GELSIGHT = Path(__file__).resolve().parents[3] / "shared" / "data" / "tactile" / "gelsight"
+
+
+def fake_run(name: str, label: bool, scores: list[float], *, textured: bool | None = True,
+             start: int = 0, onset: int | None = None) -> SequenceRun:
+    return SequenceRun(name, name, label, onset, textured, 30.0, start, tuple(scores), 0.0)
+
+
+def test_grasp_start_from_closure() -> None:
+    assert grasp_start_frame([0.2, 0.3, 0.6, 0.79, 0.8, 0.8]) == 3  # 0.2 + 0.95 * 0.6 = 0.77
+    assert grasp_start_frame([0.5] * 4) == 0
+    assert grasp_start_frame([None, 0.1, 0.9]) == 2
+    assert grasp_start_frame([]) == 0
+
+
+def test_frames_before_the_grasp_do_not_count() -> None:
+    run = fake_run("a", False, [5.0, 5.0, 0.1, 0.2, math.nan], start=2)
+    assert predict(run, 1.0) == (False, None)
+    assert predict(run, 0.15) == (True, 3)
+    assert run.max_magnitude_px == pytest.approx(0.2)
+
+
+def test_threshold_search_matches_brute_force() -> None:
+    rng = np.random.default_rng(21)
+    runs = []
+    for i in range(60):
+        label = bool(rng.random() < 0.45)
+        scores = rng.gamma(2.0, 0.8 if label else 0.5, size=30)
+        scores[rng.random(30) < 0.1] = math.nan
+        runs.append(fake_run(f"s{i:02d}", label, list(scores), textured=bool(i % 3)))
+    grid = np.linspace(0.0, 12.0, 24001)
+    for objective in ("accuracy", "recall2"):
+        threshold, value = optimize_threshold(runs, objective)  # type: ignore[arg-type]
+        brute = max(objective_value(confusions(runs, t)["overall"], objective)  # type: ignore[arg-type]
+                    for t in grid)
+        assert value == pytest.approx(brute)
+        assert objective_value(confusions(runs, threshold)["overall"], objective) == value  # type: ignore[arg-type]
+
+
+def test_candidates_separate_every_maximum() -> None:
+    runs = [fake_run("a", True, [1.0]), fake_run("b", False, [2.0]), fake_run("c", True, [2.0])]
+    assert candidate_thresholds(runs) == pytest.approx([0.5, 1.5, 2.0 * 1.01 + 1e-6])
+
+
+def test_summary_has_the_stable_names() -> None:
+    runs = [
+        fake_run("x/slip", True, [0.1, 0.2, 3.0, 3.0], onset=2),
+        fake_run("x/early", True, [0.1, 2.0, 0.1, 0.1, 2.5], onset=3),
+        fake_run("y/still", False, [0.1, 0.1, 0.1], textured=False),
+        fake_run("y/alarm", False, [0.1, 1.5], textured=None),
+    ]
+    summary = summarise(runs, [Skipped("z", "broken")], Config(), seconds=2.5)
+    assert list(summary) == [
+        "task", "sequences", "skipped", "threshold_px", "overall", "textured", "untextured",
+        "delay_frames", "delay_s", "false_alarms_before_onset", "per_sequence", "config",
+        "seconds", "frames",
+    ]
+    assert summary["task"] == "slip" and summary["sequences"] == 4
+    assert summary["skipped"] == [{"sequence": "z", "reason": "broken"}]
+    assert summary["overall"] == Confusion(tp=2, fp=1, tn=1, fn=0).to_dict()
+    assert summary["textured"]["tp"] == 2 and summary["untextured"]["tn"] == 1
+    # delays: x/slip fires at its onset (0 frames), x/early at onset + 1.
+    assert summary["delay_frames"] == {"median": 0.5, "p90": pytest.approx(0.9)}
+    assert summary["delay_s"]["median"] == pytest.approx(0.5 / 30)
+    assert summary["false_alarms_before_onset"] == {"sequences": 1, "frames": 1}
+    row = summary["per_sequence"][0]
+    assert set(row) == {"sequence", "label", "predicted", "first_slip_frame", "max_magnitude_px"}
+    assert summary["frames"] == 4 + 5 + 3 + 2
+    assert summary["config"]["slip"]["threshold_px"] == 1.0
+    json.dumps(summary)
+
+
+def test_dataset_runs_the_same_in_one_or_two_processes(dataset: Path) -> None:
+    sequences = find_sequences(dataset)
+    assert [name for _, name in sequences] == sorted(CASES)
+    one = run_dataset(sequences, SlipParams(), workers=1)
+    two = run_dataset(sequences, SlipParams(), workers=2)
+    assert [r.sequence for r in one.runs] == sorted(CASES)
+    for a, b in zip(one.runs, two.runs, strict=True):
+        assert np.array_equal(a.scores_px, b.scores_px, equal_nan=True), a.sequence
+    by_name = {r.sequence: r for r in one.runs}
+    # The textured slip is found; the textured still box is not.
+    assert predict(by_name["textured/slip"], 1.0)[0]
+    assert not predict(by_name["textured/still"], 1.0)[0]
+    assert by_name["textured/slip"].grasp_start_frame == 4
+
+
+def test_no_sequence_is_an_error(tmp_path: Path) -> None:
+    with pytest.raises(SourceError, match="no sequence found"):
+        find_sequences(tmp_path)
+    with pytest.raises(SourceError, match="no such folder"):
+        find_sequences(tmp_path / "missing")
+
+
+def gripsight(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gripsight", *map(str, args)],
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_cli_json_and_a_corrupt_sequence_is_skipped(dataset: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "data"
+    shutil.copytree(dataset, copy)
+    broken = copy / "plain" / "still" / "rgb" / "000005.png"
+    broken.write_bytes(b"\x89PNG garbage")
+    out = tmp_path / "e.json"
+    result = gripsight("evaluate", copy, "--workers", "2", "--json", out, "--optimize", "recall2")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(out.read_text())
+    assert summary["sequences"] == len(CASES) - 1
+    assert summary["skipped"][0]["sequence"] == "plain/still"
+    assert "000005.png" in summary["skipped"][0]["reason"]
+    assert "skipped        plain/still" in result.stdout
+    assert summary["optimized"]["objective"] == "recall2"
+    assert summary["optimized"]["overall"]["recall"] >= summary["overall"]["recall"]
+    assert f"threshold_px = {summary['optimized']['threshold_px']:.4g}" in result.stdout
+
+
+def test_cli_exits_1_when_nothing_can_be_evaluated(tmp_path: Path) -> None:
+    seq = tmp_path / "d" / "a"
+    seq.mkdir(parents=True)
+    (seq / "sequence.json").write_text("{not json")
+    result = gripsight("evaluate", tmp_path / "d")
+    assert result.returncode == 1
+    assert "nothing could be evaluated" in result.stderr
+    assert "sequence.json" in result.stderr
+
+
+@pytest.mark.skipif(not GELSIGHT.exists(), reason="shared/data not beside the checkout")
+def test_real_tactile_videos_without_depth_are_evaluated(tmp_path: Path) -> None:
+    # Two real GelSight clips (colour video only, no depth): evaluated on the whole image.
+    picked = ["bag_straws/exp_num_2_camera_0", "glass_box/exp_num_1_camera_0"]
+    for name in picked:
+        shutil.copytree(GELSIGHT / name, tmp_path / "g" / name)
+    out = tmp_path / "g.json"
+    result = gripsight("evaluate", tmp_path / "g", "--workers", "2", "--json", out,
+                       "--set", "slip.layers=[1]")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(out.read_text())
+    assert summary["skipped"] == []
+    assert [p["sequence"] for p in summary["per_sequence"]] == picked
+    labels = {n: json.loads((GELSIGHT / n / "sequence.json").read_text())["label"]["slip"]
+              for n in picked}
+    assert [p["label"] for p in summary["per_sequence"]] == [labels[n] for n in picked]
+    assert all(p["max_magnitude_px"] is not None for p in summary["per_sequence"])
+    assert summary["frames"] > 400

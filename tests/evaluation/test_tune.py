@@ -1,0 +1,248 @@
+"""Tuning: trials re-evaluate to their stored values, the TOML snippet reproduces the best
+configuration, and two processes share one PostgreSQL study."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+
+from gripsight.config import Config, load_config
+from gripsight.errors import UsageError
+from gripsight.evaluation.tune import (
+    SearchSpace,
+    base_params,
+    best_config_toml,
+    config_from_params,
+    default_study_name,
+    evaluate_config,
+    storage_url,
+    tune,
+)
+from gripsight.sinks.sequence import SequenceWriter
+from gripsight.sources.synthetic import (
+    GraspScene,
+    Squeeze,
+    SyntheticGraspSource,
+    finger_calibration,
+)
+
+optuna = pytest.importorskip("optuna")
+
+POSTGRES_ENV = "GRIPSIGHT_TEST_POSTGRES_URL"
+
+_SCENE = dict(width=160, height=120, frames=30, grasp_close_frame=5, lift_start_frame=8)
+_SEQUENCES = {
+    "slip-fast": dict(seed=1, slip_onset_frame=16, slip_speed_px_per_frame=1.5, slip_frames=10),
+    "slip-slow": dict(seed=2, slip_onset_frame=14, slip_speed_px_per_frame=0.25, slip_frames=16),
+    "held-squeeze": dict(seed=3, squeeze=Squeeze(start_frame=12, frames=6, stretch=1.10)),
+    "held-drift": dict(seed=4, background_motion=(1.0, 0.5)),
+}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Four labelled 160x120 sequences, two that slip and two that are held."""
+    root = tmp_path_factory.mktemp("grasps")
+    for name, extra in _SEQUENCES.items():
+        source = SyntheticGraspSource(GraspScene(**_SCENE, **extra))  # type: ignore[arg-type]
+        info = source.info
+        with SequenceWriter(
+            root / name, fps=info.fps, intrinsics=info.intrinsics, camera=info.camera,
+            label=info.label, object=info.object,
+        ) as writer:
+            for frame in source:
+                writer.write(frame)
+    return root
+
+
+@pytest.fixture(scope="module")
+def base() -> Config:
+    """Defaults plus the synthetic gripper's finger calibration."""
+    left, right = finger_calibration(GraspScene(**_SCENE))  # type: ignore[arg-type]
+    config = Config()
+    fingers = dataclasses.replace(
+        config.slip.fingers, left_closure_to_x_px=left, right_closure_to_x_px=right
+    )
+    return dataclasses.replace(config, slip=dataclasses.replace(config.slip, fingers=fingers))
+
+
+def _finger_overrides(config: Config) -> list[str]:
+    f = config.slip.fingers
+    return [
+        f"slip.fingers.left_closure_to_x_px={[list(p) for p in f.left_closure_to_x_px]}",
+        f"slip.fingers.right_closure_to_x_px={[list(p) for p in f.right_closure_to_x_px]}",
+    ]
+
+
+def test_trial_values_reproduce_and_snippet_loads(
+    dataset: Path, base: Config, tmp_path: Path
+) -> None:
+    storage = f"sqlite:///{tmp_path / 'tune.db'}"
+    result = tune(
+        dataset, trials=4, objective="accuracy", base=base, storage=storage,
+        study_name="s", seed=3, workers=1,
+    )
+    assert result.trials_done == 4 and result.trials_in_study == 4
+    assert not result.interrupted
+    assert result.best_config is not None and result.best_value is not None
+
+    study = optuna.load_study(study_name="s", storage=storage)
+    trials = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(trials) == 4
+    # The first trial is the base configuration, so the best is never below it.
+    baseline = evaluate_config(dataset, base, "accuracy")
+    assert trials[0].user_attrs["baseline"] is True
+    assert trials[0].params == base_params(base, SearchSpace())
+    assert trials[0].value == baseline.value
+    assert result.best_value == max(t.value for t in trials) >= baseline.value
+
+    # The best trial's stored value, threshold and counts are what its parameters give.
+    best = next(t for t in trials if t.number == result.best_trial_number)
+    again = evaluate_config(dataset, config_from_params(base, best.params), "accuracy")
+    assert again.value == best.value == result.best_value
+    assert again.threshold_px == best.user_attrs["threshold_px"]
+    assert result.best_confusion == again.confusion
+    assert result.best_config.slip.threshold_px == again.threshold_px
+
+    # The snippet, loaded with the base's other values, is the best configuration.
+    snippet = best_config_toml(result)
+    path = tmp_path / "tuned.toml"
+    path.write_text(snippet, encoding="utf-8")
+    assert load_config(path, _finger_overrides(base)) == result.best_config
+    # Only searched keys and the threshold are written.
+    written = load_config(path)
+    assert written.slip.fingers == Config().slip.fingers
+    assert "max_depth_m" not in snippet and "threshold_px" in snippet
+
+
+def test_continue_study_and_refuse_other_objective(
+    dataset: Path, base: Config, tmp_path: Path
+) -> None:
+    storage = f"sqlite:///{tmp_path / 'tune.db'}"
+    first = tune(dataset, trials=1, base=base, storage=storage, study_name="s", workers=1)
+    second = tune(dataset, trials=1, base=base, storage=storage, study_name="s", workers=1)
+    assert (first.trials_in_study, second.trials_in_study) == (1, 2)
+    with pytest.raises(UsageError, match="objective 'accuracy'"):
+        tune(dataset, trials=1, objective="recall2", base=base, storage=storage,
+             study_name="s", workers=1)
+    with pytest.raises(UsageError, match="base configuration"):
+        tune(dataset, trials=1, storage=storage, study_name="s", workers=1)
+
+
+def test_cli_prints_best_and_toml(
+    dataset: Path, base: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from gripsight.cli.tune import add_tune_parser
+
+    parser = argparse.ArgumentParser(prog="gripsight")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true")
+    add_tune_parser(parser.add_subparsers(dest="command"), common)
+    config = tmp_path / "base.toml"
+    config.write_text(
+        "[slip.fingers]\n"
+        + "\n".join(o.removeprefix("slip.fingers.").replace("=", " = ", 1)
+                    for o in _finger_overrides(base)) + "\n",
+        encoding="utf-8",
+    )
+    monkeypatch.chdir(tmp_path)
+    args = parser.parse_args(
+        ["tune", str(dataset), "--trials", "1", "--workers", "1", "--quiet",
+         "--config", str(config)]
+    )
+    assert args.handler(args) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "gripsight-tune.db").is_file()  # the default storage
+    assert f"study             {default_study_name(dataset, 'accuracy')}" in out
+    assert "confusion         tp " in out
+    stdout_toml = tmp_path / "out.toml"
+    stdout_toml.write_text(out, encoding="utf-8")
+    # stdout as a whole is the TOML snippet; trial 0 is the base configuration.
+    baseline = evaluate_config(dataset, base, "accuracy")
+    tuned = load_config(stdout_toml, _finger_overrides(base))
+    assert tuned == dataclasses.replace(
+        base, slip=dataclasses.replace(base.slip, threshold_px=baseline.threshold_px)
+    )
+
+
+def test_help_names_what_is_searched() -> None:
+    from gripsight.cli.tune import build_tune_parser
+
+    text = build_tune_parser().format_help()
+    for key in ("slip.majority", "slip.layers", "slip.flow.winsize_px", "postgresql://",
+                "gripsight-tune.db", "gripsight[tune]"):
+        assert key in text
+
+
+def test_missing_optuna_names_the_extra(
+    dataset: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "optuna", None)
+    with pytest.raises(UsageError, match=r"pip install 'gripsight\[tune\]'"):
+        tune(dataset, trials=1, storage="sqlite:///unused.db")
+
+
+def test_bad_arguments(dataset: Path) -> None:
+    with pytest.raises(UsageError, match="--trials"):
+        tune(dataset, trials=0)
+    with pytest.raises(UsageError, match="--objective"):
+        tune(dataset, trials=1, objective="f1")  # type: ignore[arg-type]
+
+
+def _postgres_url() -> str:
+    url = os.environ.get(POSTGRES_ENV)
+    if url:
+        return url
+    message = (
+        f"{POSTGRES_ENV} is not set: run `.ci/postgres.sh` (as root) and export its URL, "
+        f"e.g. export {POSTGRES_ENV}=\"$(.ci/postgres.sh)\""
+    )
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"CI=true: the PostgreSQL test must run. {message}")
+    pytest.skip(message)
+
+
+def test_two_processes_share_one_postgres_study(
+    dataset: Path, base: Config, tmp_path: Path
+) -> None:
+    url = _postgres_url()
+    storage = storage_url(url)
+    study_name = f"test-{uuid.uuid4().hex}"
+    trials = 3
+    command = [
+        sys.executable, "-m", "gripsight.cli.tune", str(dataset), "--trials", str(trials),
+        "--storage", url, "--study", study_name, "--workers", "1", "--quiet",
+        *(arg for o in _finger_overrides(base) for arg in ("--set", o)),
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    procs = [
+        subprocess.Popen(
+            [*command, "--seed", str(seed)], cwd=tmp_path, env=env,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        for seed in (1, 2)
+    ]
+    outputs = [p.communicate(timeout=300) for p in procs]
+    try:
+        for proc, (out, err) in zip(procs, outputs, strict=True):
+            assert proc.returncode == 0, f"exit {proc.returncode}\n{out}\n{err}"
+            assert "# best trial" in out
+        study = optuna.load_study(study_name=study_name, storage=storage)
+        complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+        assert len(complete) == 2 * trials
+        pids = {t.user_attrs["pid"] for t in complete}
+        assert pids == {p.pid for p in procs}
+        for pid in pids:
+            assert sum(t.user_attrs["pid"] == pid for t in complete) == trials
+        # The best printed by the process that finished last covers both processes' trials.
+        assert f"{2 * trials} completed in the study" in "".join(o for o, _ in outputs)
+    finally:
+        optuna.delete_study(study_name=study_name, storage=storage)
