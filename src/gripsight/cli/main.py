@@ -66,8 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Stream SOURCE through the S0 slip detector and print a summary. SOURCE is a "
             "sequence folder (with sequence.json, see docs/sequence-format.md), a video "
-            "file or a folder of images. Depth is needed: frames without it are reported "
-            "as not valid."
+            "file or a folder of images. Without depth the whole image is judged "
+            "(no background removal)."
         ),
     )
     slip.add_argument(
