@@ -13,6 +13,7 @@ from pathlib import Path
 from gripsight import __version__
 from gripsight.cli.common import add_config_options, debug_parent, load_args_config, progress_bar
 from gripsight.cli.evaluate import add_evaluate_parser
+from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
 from gripsight.errors import GripsightError
 from gripsight.runner import SlipSummary, run_slip
@@ -48,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
             "mistake. Examples:\n"
             "  gripsight demo --video demo.mp4\n"
             "  gripsight slip recording/ --events slip.jsonl --set slip.threshold_px=1.5\n"
+            "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
+            "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
             "  gripsight config show > gripsight.toml"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -96,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(handler=_cmd_demo)
 
     add_evaluate_parser(commands, common)
+    add_tune_parser(commands, common)
 
     config = commands.add_parser(
         "config", help="show the effective configuration",
