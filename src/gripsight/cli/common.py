@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from gripsight.config import Config, load_config
+from gripsight.errors import GripsightError
 
-__all__ = ["add_config_options", "load_args_config", "progress_bar", "debug_parent"]
+__all__ = [
+    "add_config_options", "load_args_config", "progress_bar", "debug_parent", "run_handler"
+]
 
 _CONFIG_HELP = (
     "TOML configuration file; see `gripsight config show` for every key and its default"
@@ -65,3 +70,21 @@ def progress_bar(
         yield update
     finally:
         bar.close()
+
+
+def run_handler(args: argparse.Namespace) -> int:
+    """Run ``args.handler(args)``: one line per error, its exit status, ``--debug`` traces."""
+    try:
+        return int(args.handler(args))
+    except GripsightError as err:
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        print(f"gripsight: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("gripsight: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # The reader of our output went away (`gripsight ... | head`): not an error.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

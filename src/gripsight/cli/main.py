@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
 from gripsight import __version__
-from gripsight.cli.common import add_config_options, debug_parent, load_args_config, progress_bar
+from gripsight.cli.common import (
+    add_config_options,
+    debug_parent,
+    load_args_config,
+    progress_bar,
+    run_handler,
+)
 from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
-from gripsight.errors import GripsightError
 from gripsight.runner import SlipSummary, run_slip
 from gripsight.sources.base import Source
 
@@ -225,20 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not hasattr(args, "handler"):
         parser.print_help(sys.stderr)
         return 2
-    try:
-        return int(args.handler(args))
-    except GripsightError as err:
-        if args.debug:
-            traceback.print_exc()
-        print(f"gripsight: error: {err}", file=sys.stderr)
-        return err.exit_code
-    except KeyboardInterrupt:
-        print("gripsight: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader of our output went away (`gripsight ... | head`): not an error.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    return run_handler(args)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from gripsight.cli.common import run_handler
 from gripsight.config import load_config
-from gripsight.errors import GripsightError
 from gripsight.evaluation.metrics import OBJECTIVES
 from gripsight.evaluation.tune import (
     DEFAULT_STORAGE_FILE,
@@ -252,17 +251,7 @@ def build_tune_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``gripsight tune`` with ``argv``; returns the exit status."""
-    args = build_tune_parser().parse_args(argv)
-    try:
-        return int(args.handler(args))
-    except GripsightError as err:
-        if args.debug:
-            traceback.print_exc()
-        print(f"gripsight: error: {err}", file=sys.stderr)
-        return err.exit_code
-    except KeyboardInterrupt:
-        print("gripsight: interrupted", file=sys.stderr)
-        return 130
+    return run_handler(build_tune_parser().parse_args(argv))
 
 
 if __name__ == "__main__":  # pragma: no cover
