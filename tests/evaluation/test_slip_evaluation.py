@@ -172,3 +172,30 @@ def test_real_tactile_videos_without_depth_are_evaluated(tmp_path: Path) -> None
     assert [p["label"] for p in summary["per_sequence"]] == [labels[n] for n in picked]
     assert all(p["max_magnitude_px"] is not None for p in summary["per_sequence"])
     assert summary["frames"] > 400
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(dataset: Path, tmp_path: Path,
+                                                      workers: str) -> None:
+    import os
+    import signal
+    import time
+
+    many = tmp_path / "many"
+    for i in range(40):
+        (many / f"s{i:02d}").parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(dataset / "textured" / "slip", many / f"s{i:02d}")
+    out = tmp_path / "partial.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gripsight", "evaluate", str(many), "--workers", workers,
+         "--json", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stdout
+    summary = json.loads(out.read_text())
+    assert 0 < summary["sequences"] < 40
+    assert summary["overall"]["tp"] == summary["sequences"]  # every finished one counted

@@ -42,7 +42,7 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     if not root.is_dir():
         raise SourceError(f"{root}: expected a dataset folder, got a file")
     found = []
-    for dirpath, dirnames, filenames in os.walk(root):
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
         dirnames.sort()
         if SEQUENCE_FILE in filenames:
             folder = Path(dirpath)
