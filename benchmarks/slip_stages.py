@@ -26,6 +26,14 @@ from gripsight.slip.voting import flow_direction, vote_slip
 from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
 
 
+def mask_pair(
+    previous: np.ndarray, current: np.ndarray, m: np.ndarray, box: tuple[int, int, int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    x, y, w, h = box
+    return (np.where(m, previous[y : y + h, x : x + w], 0).astype(np.uint8),
+            np.where(m, current[y : y + h, x : x + w], 0).astype(np.uint8))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=150)
@@ -55,8 +63,8 @@ def main() -> None:
         grey = timed("grey", to_grey, frame.colour)
         near = timed("depth mask", remove_background, frame.depth, params=params.background)
         assert frame.gripper is not None
-        x = timed("finger mask", lambda: mask_outside_fingers(
-            near, *fingers.positions_px(frame.gripper)))
+        x = timed("finger mask", mask_outside_fingers, near,
+                  *fingers.positions_px(frame.gripper))
         cleaned = timed("morphology", clean_mask, x, params=params.morphology)
         ellipse = timed("contour + ellipse", fit_object_ellipse, cleaned, params=params.ellipse)
         mask = timed("ellipse mask", ellipse_mask, ellipse, cleaned.shape)
@@ -66,9 +74,7 @@ def main() -> None:
             if d > len(greys):
                 continue
             prev = greys[-d]
-            a = timed("mask frames", lambda: (
-                np.where(m, prev[by : by + bh, bx : bx + bw], 0).astype(np.uint8),
-                np.where(m, grey[by : by + bh, bx : bx + bw], 0).astype(np.uint8)))
+            a = timed("mask frames", mask_pair, prev, grey, m, (bx, by, bw, bh))
             flow = timed("farneback (x4 layers)", compute_flow, a[0], a[1], params=params.flow)
             dx, dy = flow[..., 0][m], flow[..., 1][m]
             mag = timed("magnitude", np.hypot, dx, dy)

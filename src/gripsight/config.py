@@ -110,7 +110,10 @@ class EllipseParams:
 class FlowParams:
     """Dense optical flow (S0 §2.3.1: Farneback with the values below)."""
 
-    method: Literal["farneback"] = "farneback"
+    #: ``farneback`` (S0) or ``dis``: OpenCV's Dense Inverse Search (*gripsight*), with
+    #: ``dis_preset``. The Farneback values below do not apply to DIS.
+    method: Literal["farneback", "dis"] = "farneback"
+    dis_preset: Literal["ultrafast", "fast", "medium"] = "fast"
     pyr_scale: float = 0.5
     levels: int = 3
     winsize_px: int = 15
@@ -122,8 +125,12 @@ class FlowParams:
     #: flow inside changes little; ``false`` runs Farneback on the full frame as in S0.
     crop_to_mask: bool = True
     crop_margin_px: int = 24
+    #: Compute flow on frames resized by this factor (*gripsight*; 1.0 = full size as in
+    #: S0). Magnitudes are reported in full-size pixels whatever the factor.
+    scale: float = 1.0
 
     def __post_init__(self) -> None:
+        _check(0 < self.scale <= 1, "slip.flow.scale", "in (0, 1]", self.scale)
         _check(0 < self.pyr_scale < 1, "slip.flow.pyr_scale", "in (0, 1)", self.pyr_scale)
         _check(self.levels >= 1, "slip.flow.levels", ">= 1", self.levels)
         _check(self.winsize_px >= 3, "slip.flow.winsize_px", ">= 3", self.winsize_px)

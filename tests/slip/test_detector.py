@@ -278,3 +278,40 @@ def test_analyse_layer_on_a_known_shift() -> None:
     assert direction is not None
     assert direction.direction_deg == pytest.approx(np.degrees(np.arctan2(-1.5, 1.0)), abs=3)
     assert flow.shape[:2] == mask_box(mask)[3:1:-1]
+
+
+@pytest.mark.parametrize("flow", [
+    {"scale": 0.5},
+    {"method": "dis", "dis_preset": "fast"},
+    {"method": "dis", "dis_preset": "medium", "scale": 0.5},
+])
+def test_faster_flow_settings_recover_a_known_shift_in_full_size_pixels(flow: dict) -> None:
+    from gripsight.config import FlowParams
+    from gripsight.slip.detector import analyse_layer, mask_box
+
+    from .conftest import make_texture, shifted
+
+    tex = make_texture(8, (400, 500), blur_px=2.5)
+    a, b = shifted(tex, 0, 0, (240, 320)), shifted(tex, 0.0, 2.0, (240, 320))
+    mask = np.zeros((240, 320), bool)
+    mask[60:200, 80:260] = True
+    params = SlipParams(flow=FlowParams(**flow))
+    vote, direction, _ = analyse_layer(a, b, mask, params=params, box=mask_box(mask))
+    assert vote.magnitude_px == pytest.approx(2.0, abs=0.2)
+    assert direction is not None and direction.direction_deg == pytest.approx(90.0, abs=5)
+
+
+def test_demo_slip_with_dis_at_half_size() -> None:
+    import dataclasses
+
+    from gripsight.config import FlowParams
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+
+    scene = demo_scene()
+    params = dataclasses.replace(
+        _synthetic_params(scene), flow=FlowParams(method="dis", dis_preset="fast", scale=0.5)
+    )
+    events = run(SyntheticGraspSource(scene), params)
+    fired = slips(events)
+    assert scene.slip_onset_frame is not None
+    assert fired and 0 <= fired[0] - scene.slip_onset_frame <= 2

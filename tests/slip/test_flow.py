@@ -51,3 +51,28 @@ def test_rubberwhale_endpoint_error() -> None:
     # Measured 0.361 px with S0's Farneback values (zero flow: 1.256 px).
     assert epe < 0.40
     assert epe < zero / 3
+
+
+@pytest.mark.parametrize("preset", ["ultrafast", "fast", "medium"])
+def test_dis_recovers_a_known_translation(preset: str) -> None:
+    tex = make_texture(5, (400, 480))
+    a = shifted(tex, 0, 0, (240, 320))
+    b = shifted(tex, 1.5, -0.7, (240, 320))
+    flow = compute_flow(a, b, params=FlowParams(method="dis", dis_preset=preset))  # type: ignore[arg-type]
+    inner = flow[40:-40, 40:-40]
+    assert np.median(inner[..., 0]) == pytest.approx(1.5, abs=0.1)
+    assert np.median(inner[..., 1]) == pytest.approx(-0.7, abs=0.1)
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="shared/data not beside the checkout")
+@pytest.mark.parametrize("preset, bound", [("ultrafast", 0.60), ("fast", 0.50), ("medium", 0.30)])
+def test_dis_rubberwhale_endpoint_error(preset: str, bound: float) -> None:
+    import cv2
+
+    f1 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame1.png")), cv2.COLOR_BGR2RGB))
+    f2 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame2.png")), cv2.COLOR_BGR2RGB))
+    truth = read_flo(DATA / "flow_gt.flo")
+    valid = (np.abs(truth[..., 0]) < 1e9) & (np.abs(truth[..., 1]) < 1e9)
+    params = FlowParams(method="dis", dis_preset=preset)  # type: ignore[arg-type]
+    # Reference EPEs in shared/data: ultrafast 0.537, fast 0.440, medium 0.225 px.
+    assert endpoint_error(compute_flow(f1, f2, params=params), truth, valid) < bound

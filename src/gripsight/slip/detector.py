@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -135,10 +136,33 @@ def analyse_layer(
     ----------
     S0 §2.3, Algorithms 1 and 2.
     """
+    scale = params.flow.scale
+    if scale != 1.0:
+        previous, current = shrink(previous, scale), shrink(current, scale)
+        mask = shrink_mask(mask, scale)
+        if box is not None:
+            box = mask_box(mask, params=params.flow)
     x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
     m = mask[y : y + h, x : x + w]
     return _vote_on_flow(_masked(previous, m, (x, y, w, h)), _masked(current, m, (x, y, w, h)),
                          m, params)
+
+
+def shrink(grey: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
+    """``grey`` resized by ``scale`` (area averaging); itself when ``scale`` is 1."""
+    if scale == 1.0:
+        return grey
+    size = (max(1, round(grey.shape[1] * scale)), max(1, round(grey.shape[0] * scale)))
+    return np.asarray(cv2.resize(grey, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+
+
+def shrink_mask(mask: NDArray[np.bool_], scale: float) -> NDArray[np.bool_]:
+    """``mask`` resized by ``scale`` (nearest neighbour); itself when ``scale`` is 1."""
+    if scale == 1.0:
+        return mask
+    size = (max(1, round(mask.shape[1] * scale)), max(1, round(mask.shape[0] * scale)))
+    small = cv2.resize(mask.view(np.uint8), size, interpolation=cv2.INTER_NEAREST)
+    return np.asarray(small, dtype=bool)
 
 
 def _masked(grey: NDArray[np.uint8], m: NDArray[np.bool_], box: Box) -> NDArray[np.uint8]:
@@ -150,6 +174,8 @@ def _vote_on_flow(
     prev: NDArray[np.uint8], curr: NDArray[np.uint8], m: NDArray[np.bool_], params: SlipParams
 ) -> tuple[Vote, Direction | None, NDArray[np.float32]]:
     flow = compute_flow(prev, curr, params=params.flow)
+    if params.flow.scale != 1.0:
+        flow *= np.float32(1.0 / params.flow.scale)  # in full-size pixels
     flow[~m] = 0.0
     dx = flow[..., 0][m]
     dy = flow[..., 1][m]
@@ -188,9 +214,11 @@ class SlipAnalysis:
     event: SlipEvent
     object: ObjectMask | None
     layers: tuple[LayerResult, ...]
-    #: Flow of the decisive layer (or the first layer) inside ``flow_box``.
+    #: Flow of the decisive layer (or the first layer) inside ``flow_box``, in full-size
+    #: pixels; ``flow_box`` is on the frames resized by ``flow_scale``.
     flow: NDArray[np.float32] | None
     flow_box: Box | None
+    flow_scale: float = 1.0
 
 
 class SlipDetector:
@@ -248,6 +276,8 @@ class SlipDetector:
         grey = to_grey(frame.colour)
         if self._stabiliser is not None:
             frame, grey = self._stabiliser.update(frame, grey)
+        scale = params.flow.scale
+        grey = shrink(grey, scale)  # flow runs at this size; history keeps it
         history = list(self._history)
         self._history.append(grey)
         obj = find_object(frame, params=params, fingers=self._fingers)
@@ -256,9 +286,13 @@ class SlipDetector:
         if obj.mask is None:
             self._reset_filters()
             return self._invalid(frame, obj.reason or "no object pixels", obj)
-        box = mask_box(obj.mask, params=params.flow)
+        mask = shrink_mask(obj.mask, scale)
+        if not mask.any():
+            self._reset_filters()
+            return self._invalid(frame, "no object pixels", obj)
+        box = mask_box(mask, params=params.flow)
         x, y, w, h = box
-        m = obj.mask[y : y + h, x : x + w]
+        m = mask[y : y + h, x : x + w]
         current = _masked(grey, m, box)  # once per frame, shared by every layer
         layers: list[LayerResult] = []
         flows: dict[int, NDArray[np.float32]] = {}
@@ -305,7 +339,7 @@ class SlipDetector:
             layer=decisive.distance if slip else None,
             valid=True,
         )
-        return SlipAnalysis(event, obj, tuple(layers), flows[decisive.distance], box)
+        return SlipAnalysis(event, obj, tuple(layers), flows[decisive.distance], box, scale)
 
     def _invalid(self, frame: Frame, reason: str, obj: ObjectMask | None) -> SlipAnalysis:
         return SlipAnalysis(

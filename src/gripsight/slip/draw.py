@@ -69,10 +69,12 @@ def draw_slip(frame: Frame, analysis: SlipAnalysis, *, threshold_px: float) -> N
 
     right = np.zeros_like(left)
     if analysis.flow is not None and analysis.flow_box is not None:
-        x, y, w, h = analysis.flow_box
-        right[y : y + h, x : x + w] = flow_to_hsv(
-            analysis.flow, max_magnitude_px=max(2.0 * threshold_px, 1e-3)
-        )
+        panel = flow_to_hsv(analysis.flow, max_magnitude_px=max(2.0 * threshold_px, 1e-3))
+        x, y, w, h = (round(v / analysis.flow_scale) for v in analysis.flow_box)
+        w, h = min(w, width - x), min(h, height - y)
+        if panel.shape[:2] != (h, w):
+            panel = np.asarray(cv2.resize(panel, (w, h), interpolation=cv2.INTER_NEAREST))
+        right[y : y + h, x : x + w] = panel
     cv2.putText(
         right, "flow: hue = direction, brightness = magnitude", (8, 20),
         cv2.FONT_HERSHEY_SIMPLEX, 0.5, (220, 220, 220), 1, cv2.LINE_AA,

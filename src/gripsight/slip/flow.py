@@ -17,6 +17,13 @@ def to_grey(colour: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY), dtype=np.uint8)
 
 
+_DIS_PRESETS = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
 def compute_flow(
     previous: NDArray[np.uint8],
     current: NDArray[np.uint8],
@@ -31,7 +38,8 @@ def compute_flow(
         Grey frames (already masked, where a mask applies).
     params : FlowParams
         S0 §2.3.1 Farneback values: pyramid scale 0.5, 3 levels, window 15, 3 iterations,
-        poly_n 5, poly_sigma 1.2.
+        poly_n 5, poly_sigma 1.2; or ``method="dis"`` with a DIS preset.
+        (``params.scale`` is applied by the caller, which resizes the frames.)
 
     Returns
     -------
@@ -49,6 +57,10 @@ def compute_flow(
             f"current: expected a grey image of shape {previous.shape} like previous, "
             f"got {current.shape}"
         )
+    if params.method == "dis":
+        dis = cv2.DISOpticalFlow.create(_DIS_PRESETS[params.dis_preset])
+        flow_out = dis.calc(previous, current, None)  # type: ignore[call-overload]
+        return np.asarray(flow_out, dtype=np.float32)
     flow = cv2.calcOpticalFlowFarneback(
         previous,
         current,
