@@ -38,14 +38,22 @@ def test_identical_frames_give_zero_flow() -> None:
     assert np.percentile(magnitude, 99) < 0.05
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="shared/data not beside the checkout")
-def test_rubberwhale_endpoint_error() -> None:
+@pytest.fixture(scope="module")
+def rubberwhale() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Grey frames, ground-truth flow and its valid mask (Middlebury RubberWhale)."""
     import cv2
 
+    if not DATA.exists():
+        pytest.skip("shared/data not beside the checkout")
     f1 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame1.png")), cv2.COLOR_BGR2RGB))
     f2 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame2.png")), cv2.COLOR_BGR2RGB))
     truth = read_flo(DATA / "flow_gt.flo")
     valid = (np.abs(truth[..., 0]) < 1e9) & (np.abs(truth[..., 1]) < 1e9)
+    return f1, f2, truth, valid
+
+
+def test_rubberwhale_endpoint_error(rubberwhale: tuple[np.ndarray, ...]) -> None:
+    f1, f2, truth, valid = rubberwhale
     epe = endpoint_error(compute_flow(f1, f2, params=FlowParams()), truth, valid)
     zero = endpoint_error(np.zeros_like(truth), truth, valid)
     # Measured 0.361 px with S0's Farneback values (zero flow: 1.256 px).
@@ -64,15 +72,11 @@ def test_dis_recovers_a_known_translation(preset: str) -> None:
     assert np.median(inner[..., 1]) == pytest.approx(-0.7, abs=0.1)
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="shared/data not beside the checkout")
 @pytest.mark.parametrize("preset, bound", [("ultrafast", 0.60), ("fast", 0.50), ("medium", 0.30)])
-def test_dis_rubberwhale_endpoint_error(preset: str, bound: float) -> None:
-    import cv2
-
-    f1 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame1.png")), cv2.COLOR_BGR2RGB))
-    f2 = to_grey(cv2.cvtColor(cv2.imread(str(DATA / "frame2.png")), cv2.COLOR_BGR2RGB))
-    truth = read_flo(DATA / "flow_gt.flo")
-    valid = (np.abs(truth[..., 0]) < 1e9) & (np.abs(truth[..., 1]) < 1e9)
+def test_dis_rubberwhale_endpoint_error(
+    rubberwhale: tuple[np.ndarray, ...], preset: str, bound: float
+) -> None:
+    f1, f2, truth, valid = rubberwhale
     params = FlowParams(method="dis", dis_preset=preset)  # type: ignore[arg-type]
     # Reference EPEs in shared/data: ultrafast 0.537, fast 0.440, medium 0.225 px.
     assert endpoint_error(compute_flow(f1, f2, params=params), truth, valid) < bound
