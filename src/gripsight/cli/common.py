@@ -14,7 +14,12 @@ from gripsight.config import Config, load_config
 from gripsight.errors import GripsightError
 
 __all__ = [
-    "add_config_options", "load_args_config", "progress_bar", "debug_parent", "run_handler"
+    "add_config_options",
+    "add_scaleout_options",
+    "load_args_config",
+    "progress_bar",
+    "debug_parent",
+    "run_handler",
 ]
 
 _CONFIG_HELP = (
@@ -43,6 +48,19 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
         help=_SET_HELP,
+    )
+
+
+def add_scaleout_options(parser: argparse.ArgumentParser) -> None:
+    """``--workers N`` (local processes) and ``--dask ADDR`` (a running Dask scheduler)."""
+    parser.add_argument(
+        "--workers", metavar="N", type=int,
+        help="local processes (default: the number of cores; 1 = this process)",
+    )
+    parser.add_argument(
+        "--dask", metavar="tcp://HOST:PORT", dest="dask_address",
+        help="run the sequences on a running Dask scheduler instead of local processes "
+        "(pip install 'gripsight[dask]'; its workers need gripsight and the dataset path)",
     )
 
 

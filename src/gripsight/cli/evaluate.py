@@ -8,7 +8,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from gripsight.cli.common import add_config_options, load_args_config, progress_bar
+from gripsight.cli.common import (
+    add_config_options,
+    add_scaleout_options,
+    load_args_config,
+    progress_bar,
+)
 from gripsight.errors import SourceError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES
@@ -54,14 +59,7 @@ def add_evaluate_parser(
         help="also find the threshold that maximises accuracy, or recall weighted 2:1 over "
         "accuracy (recall2, S0 Table 2), and print the table at it (no flow is recomputed)",
     )
-    parser.add_argument(
-        "--workers", metavar="N", type=int,
-        help="local processes (default: the number of cores; 1 = this process)",
-    )
-    parser.add_argument(
-        "--dask", metavar="tcp://HOST:PORT",
-        help="run the sequences on a running Dask scheduler instead of local processes",
-    )
+    add_scaleout_options(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_options(parser)
     parser.set_defaults(handler=run_evaluate)
@@ -115,7 +113,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
         results = run_dataset(
-            sequences, config.slip, workers=args.workers, dask_address=args.dask,
+            sequences, config.slip, workers=args.workers, dask_address=args.dask_address,
             progress=update,
         )
     seconds = time.perf_counter() - start

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from gripsight.cli.common import run_handler
+from gripsight.cli.common import add_scaleout_options, run_handler
 from gripsight.config import load_config
 from gripsight.evaluation.metrics import OBJECTIVES
 from gripsight.evaluation.tune import (
@@ -118,15 +118,7 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed", metavar="N", type=int,
         help="seed of the TPE sampler (same seed, fresh study, one process: same trials)",
     )
-    parser.add_argument(
-        "--workers", metavar="N", type=int,
-        help="local processes per trial; default: every core; 1 runs in this process",
-    )
-    parser.add_argument(
-        "--dask", metavar="ADDR", dest="dask_address",
-        help="run each trial's sequences on a Dask scheduler at tcp://HOST:PORT "
-        "(pip install 'gripsight[dask]'; workers need gripsight and the dataset path)",
-    )
+    add_scaleout_options(parser)
     parser.add_argument(
         "--quiet", action="store_true", help="no progress bar on stderr"
     )
@@ -147,7 +139,7 @@ class _Bar:
 
     def __init__(self, total: int, enabled: bool) -> None:
         self._bar: Any = None
-        if enabled:
+        if enabled and sys.stderr.isatty():
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, unit="trial", file=sys.stderr, dynamic_ncols=True)
