@@ -1,13 +1,19 @@
 """Speed of the slip detector against the paper-literal pipeline, and accuracy of both.
 
-One run times, on the same 640x480 RGB-D sequence (the built-in sample scene, 300
-frames), the paper-literal pipeline (full-frame Farneback, four layers) and several
-gripsight flow settings, on one thread and on every core. It prints fps, milliseconds per
-frame (flow and the rest), the ratio to the paper-literal run, and, with --dataset, the
-accuracy of each setting on that labelled dataset (at the configured threshold and at its
-accuracy-optimal threshold), so that a speed-up cannot hide a loss.
+One run times, on the same 640x480 RGB-D sequence (the built-in sample scene, 300 frames
+by default, rendered before timing), the paper-literal pipeline (``--paper``: full-frame
+Farneback, four layers) and gripsight's flow settings, with one OpenCV thread and with
+every core. It prints fps, milliseconds per frame in each stage, the ratio to the
+paper-literal run and the traced memory peak. With ``--dataset`` it also scores every
+setting on that labelled dataset: at the configured threshold, and at the threshold that
+maximises accuracy on ``--tune`` (a second dataset; without it the threshold is fitted on
+``--dataset`` itself and the column says so), so a speed-up cannot hide a loss.
 
-    python benchmarks/slip_speed.py [--frames 300] [--dataset DIR] [--workers 2]
+    python benchmarks/slip_speed.py [--frames 300] [--tune DIR] [--dataset DIR] [--workers 2]
+
+    python examples/synthetic_dataset.py /tmp/tune --sequences 32 --size 640x480 --seed 1
+    python examples/synthetic_dataset.py /tmp/test --sequences 32 --size 640x480 --seed 2
+    python benchmarks/slip_speed.py --tune /tmp/tune --dataset /tmp/test
 """
 
 from __future__ import annotations
@@ -15,97 +21,186 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+import tracemalloc
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import cv2
 
 import gripsight.slip.detector as detector_module
-from gripsight.config import FingerParams, FlowParams, SlipParams
+from gripsight.config import FingerParams, FlowParams, SlipParams, preset_config
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.slip import confusions, optimize_threshold
+from gripsight.frames import Frame
 from gripsight.slip.detector import SlipDetector
 from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
 
-SETTINGS: dict[str, FlowParams] = {
-    "paper-literal (full frame)": FlowParams(crop_to_mask=False),
-    "default (farneback, box)": FlowParams(),
-    "farneback, box, scale 0.5": FlowParams(scale=0.5),
-    "dis ultrafast, box": FlowParams(method="dis", dis_preset="ultrafast"),
-    "dis fast, box": FlowParams(method="dis", dis_preset="fast"),
-    "dis medium, box": FlowParams(method="dis", dis_preset="medium"),
-    "dis medium, box, scale 0.5": FlowParams(method="dis", dis_preset="medium", scale=0.5),
+PAPER = "paper-literal (--paper)"
+
+
+def settings() -> dict[str, SlipParams]:
+    """Every setting timed, by name; the first is the baseline."""
+    default = SlipParams()
+    farneback = dataclasses.replace(default, flow=FlowParams(method="farneback"),
+                                    early_stop=False)
+
+    def flow(**kwargs: Any) -> SlipParams:
+        return dataclasses.replace(farneback, flow=FlowParams(**kwargs))
+
+    return {
+        PAPER: preset_config("paper").slip,
+        "farneback in the box": farneback,
+        "farneback, box, scale 0.5": flow(scale=0.5),
+        "dis ultrafast, box": flow(method="dis", dis_preset="ultrafast"),
+        "dis fast, box": flow(method="dis", dis_preset="fast"),
+        "dis medium, box, scale 0.5": flow(method="dis", dis_preset="medium", scale=0.5),
+        "default (gripsight)": default,
+    }
+
+
+#: Module-level functions of the detector timed as stages, in pipeline order.
+STAGES = {
+    "grey": "to_grey",
+    "object mask": "find_object",
+    "resize": "shrink",
+    "flow": "compute_flow",
+    "vote+direction": "vote_and_direction",
 }
 
 
-def time_detector(frames: list, params: SlipParams) -> tuple[float, float, int]:  # type: ignore[type-arg]
-    """Seconds in total and in flow, and slip frames, over ``frames``."""
-    flow_seconds = 0.0
-    original = detector_module.compute_flow
+@contextmanager
+def stage_timers() -> Iterator[dict[str, float]]:
+    """Seconds spent in each of :data:`STAGES` (and in masking) while the block runs."""
+    spent = dict.fromkeys([*STAGES, "masking"], 0.0)
+    originals: list[tuple[Any, str, Any]] = []
 
-    def timed_flow(*args, **kwargs):  # type: ignore[no-untyped-def]
-        nonlocal flow_seconds
-        t0 = time.perf_counter()
-        out = original(*args, **kwargs)
-        flow_seconds += time.perf_counter() - t0
-        return out
+    def wrap(owner: Any, attr: str, stage: str) -> None:
+        original = getattr(owner, attr)
 
-    detector_module.compute_flow = timed_flow  # type: ignore[assignment]
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                spent[stage] += time.perf_counter() - t0
+
+        originals.append((owner, attr, original))
+        setattr(owner, attr, timed)
+
+    for stage, name in STAGES.items():
+        wrap(detector_module, name, stage)
+    wrap(detector_module._Region, "masked", "masking")
     try:
+        yield spent
+    finally:
+        for owner, attr, original in originals:
+            setattr(owner, attr, original)
+
+
+def time_detector(frames: list[Frame], params: SlipParams) -> tuple[float, dict[str, float], int]:
+    """Seconds in total, seconds per stage, and slip frames, over ``frames``."""
+    with stage_timers() as spent:
         detector = SlipDetector(params)
         t0 = time.perf_counter()
         slips = sum(detector.update(f).slip for f in frames)
         total = time.perf_counter() - t0
+    return total, dict(spent), slips
+
+
+def traced_peak_mb(frames: list[Frame], params: SlipParams) -> float:
+    """Peak of Python-traced allocations (numpy and OpenCV arrays) over the run, in MiB."""
+    detector = SlipDetector(params)
+    tracemalloc.start()
+    try:
+        for f in frames:
+            detector.update(f)
+        return tracemalloc.get_traced_memory()[1] / 2**20
     finally:
-        detector_module.compute_flow = original  # type: ignore[assignment]
-    return total, flow_seconds, slips
+        tracemalloc.stop()
+
+
+def with_fingers(params: SlipParams, fingers: FingerParams) -> SlipParams:
+    return dataclasses.replace(params, fingers=fingers)
+
+
+def timing_table(frames: list[Frame], fingers: FingerParams,
+                 chosen: dict[str, SlipParams]) -> None:
+    cores = cv2.getNumThreads()
+    stage_names = [*STAGES, "masking"]
+    head = f"{'setting':<28}{'thr':>4}{'fps':>7}{'ms':>7}" + "".join(
+        f"{s[:9]:>10}" for s in stage_names) + f"{'rest':>7}{'x paper':>9}{'slips':>7}"
+    print(head)
+    for threads in dict.fromkeys((1, cores)):
+        cv2.setNumThreads(threads)
+        baseline = None
+        for name, params in chosen.items():
+            total, spent, slips = time_detector(frames, with_fingers(params, fingers))
+            baseline = baseline or total
+            n = len(frames)
+            rest = total - sum(spent.values())
+            print(f"{name:<28}{threads:>4}{n / total:>7.1f}{1000 * total / n:>7.1f}"
+                  + "".join(f"{1000 * spent[s] / n:>10.2f}" for s in stage_names)
+                  + f"{1000 * rest / n:>7.2f}{baseline / total:>9.2f}{slips:>7}")
+    cv2.setNumThreads(cores)
+
+
+def accuracy_table(dataset: Path, tune: Path | None, chosen: dict[str, SlipParams],
+                   workers: int) -> None:
+    test = find_sequences(dataset)
+    fit = find_sequences(tune) if tune is not None else test
+    where = f"fitted on {tune}" if tune is not None else "fitted on the same set (in-sample)"
+    print(f"\naccuracy on {dataset} ({len(test)} sequences); best threshold {where}")
+    print(f"{'setting':<28}{'thr px':>8}{'acc':>8}{'prec':>8}{'recall':>8}"
+          f"{'best px':>9}{'acc':>8}{'prec':>8}{'recall':>8}{'seconds':>9}")
+    for name, params in chosen.items():
+        t0 = time.perf_counter()
+        runs = run_dataset(test, params, workers=workers).runs
+        fit_runs = run_dataset(fit, params, workers=workers).runs if tune is not None else runs
+        seconds = time.perf_counter() - t0
+        at = confusions(runs, params.threshold_px)["overall"]
+        best_px, _ = optimize_threshold(fit_runs, "accuracy")
+        best = confusions(runs, best_px)["overall"]
+        print(f"{name:<28}{params.threshold_px:>8.3f}{100 * at.accuracy:>7.1f}%"
+              f"{100 * at.precision:>7.1f}%{100 * at.recall:>7.1f}%{best_px:>9.3f}"
+              f"{100 * best.accuracy:>7.1f}%{100 * best.precision:>7.1f}%"
+              f"{100 * best.recall:>7.1f}%{seconds:>9.1f}", flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=300)
-    parser.add_argument("--dataset", type=Path, help="labelled dataset for the accuracy columns")
+    parser.add_argument("--frames", type=int, default=300,
+                        help="frames of the timing sequence (more than 95, its slip onset)")
+    parser.add_argument("--dataset", type=Path, help="labelled dataset for the accuracy table")
+    parser.add_argument("--tune", type=Path,
+                        help="second labelled dataset the best threshold is fitted on")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--only", metavar="NAME", action="append", default=[],
+                        help="time only the settings whose name contains NAME (repeatable; "
+                        "the paper-literal baseline always runs)")
     args = parser.parse_args()
 
+    chosen = {name: p for name, p in settings().items()
+              if name == PAPER or not args.only or any(o in name for o in args.only)}
     scene = dataclasses.replace(demo_scene(), frames=args.frames)
     left, right = finger_calibration(scene)
-    base = dataclasses.replace(
-        SlipParams(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
-    )
-    frames = list(SyntheticGraspSource(scene))  # rendered before timing
-    cores = cv2.getNumThreads()
-    print(f"{args.frames} frames of {scene.width}x{scene.height}, layers {list(base.layers)}")
-    header = f"{'setting':<30}{'threads':>8}{'fps':>8}{'ms/frame':>10}{'flow ms':>9}" \
-             f"{'other ms':>10}{'x paper':>9}{'slip frames':>13}"
-    print(header)
-    for threads in (1, cores):
-        cv2.setNumThreads(threads)
-        baseline = None
-        for name, flow in SETTINGS.items():
-            total, flow_s, slips = time_detector(frames, dataclasses.replace(base, flow=flow))
-            baseline = baseline or total
-            n = len(frames)
-            print(f"{name:<30}{threads:>8}{n / total:>8.1f}{1000 * total / n:>10.1f}"
-                  f"{1000 * flow_s / n:>9.1f}{1000 * (total - flow_s) / n:>10.1f}"
-                  f"{baseline / total:>9.2f}{slips:>13}")
-    cv2.setNumThreads(cores)
+    fingers = FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+    frames = list(SyntheticGraspSource(scene))
+    print(f"{len(frames)} frames of {scene.width}x{scene.height}, layers "
+          f"{list(SlipParams().layers)}, slip from frame {scene.slip_onset_frame}; "
+          f"ms per frame by stage")
+    timing_table(frames, fingers, chosen)
+
+    print("\ntraced memory peak of the default detector (MiB)")
+    default = with_fingers(SlipParams(), fingers)
+    for n in sorted({min(100, len(frames)), len(frames)}):
+        print(f"  after {n:>4} frames: {traced_peak_mb(frames[:n], default):.1f}")
 
     if args.dataset is None:
         print("\n(no --dataset: accuracy not measured)")
         return
-    sequences = find_sequences(args.dataset)
-    print(f"\naccuracy on {args.dataset} ({len(sequences)} sequences)")
-    print(f"{'setting':<30}{'acc @1px':>10}{'recall @1px':>13}{'best acc':>10}{'at px':>8}"
-          f"{'seconds':>9}")
-    for name, flow in SETTINGS.items():
-        t0 = time.perf_counter()
-        results = run_dataset(sequences, dataclasses.replace(SlipParams(), flow=flow),
-                              workers=args.workers)
-        seconds = time.perf_counter() - t0
-        at_default = confusions(results.runs, SlipParams().threshold_px)["overall"]
-        threshold, best = optimize_threshold(results.runs, "accuracy")
-        print(f"{name:<30}{100 * at_default.accuracy:>9.1f}%{100 * at_default.recall:>12.1f}%"
-              f"{100 * best:>9.1f}%{threshold:>8.3f}{seconds:>9.1f}")
+    accuracy_table(args.dataset, args.tune, chosen, args.workers)
 
 
 if __name__ == "__main__":

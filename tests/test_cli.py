@@ -89,6 +89,20 @@ def test_config_show_reads_back(tmp_path: Path) -> None:
     assert "threshold_px = 1.75" in again.stdout
 
 
+def test_paper_flag_shows_the_published_pipeline() -> None:
+    import tomllib
+
+    default = tomllib.loads(gripsight("config", "show").stdout)["slip"]
+    paper = tomllib.loads(gripsight("config", "show", "--paper").stdout)["slip"]
+    assert default["flow"]["crop_to_mask"] is True
+    assert paper["flow"]["crop_to_mask"] is False
+    assert paper["flow"]["method"] == "farneback" and paper["flow"]["scale"] == 1.0
+    assert paper["early_stop"] is False
+    assert paper["background"]["missing_depth"] == "invalid"
+    # Values S0 gives are the same in both.
+    assert paper["layers"] == default["layers"] and paper["majority"] == default["majority"]
+
+
 @pytest.mark.parametrize(
     "args, code, needle",
     [

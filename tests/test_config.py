@@ -94,3 +94,21 @@ def test_params_are_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         SlipParams().threshold_px = 3.0  # type: ignore[misc]
     assert apply_overrides(Config(), []) == Config()
+
+
+def test_paper_preset_turns_every_addition_off(tmp_path: Path) -> None:
+    from gripsight.config import preset_config
+
+    paper = preset_config("paper").slip
+    assert paper.flow.method == "farneback"
+    assert paper.flow.crop_to_mask is False and paper.flow.scale == 1.0
+    assert paper.early_stop is False and paper.horizontal_test == "mean"
+    assert paper.background.missing_depth == "invalid"
+    # A file on the preset changes only what it names.
+    path = tmp_path / "c.toml"
+    path.write_text("[slip]\nthreshold_px = 2.5\n")
+    loaded = load_config(path, ["slip.layers=[1, 2]"], preset="paper").slip
+    assert loaded.threshold_px == 2.5 and loaded.layers == (1, 2)
+    assert loaded.flow == paper.flow
+    with pytest.raises(ConfigError, match="preset"):
+        preset_config("fast")  # type: ignore[arg-type]

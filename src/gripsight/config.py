@@ -17,7 +17,7 @@ import tomllib
 import types
 import typing
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -35,6 +35,8 @@ __all__ = [
     "StabiliseParams",
     "SlipParams",
     "Config",
+    "Preset",
+    "preset_config",
     "load_config",
     "apply_overrides",
     "config_to_dict",
@@ -210,6 +212,11 @@ class SlipParams:
     direction_pixels: int = 10_000
     #: S0 §2.3.5: the current frame against 1, 2, 4 and 8 frames back.
     layers: tuple[int, ...] = (1, 2, 4, 8)
+    #: Stop at the first layer (in ``layers`` order) that fires, skipping the rest of
+    #: that frame's flows (*gripsight*). The frame's verdict is the same; its magnitude
+    #: and direction come from the first firing layer instead of the strongest, and a
+    #: skipped layer's filter holds its last input. ``false`` runs every layer as S0.
+    early_stop: bool = False
     background: BackgroundParams = field(default_factory=BackgroundParams)
     fingers: FingerParams = field(default_factory=FingerParams)
     morphology: MorphologyParams = field(default_factory=MorphologyParams)
@@ -243,6 +250,39 @@ class Config:
     slip: SlipParams = field(default_factory=SlipParams)
 
 
+Preset = Literal["gripsight", "paper"]
+
+
+def preset_config(preset: Preset = "gripsight") -> Config:
+    """The configuration a preset starts from.
+
+    ``gripsight`` is :class:`Config`'s defaults. ``paper`` is the published pipelines as
+    written, with every *gripsight* addition off: for S0, Farneback on the full frame at
+    full size, every layer run, the mean-direction horizontal test, and a frame without
+    depth reported invalid.
+
+    Examples
+    --------
+    >>> preset_config("paper").slip.flow.crop_to_mask
+    False
+    """
+    if preset == "gripsight":
+        return Config()
+    if preset == "paper":
+        slip = SlipParams()
+        return Config(
+            slip=replace(
+                slip,
+                horizontal_test="mean",
+                early_stop=False,
+                min_magnitude_px=0.0,
+                background=replace(slip.background, missing_depth="invalid"),
+                flow=FlowParams(method="farneback", crop_to_mask=False, scale=1.0),
+            )
+        )
+    raise ConfigError(f"preset: expected one of gripsight, paper, got {preset!r}")
+
+
 def _check(ok: bool, name: str, expected: str, got: object) -> None:
     if not ok:
         raise ConfigError(f"{name}: expected {expected}, got {got!r}")
@@ -254,17 +294,22 @@ T = TypeVar("T")
 
 
 def load_config(
-    path: str | Path | None = None, overrides: Iterable[str] = ()
+    path: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    *,
+    preset: Preset = "gripsight",
 ) -> Config:
-    """Read a TOML configuration file and ``key=value`` overrides onto the defaults.
+    """Read a TOML configuration file and ``key=value`` overrides onto a preset.
 
     Parameters
     ----------
     path : path or None
-        TOML file; None for the defaults.
+        TOML file; None for the preset alone. Keys it leaves out keep the preset's value.
     overrides : iterable of str
         ``dotted.key=value`` strings; the value is read as TOML (``1.5``, ``true``,
         ``[1, 2]``, ``"dis"``) and, failing that, as a bare string.
+    preset : {"gripsight", "paper"}
+        What the file and overrides apply to (see :func:`preset_config`).
 
     Returns
     -------
@@ -276,7 +321,7 @@ def load_config(
         The file cannot be read or parsed, a key is unknown, or a value has the wrong type.
     """
     data: dict[str, Any] = {}
-    config = Config()
+    config = preset_config(preset)
     if path is not None:
         try:
             with open(path, "rb") as fh:
@@ -288,7 +333,7 @@ def load_config(
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML: {err}") from err
         try:
-            config = _build(Config, data, "")
+            config = _build(Config, _deep_merge(config_to_dict(config), data), "")
         except ConfigError as err:
             raise ConfigError(f"{path}: {err}") from None
     return apply_overrides(config, overrides)
@@ -306,6 +351,18 @@ def apply_overrides(config: Config, overrides: Iterable[str]) -> Config:
         return _build(Config, data, "")
     except ConfigError as err:
         raise ConfigError(f"--set: {err}") from None
+
+
+def _deep_merge(base: dict[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``top``'s values on it, tables merged key by key."""
+    out = dict(base)
+    for key, value in top.items():
+        below = out.get(key)
+        if isinstance(value, Mapping) and isinstance(below, dict):
+            out[key] = _deep_merge(below, value)
+        else:
+            out[key] = value
+    return out
 
 
 def _merge_override(data: dict[str, Any], item: str) -> None:

@@ -246,3 +246,32 @@ def test_two_processes_share_one_postgres_study(
         assert f"{2 * trials} completed in the study" in "".join(o for o, _ in outputs)
     finally:
         optuna.delete_study(study_name=study_name, storage=storage)
+
+
+def test_flow_method_search_draws_farneback_values_only_for_farneback(
+    dataset: Path, base: Config, tmp_path: Path
+) -> None:
+    space = SearchSpace(flow_method=("farneback", "dis:ultrafast"), flow_scale=(1.0, 0.5))
+    result = tune(
+        dataset, trials=5, base=base, space=space, storage=f"sqlite:///{tmp_path / 't.db'}",
+        study_name="flow", seed=0, workers=1,
+    )
+    study = optuna.load_study(study_name="flow", storage=f"sqlite:///{tmp_path / 't.db'}")
+    trials = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    methods = {t.params["slip.flow.method"] for t in trials}
+    assert methods <= {"farneback", "dis:ultrafast"}
+    for t in trials:
+        farneback = t.params["slip.flow.method"] == "farneback"
+        assert ("slip.flow.winsize_px" in t.params) == farneback
+        config = config_from_params(base, t.params)
+        assert config.slip.flow.method == t.params["slip.flow.method"].split(":")[0]
+        assert config.slip.flow.scale == t.params["slip.flow.scale"]
+    assert result.best_config is not None
+    path = tmp_path / "best.toml"
+    path.write_text(best_config_toml(result), encoding="utf-8")
+    loaded = load_config(path, _finger_overrides(base))
+    assert loaded.slip.flow.method == result.best_config.slip.flow.method
+    assert loaded.slip.flow.dis_preset == result.best_config.slip.flow.dis_preset
+    assert loaded == result.best_config
+    with pytest.raises(ValueError, match="flow_method"):
+        SearchSpace(flow_method=("dis:slow",))

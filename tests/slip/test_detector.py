@@ -315,3 +315,34 @@ def test_demo_slip_with_dis_at_half_size() -> None:
     fired = slips(events)
     assert scene.slip_onset_frame is not None
     assert fired and 0 <= fired[0] - scene.slip_onset_frame <= 2
+
+
+def test_early_stop_keeps_the_verdicts_and_skips_layers_after_the_first_firing() -> None:
+    import dataclasses
+
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+
+    scene = demo_scene()
+    every = _synthetic_params(scene)
+    early = dataclasses.replace(every, early_stop=True)
+    full_detector, early_detector = SlipDetector(every), SlipDetector(early)
+    full_slips, early_slips, skipped = [], [], 0
+    for frame in SyntheticGraspSource(scene):
+        full = full_detector.analyse(frame)
+        fast = early_detector.analyse(frame)
+        full_slips.append(full.event.slip)
+        early_slips.append(fast.event.slip)
+        if fast.event.slip:
+            # The last layer run is the one that fired; none after it ran.
+            assert fast.layers[-1].fired
+            assert not any(r.fired for r in fast.layers[:-1])
+            skipped += len(full.layers) - len(fast.layers)
+    assert sum(full_slips) > 20
+    assert skipped > 0
+    assert full_slips.index(True) == early_slips.index(True)
+    # A held filter only shortens the lagging tail after the motion stops (the extra
+    # layers' low-pass keeps every-layer runs firing for frames after the slip ends).
+    assert scene.slip_onset_frame is not None
+    end = scene.slip_onset_frame + scene.slip_frames
+    differ = [i for i, (a, b) in enumerate(zip(full_slips, early_slips, strict=True)) if a != b]
+    assert all(i > end and full_slips[i] and not early_slips[i] for i in differ)

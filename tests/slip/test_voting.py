@@ -52,3 +52,35 @@ def test_direction_uses_the_largest_magnitudes() -> None:
 )
 def test_horizontal_band(angle: float, expected: bool) -> None:
     assert is_horizontal(angle, 25.0) is expected
+
+
+@pytest.mark.parametrize(("floor", "max_pixels"), [(0.0, 10_000), (0.5, 10_000), (0.0, 300)])
+def test_one_pass_vote_and_direction_agree_with_the_two_functions(
+    floor: float, max_pixels: int
+) -> None:
+    from gripsight.slip.voting import vote_and_direction
+
+    rng = np.random.default_rng(3)
+    flow = rng.normal(0.0, 1.0, (2000, 2)).astype(np.float32)
+    flow[:400] = 0.0  # still pixels do not vote
+    flow[400:1400] += np.array([0.3, 1.2], np.float32)  # a drift to find
+    dx, dy = flow[:, 0], flow[:, 1]
+    magnitude = np.hypot(dx, dy)
+    expected_vote = vote_slip(magnitude, min_magnitude_px=floor)
+    voting = magnitude > floor
+    expected_dir = flow_direction(dx[voting], dy[voting], magnitude[voting],
+                                  max_pixels=max_pixels)
+    vote, direction = vote_and_direction(flow, min_magnitude_px=floor, max_pixels=max_pixels)
+    assert vote.voters == expected_vote.voters
+    assert vote.magnitude_px == pytest.approx(expected_vote.magnitude_px, rel=1e-6)
+    assert direction is not None and expected_dir is not None
+    assert direction.direction_deg == pytest.approx(expected_dir.direction_deg, abs=1e-4)
+    assert direction.coherence == pytest.approx(expected_dir.coherence, abs=1e-6)
+    assert direction.axis_deg == pytest.approx(expected_dir.axis_deg, abs=1e-4)
+
+
+def test_one_pass_vote_without_voters() -> None:
+    from gripsight.slip.voting import vote_and_direction
+
+    vote, direction = vote_and_direction(np.zeros((50, 2), np.float32))
+    assert (vote.voters, vote.magnitude_px, direction) == (0, 0.0, None)

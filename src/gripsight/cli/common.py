@@ -43,8 +43,14 @@ def debug_parent() -> argparse.ArgumentParser:
 
 
 def add_config_options(parser: argparse.ArgumentParser) -> None:
-    """``--config FILE`` and repeatable ``--set KEY=VALUE``."""
+    """``--config FILE``, ``--paper`` and repeatable ``--set KEY=VALUE``."""
     parser.add_argument("--config", metavar="FILE", type=Path, help=_CONFIG_HELP)
+    parser.add_argument(
+        "--paper", action="store_const", const="paper", default="gripsight", dest="preset",
+        help="start from the published pipeline as written (S0: Farneback on the full "
+        "frame, every layer), with gripsight's additions off; --config and --set apply "
+        "on top",
+    )
     parser.add_argument(
         "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
         help=_SET_HELP,
@@ -65,8 +71,8 @@ def add_scaleout_options(parser: argparse.ArgumentParser) -> None:
 
 
 def load_args_config(args: argparse.Namespace) -> Config:
-    """The configuration that ``--config`` and ``--set`` give."""
-    return load_config(args.config, args.overrides)
+    """The configuration that ``--paper``, ``--config`` and ``--set`` give."""
+    return load_config(args.config, args.overrides, preset=args.preset)
 
 
 @contextmanager

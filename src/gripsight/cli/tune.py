@@ -123,8 +123,25 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
         "--quiet", action="store_true", help="no progress bar on stderr"
     )
     parser.add_argument(
+        "--flow-methods", metavar="LIST", type=_flow_methods,
+        help="also search the flow method among these, comma-separated, e.g. "
+        "farneback,dis:ultrafast,dis:fast (choices: farneback, dis:ultrafast, dis:fast, "
+        "dis:medium); Farneback's own values are searched only in Farneback trials. "
+        "Default: the base configuration's method, unsearched",
+    )
+    parser.add_argument(
+        "--flow-scales", metavar="LIST", type=_flow_scales,
+        help="also search slip.flow.scale among these factors, e.g. 1,0.5; "
+        "default: the base configuration's, unsearched",
+    )
+    parser.add_argument(
         "--config", metavar="FILE", type=Path,
         help="base TOML configuration: values of everything not searched",
+    )
+    parser.add_argument(
+        "--paper", action="store_const", const="paper", default="gripsight", dest="preset",
+        help="base configuration: the published pipeline as written (see gripsight "
+        "slip --help); --config and --set apply on top",
     )
     parser.add_argument(
         "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
@@ -166,12 +183,31 @@ class _Bar:
             self._bar.close()
 
 
+def _flow_methods(text: str) -> tuple[str, ...]:
+    methods = tuple(m.strip() for m in text.split(",") if m.strip())
+    try:
+        SearchSpace(flow_method=methods)
+    except ValueError as err:  # InputError is a ValueError
+        raise argparse.ArgumentTypeError(str(err).split(": ", 1)[-1]) from None
+    return methods
+
+
+def _flow_scales(text: str) -> tuple[float, ...]:
+    try:
+        scales = tuple(float(v) for v in text.split(",") if v.strip())
+        SearchSpace(flow_scale=scales)
+    except ValueError as err:  # InputError is a ValueError
+        raise argparse.ArgumentTypeError(str(err).split(": ", 1)[-1]) from None
+    return scales
+
+
 def run_tune(args: argparse.Namespace) -> int:
     """Handler of ``gripsight tune``: run the search and print the best trial.
 
     Returns 0, or 130 when Ctrl-C stopped the search early (the best so far is printed).
     """
-    base = load_config(args.config, args.overrides)
+    base = load_config(args.config, args.overrides, preset=args.preset)
+    space = SearchSpace(flow_method=args.flow_methods, flow_scale=args.flow_scales)
     bar = _Bar(args.trials, enabled=not args.quiet)
     try:
         result = tune(
@@ -179,6 +215,7 @@ def run_tune(args: argparse.Namespace) -> int:
             trials=args.trials,
             objective=args.objective,
             base=base,
+            space=space,
             storage=args.storage,
             study_name=args.study_name,
             seed=args.seed,

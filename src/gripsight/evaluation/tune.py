@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING, Any
 
 import tomli_w
 
-from gripsight.config import Config, SlipParams, config_to_dict, load_config
+from gripsight.config import Config, FlowParams, SlipParams, config_to_dict, load_config
 from gripsight.errors import ConfigError, GripsightError, InputError, UsageError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES, Confusion, Objective
@@ -107,6 +107,12 @@ class SearchSpace:
         ``slip.horizontal_test``, one of ``"mean"`` (S0 Alg. 2) and ``"axis"``.
     layers : tuple of tuple of int, or None
         ``slip.layers``, one of these sets of frame distances (S0 §2.3.5: 1, 2, 4, 8).
+    flow_method : tuple of str or None
+        ``slip.flow.method`` with its preset: ``"farneback"`` (S0 §2.3.1) or
+        ``"dis:<preset>"``; the Farneback values below are searched only in Farneback
+        trials. None (the default) keeps the base configuration's method.
+    flow_scale : tuple of float or None
+        ``slip.flow.scale``, one of these factors (S0: 1.0). None keeps the base's.
     flow_winsize_px : (int, int) or None
         ``slip.flow.winsize_px``, odd sizes in [9, 31] px (S0 §2.3.1: 15).
     flow_levels : (int, int) or None
@@ -140,6 +146,8 @@ class SearchSpace:
         (1, 2, 4, 8),
         (1, 4, 8),
     )
+    flow_method: tuple[str, ...] | None = None
+    flow_scale: tuple[float, ...] | None = None
     flow_winsize_px: IntRange | None = (9, 31)
     flow_levels: IntRange | None = (1, 5)
     flow_poly: tuple[tuple[int, float], ...] | None = ((5, 1.1), (5, 1.2), (7, 1.5))
@@ -158,11 +166,21 @@ class SearchSpace:
             value = getattr(self, name)
             if value is not None and (len(value) != 2 or not value[0] <= value[1]):
                 raise InputError(f"SearchSpace.{name}: expected (low, high), got {value!r}")
-        for name in ("horizontal_test", "layers", "flow_poly", "filter_enabled",
-                     "morphology_kernel_px"):
+        for name in ("horizontal_test", "layers", "flow_method", "flow_scale", "flow_poly",
+                     "filter_enabled", "morphology_kernel_px"):
             value = getattr(self, name)
             if value is not None and len(value) == 0:
                 raise InputError(f"SearchSpace.{name}: expected at least one choice, got ()")
+        for method in self.flow_method or ():
+            if method not in _FLOW_METHODS:
+                raise InputError(
+                    f"SearchSpace.flow_method: expected some of {list(_FLOW_METHODS)}, "
+                    f"got {method!r}"
+                )
+        for factor in self.flow_scale or ():
+            if not 0 < factor <= 1:
+                raise InputError(f"SearchSpace.flow_scale: expected factors in (0, 1], "
+                                 f"got {factor!r}")
         if self.majority is not None and not 0 < self.majority[0]:
             raise InputError(f"SearchSpace.majority: expected low > 0, got {self.majority!r}")
         if self.filter_cutoff_ratio is not None and not (
@@ -200,6 +218,10 @@ def _space_items(space: SearchSpace) -> Iterator[tuple[str, str]]:
         yield "slip.horizontal_test", " | ".join(space.horizontal_test)
     if space.layers is not None:
         yield "slip.layers", " | ".join(_layers_key(v) for v in space.layers)
+    if space.flow_method is not None:
+        yield "slip.flow.method", " | ".join(space.flow_method)
+    if space.flow_scale is not None:
+        yield "slip.flow.scale", " | ".join(f"{v:g}" for v in space.flow_scale)
     if space.flow_winsize_px is not None:
         yield "slip.flow.winsize_px", span(space.flow_winsize_px) + ", odd"
     if space.flow_levels is not None:
@@ -225,6 +247,8 @@ _P_BAND = "slip.horizontal_band_deg"
 _P_MIN_MAG = "slip.min_magnitude_px"
 _P_TEST = "slip.horizontal_test"
 _P_LAYERS = "slip.layers"
+_P_METHOD = "slip.flow.method"
+_P_SCALE = "slip.flow.scale"
 _P_WINSIZE = "slip.flow.winsize_px"
 _P_LEVELS = "slip.flow.levels"
 _P_POLY = "slip.flow.poly"
@@ -234,6 +258,14 @@ _P_KERNEL = "slip.morphology.kernel_px"
 _P_DILATE = "slip.morphology.dilate_iterations"
 _P_ERODE = "slip.morphology.erode_iterations"
 _P_RESTORE = "slip.morphology.restore_iterations"
+
+
+#: Flow methods a search can choose, as ``method`` or ``method:dis_preset``.
+_FLOW_METHODS = ("farneback", "dis:ultrafast", "dis:fast", "dis:medium")
+
+
+def _method_key(flow: FlowParams) -> str:
+    return "farneback" if flow.method == "farneback" else f"dis:{flow.dis_preset}"
 
 
 def _layers_key(layers: tuple[int, ...]) -> str:
@@ -262,7 +294,8 @@ def config_from_params(base: Config, params: Mapping[str, Any]) -> Config:
         Values of everything not in ``params``.
     params : mapping
         Optuna parameters by name (``FrozenTrial.params``): configuration keys such as
-        ``slip.majority``, plus ``slip.layers`` as ``"1,2,4"``, ``slip.flow.poly`` as
+        ``slip.majority``, plus ``slip.layers`` as ``"1,2,4"``, ``slip.flow.method`` as
+        ``"farneback"`` or ``"dis:fast"`` (method and preset), ``slip.flow.poly`` as
         ``"5/1.2"`` (poly_n / poly_sigma) and ``slip.filter.cutoff_ratio`` (cutoff_hz over
         the base sample_rate_hz). ``slip.threshold_px`` may be given too.
 
@@ -289,6 +322,13 @@ def config_from_params(base: Config, params: Mapping[str, Any]) -> Config:
             top["horizontal_test"] = str(value)
         elif name == _P_LAYERS:
             top["layers"] = _parse_layers(str(value))
+        elif name == _P_METHOD:
+            method, _, preset = str(value).partition(":")
+            flow["method"] = method
+            if preset:
+                flow["dis_preset"] = preset
+        elif name == _P_SCALE:
+            flow["scale"] = float(value)
         elif name in (_P_WINSIZE, _P_LEVELS):
             flow[name.split(".")[-1]] = int(value)
         elif name == _P_POLY:
@@ -341,11 +381,19 @@ def base_params(base: Config, space: SearchSpace) -> dict[str, Any]:
         out[_P_TEST] = s.horizontal_test
     if space.layers is not None and s.layers in space.layers:
         out[_P_LAYERS] = _layers_key(s.layers)
-    if in_range(space.flow_winsize_px, s.flow.winsize_px) and s.flow.winsize_px % 2 == 1:
+    if space.flow_method is not None and _method_key(s.flow) in space.flow_method:
+        out[_P_METHOD] = _method_key(s.flow)
+    if space.flow_scale is not None and s.flow.scale in space.flow_scale:
+        out[_P_SCALE] = s.flow.scale
+    farneback = s.flow.method == "farneback"  # Farneback values are drawn only then
+    if (farneback and in_range(space.flow_winsize_px, s.flow.winsize_px)
+            and s.flow.winsize_px % 2 == 1):
         out[_P_WINSIZE] = s.flow.winsize_px
-    if in_range(space.flow_levels, s.flow.levels):
+    if farneback and in_range(space.flow_levels, s.flow.levels):
         out[_P_LEVELS] = s.flow.levels
-    if space.flow_poly is not None and (s.flow.poly_n, s.flow.poly_sigma) in space.flow_poly:
+    if farneback and space.flow_poly is not None and (
+        (s.flow.poly_n, s.flow.poly_sigma) in space.flow_poly
+    ):
         out[_P_POLY] = _poly_key((s.flow.poly_n, s.flow.poly_sigma))
     if space.filter_enabled is not None and s.filter.enabled in space.filter_enabled:
         out[_P_FILTER] = s.filter.enabled
@@ -363,8 +411,14 @@ def base_params(base: Config, space: SearchSpace) -> dict[str, Any]:
     return out
 
 
-def _suggest(trial: optuna.Trial, space: SearchSpace) -> dict[str, Any]:
-    """Draw one parameter set (define-by-run: the cutoff only when the filter is on)."""
+def _suggest(
+    trial: optuna.Trial, space: SearchSpace, base_method: str = "farneback"
+) -> dict[str, Any]:
+    """Draw one parameter set.
+
+    Define-by-run: the cutoff only when the filter is on, the Farneback values only when
+    the trial's method (or, unsearched, ``base_method``) is Farneback.
+    """
     p: dict[str, Any] = {}
     if space.majority is not None:
         p[_P_MAJORITY] = trial.suggest_float(_P_MAJORITY, *space.majority)
@@ -378,12 +432,19 @@ def _suggest(trial: optuna.Trial, space: SearchSpace) -> dict[str, Any]:
         p[_P_LAYERS] = trial.suggest_categorical(
             _P_LAYERS, [_layers_key(v) for v in space.layers]
         )
-    if space.flow_winsize_px is not None:
+    method = base_method
+    if space.flow_method is not None:
+        method = str(trial.suggest_categorical(_P_METHOD, list(space.flow_method)))
+        p[_P_METHOD] = method
+    if space.flow_scale is not None:
+        p[_P_SCALE] = float(trial.suggest_categorical(_P_SCALE, list(space.flow_scale)))
+    farneback = method == "farneback"
+    if space.flow_winsize_px is not None and farneback:
         low, high = space.flow_winsize_px
         p[_P_WINSIZE] = trial.suggest_int(_P_WINSIZE, low, high - (high - low) % 2, step=2)
-    if space.flow_levels is not None:
+    if space.flow_levels is not None and farneback:
         p[_P_LEVELS] = trial.suggest_int(_P_LEVELS, *space.flow_levels)
-    if space.flow_poly is not None:
+    if space.flow_poly is not None and farneback:
         p[_P_POLY] = trial.suggest_categorical(_P_POLY, [_poly_key(v) for v in space.flow_poly])
     enabled = True
     if space.filter_enabled is not None:
@@ -700,6 +761,7 @@ def _best(optuna: Any, study: Any) -> Any | None:
 
 
 _FIELD_KEYS = {
+    _P_METHOD: ("slip.flow.method", "slip.flow.dis_preset"),
     _P_POLY: ("slip.flow.poly_n", "slip.flow.poly_sigma"),
     _P_RATIO: ("slip.filter.cutoff_hz", "slip.filter.sample_rate_hz"),
 }
@@ -846,7 +908,8 @@ def tune(
             trial.set_user_attr("pid", pid)
             value: float | None = None
             try:
-                config = config_from_params(base, _suggest(trial, space))
+                drawn = _suggest(trial, space, _method_key(base.slip.flow))
+                config = config_from_params(base, drawn)
                 outcome = _evaluate_runs(
                     sequences, config.slip, objective, workers=workers,
                     dask_address=dask_address, progress=sequence_progress,

@@ -17,7 +17,7 @@ from gripsight.slip.flow import compute_flow, to_grey
 from gripsight.slip.masks import Ellipse, clean_mask, ellipse_mask, fit_object_ellipse
 from gripsight.slip.stabilise import Stabiliser
 from gripsight.slip.temporal import StreamingLowpass
-from gripsight.slip.voting import Direction, Vote, flow_direction, is_horizontal, vote_slip
+from gripsight.slip.voting import Direction, Vote, is_horizontal, vote_and_direction
 from gripsight.sources.base import CameraPlacement
 
 __all__ = [
@@ -143,9 +143,11 @@ def analyse_layer(
         if box is not None:
             box = mask_box(mask, params=params.flow)
     x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
-    m = mask[y : y + h, x : x + w]
-    return _vote_on_flow(_masked(previous, m, (x, y, w, h)), _masked(current, m, (x, y, w, h)),
-                         m, params)
+    region = _Region.of(mask[y : y + h, x : x + w], (x, y, w, h))
+    vote, direction, flow = _vote_on_flow(
+        region.masked(previous), region.masked(current), region, params
+    )
+    return vote, direction, _full_size_flow(flow, region, params.flow.scale)
 
 
 def shrink(grey: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
@@ -165,29 +167,57 @@ def shrink_mask(mask: NDArray[np.bool_], scale: float) -> NDArray[np.bool_]:
     return np.asarray(small, dtype=bool)
 
 
-def _masked(grey: NDArray[np.uint8], m: NDArray[np.bool_], box: Box) -> NDArray[np.uint8]:
-    x, y, w, h = box
-    return np.where(m, grey[y : y + h, x : x + w], np.uint8(0))
+@dataclass(frozen=True)
+class _Region:
+    """The flow region of one frame, shared by every layer: box, mask in it, its pixels."""
+
+    box: Box
+    mask: NDArray[np.bool_]
+    mask_u8: NDArray[np.uint8]
+    index: NDArray[np.intp]
+
+    @classmethod
+    def of(cls, mask: NDArray[np.bool_], box: Box) -> _Region:
+        return cls(box, mask, mask.view(np.uint8), np.flatnonzero(mask))
+
+    def masked(self, grey: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """``grey`` cut to the box, zero outside the mask."""
+        x, y, w, h = self.box
+        return np.asarray(
+            cv2.bitwise_and(grey[y : y + h, x : x + w], self.mask_u8 * np.uint8(255)),
+            dtype=np.uint8,
+        )
 
 
 def _vote_on_flow(
-    prev: NDArray[np.uint8], curr: NDArray[np.uint8], m: NDArray[np.bool_], params: SlipParams
+    prev: NDArray[np.uint8], curr: NDArray[np.uint8], region: _Region, params: SlipParams
 ) -> tuple[Vote, Direction | None, NDArray[np.float32]]:
+    """Vote and direction of the flow from ``prev`` to ``curr`` (both cut and masked).
+
+    The flow is returned as computed: at the working scale, not zeroed outside the mask
+    (see :func:`_full_size_flow`).
+    """
     flow = compute_flow(prev, curr, params=params.flow)
+    # Gather (dx, dy) pairs as one 8-byte item each: far cheaper than row indexing.
+    inside = flow.reshape(-1).view(np.complex64)[region.index].view(np.float32).reshape(-1, 2)
     if params.flow.scale != 1.0:
-        flow *= np.float32(1.0 / params.flow.scale)  # in full-size pixels
-    flow[~m] = 0.0
-    dx = flow[..., 0][m]
-    dy = flow[..., 1][m]
-    magnitude = np.hypot(dx, dy)
-    vote = vote_slip(
-        magnitude, majority=params.majority, min_magnitude_px=params.min_magnitude_px
-    )
-    voting = magnitude > params.min_magnitude_px
-    direction = flow_direction(
-        dx[voting], dy[voting], magnitude[voting], max_pixels=params.direction_pixels
+        inside *= np.float32(1.0 / params.flow.scale)  # in full-size pixels
+    vote, direction = vote_and_direction(
+        inside,
+        majority=params.majority,
+        min_magnitude_px=params.min_magnitude_px,
+        max_pixels=params.direction_pixels,
     )
     return vote, direction, flow
+
+
+def _full_size_flow(
+    flow: NDArray[np.float32], region: _Region, scale: float
+) -> NDArray[np.float32]:
+    """``flow`` in full-size pixels and zero outside the mask."""
+    if scale != 1.0:
+        flow *= np.float32(1.0 / scale)
+    return np.asarray(cv2.bitwise_and(flow, flow, mask=region.mask_u8), dtype=np.float32)
 
 
 @dataclass(frozen=True)
@@ -254,6 +284,7 @@ class SlipDetector:
         self._filters = {
             d: StreamingLowpass(params.filter) for d in params.layers if d > 1
         }
+        self._last_input: dict[int, float] = {}
 
     def reset(self) -> None:
         """Forget every past frame (call between grasps)."""
@@ -265,6 +296,13 @@ class SlipDetector:
     def _reset_filters(self) -> None:
         for f in self._filters.values():
             f.reset()
+        self._last_input.clear()
+
+    def _hold_filter(self, distance: int) -> None:
+        """Step a skipped layer's filter with its last input, so it keeps time."""
+        lowpass = self._filters.get(distance)
+        if lowpass is not None and self.params.filter.enabled and distance in self._last_input:
+            lowpass.step(self._last_input[distance])
 
     def update(self, frame: Frame) -> SlipEvent:
         """Judge ``frame`` against the frames before it."""
@@ -292,20 +330,24 @@ class SlipDetector:
             return self._invalid(frame, "no object pixels", obj)
         box = mask_box(mask, params=params.flow)
         x, y, w, h = box
-        m = mask[y : y + h, x : x + w]
-        current = _masked(grey, m, box)  # once per frame, shared by every layer
+        region = _Region.of(mask[y : y + h, x : x + w], box)
+        current = region.masked(grey)  # once per frame, shared by every layer
         layers: list[LayerResult] = []
         flows: dict[int, NDArray[np.float32]] = {}
         for distance in params.layers:
             if distance > len(history):
                 continue
+            if params.early_stop and layers and layers[-1].fired:
+                self._hold_filter(distance)
+                continue
             vote, direction, flow = _vote_on_flow(
-                _masked(history[-distance], m, box), current, m, params
+                region.masked(history[-distance]), current, region, params
             )
             flows[distance] = flow
             magnitude = vote.magnitude_px
             lowpass = self._filters.get(distance)
             if lowpass is not None and params.filter.enabled:
+                self._last_input[distance] = magnitude
                 magnitude = float(lowpass.step(magnitude)[0])
             horizontal = direction is not None and is_horizontal(
                 direction.axis_deg if params.horizontal_test == "axis"
@@ -339,7 +381,8 @@ class SlipDetector:
             layer=decisive.distance if slip else None,
             valid=True,
         )
-        return SlipAnalysis(event, obj, tuple(layers), flows[decisive.distance], box, scale)
+        flow = _full_size_flow(flows[decisive.distance], region, scale)
+        return SlipAnalysis(event, obj, tuple(layers), flow, box, scale)
 
     def _invalid(self, frame: Frame, reason: str, obj: ObjectMask | None) -> SlipAnalysis:
         return SlipAnalysis(

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Vote", "vote_slip", "Direction", "flow_direction", "is_horizontal"]
+__all__ = [
+    "Vote",
+    "vote_slip",
+    "Direction",
+    "flow_direction",
+    "vote_and_direction",
+    "is_horizontal",
+]
 
 
 @dataclass(frozen=True)
@@ -133,12 +141,62 @@ def flow_direction(
     if n > max_pixels:
         top = np.argpartition(mag, n - max_pixels)[n - max_pixels :]
         dx, dy, mag = dx[top], dy[top], mag[top]
-    cos, sin = dx / mag, dy / mag
+    return _direction(dx / mag, dy / mag)
+
+
+def _direction(cos: NDArray[np.floating[Any]], sin: NDArray[np.floating[Any]]) -> Direction:
+    """Mean direction, coherence and axis of unit vectors ``(cos, sin)``."""
     ux, uy = float(np.mean(cos)), float(np.mean(sin))
     # Doubled angle: cos 2a = cos^2 - sin^2, sin 2a = 2 sin cos.
     ax, ay = float(np.mean(cos * cos - sin * sin)), float(np.mean(2.0 * sin * cos))
     axis = (float(np.degrees(np.arctan2(ay, ax))) / 2.0) % 180.0
     return Direction(float(np.degrees(np.arctan2(uy, ux))), float(np.hypot(ux, uy)), axis)
+
+
+def vote_and_direction(
+    flow_px: NDArray[np.float32],
+    *,
+    majority: float = 0.5,
+    min_magnitude_px: float = 0.0,
+    max_pixels: int = 10_000,
+) -> tuple[Vote, Direction | None]:
+    """:func:`vote_slip` and :func:`flow_direction` of the voting pixels, in one pass.
+
+    Gives the same results as the two functions (to float32 rounding) at less cost: the
+    squared magnitude is ranked, so square roots are taken only for the pixels that give
+    the direction, and each array is gathered once.
+
+    Parameters
+    ----------
+    flow_px : ndarray, shape (N, 2), float32
+        ``(dx, dy)`` of the pixels inside the object mask.
+    majority, min_magnitude_px : float
+        As :func:`vote_slip`.
+    max_pixels : int
+        As :func:`flow_direction`.
+
+    Returns
+    -------
+    vote : Vote
+    direction : Direction or None
+        None when no pixel votes.
+    """
+    dx, dy = flow_px[:, 0], flow_px[:, 1]
+    squared = dx * dx + dy * dy
+    voting = squared > np.float32(min_magnitude_px) ** 2
+    n = int(np.count_nonzero(voting))
+    if n == 0:
+        return Vote(0.0, 0), None
+    if n < squared.size:
+        squared, flow_px = squared[voting], flow_px[voting]
+    k = max(1, int(n * majority))
+    kth = float(np.sqrt(np.partition(squared, n - k)[n - k]))
+    if n > max_pixels:
+        top = np.argpartition(squared, n - max_pixels)[n - max_pixels :]
+        squared, flow_px = squared[top], flow_px[top]
+    magnitude = np.sqrt(squared)
+    cos, sin = flow_px[:, 0] / magnitude, flow_px[:, 1] / magnitude
+    return Vote(kth, n), _direction(cos, sin)
 
 
 def is_horizontal(direction_deg: float, band_deg: float = 25.0) -> bool:
