@@ -5,9 +5,9 @@ by default, rendered before timing), the paper-literal pipeline (``--paper``: fu
 Farneback, four layers) and gripsight's flow settings, with one OpenCV thread and with
 every core. It prints fps, milliseconds per frame in each stage, the ratio to the
 paper-literal run and the traced memory peak. With ``--dataset`` it also scores every
-setting on that labelled dataset: at the configured threshold, and at the threshold that
-maximises accuracy on ``--tune`` (a second dataset; without it the threshold is fitted on
-``--dataset`` itself and the column says so), so a speed-up cannot hide a loss.
+setting on that labelled dataset at the configured threshold and, with a second dataset
+``--tune``, at thresholds fitted on one set and scored on the other (cross-validated), so
+a speed-up cannot hide a loss.
 
     python benchmarks/slip_speed.py [--frames 300] [--tune DIR] [--dataset DIR] [--workers 2]
 
@@ -30,7 +30,7 @@ from typing import Any
 import cv2
 
 import gripsight.slip.detector as detector_module
-from gripsight.config import FingerParams, FlowParams, SlipParams, preset_config
+from gripsight.config import FingerParams, FlowParams, SlipParams, load_config, preset_config
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.slip import confusions, optimize_threshold
 from gripsight.frames import Frame
@@ -148,24 +148,38 @@ def timing_table(frames: list[Frame], fingers: FingerParams,
 
 def accuracy_table(dataset: Path, tune: Path | None, chosen: dict[str, SlipParams],
                    workers: int) -> None:
+    """Sequence-level accuracy of each setting (S0's measure).
+
+    With two datasets A (``--tune``) and B (``--dataset``): the threshold that maximises
+    accuracy on A is scored on B and the one fitted on B on A; ``cross-val`` is the mean
+    of the two, an estimate that never sees its own test set. ``best`` is the in-sample
+    optimum over A and B together.
+    """
     test = find_sequences(dataset)
-    fit = find_sequences(tune) if tune is not None else test
-    where = f"fitted on {tune}" if tune is not None else "fitted on the same set (in-sample)"
-    print(f"\naccuracy on {dataset} ({len(test)} sequences); best threshold {where}")
-    print(f"{'setting':<28}{'thr px':>8}{'acc':>8}{'prec':>8}{'recall':>8}"
-          f"{'best px':>9}{'acc':>8}{'prec':>8}{'recall':>8}{'seconds':>9}")
+    fit = find_sequences(tune) if tune is not None else []
+    print(f"\naccuracy: {dataset} ({len(test)} sequences)"
+          + (f" and {tune} ({len(fit)} sequences)" if tune is not None else ""))
+    print(f"{'setting':<28}{'thr px':>8}{'acc B':>8}{'prec B':>8}{'rec B':>8}"
+          f"{'A->B':>8}{'B->A':>8}{'cross-val':>10}{'best px':>9}{'best':>8}{'seconds':>9}")
     for name, params in chosen.items():
         t0 = time.perf_counter()
-        runs = run_dataset(test, params, workers=workers).runs
-        fit_runs = run_dataset(fit, params, workers=workers).runs if tune is not None else runs
+        runs_b = run_dataset(test, params, workers=workers).runs
+        runs_a = run_dataset(fit, params, workers=workers).runs if fit else []
         seconds = time.perf_counter() - t0
-        at = confusions(runs, params.threshold_px)["overall"]
-        best_px, _ = optimize_threshold(fit_runs, "accuracy")
-        best = confusions(runs, best_px)["overall"]
-        print(f"{name:<28}{params.threshold_px:>8.3f}{100 * at.accuracy:>7.1f}%"
-              f"{100 * at.precision:>7.1f}%{100 * at.recall:>7.1f}%{best_px:>9.3f}"
-              f"{100 * best.accuracy:>7.1f}%{100 * best.precision:>7.1f}%"
-              f"{100 * best.recall:>7.1f}%{seconds:>9.1f}", flush=True)
+        at = confusions(runs_b, params.threshold_px)["overall"]
+        line = (f"{name:<28}{params.threshold_px:>8.3f}{100 * at.accuracy:>7.1f}%"
+                f"{100 * at.precision:>7.1f}%{100 * at.recall:>7.1f}%")
+        if runs_a:
+            a_px, _ = optimize_threshold(runs_a, "accuracy")
+            b_px, _ = optimize_threshold(runs_b, "accuracy")
+            a_to_b = confusions(runs_b, a_px)["overall"].accuracy
+            b_to_a = confusions(runs_a, b_px)["overall"].accuracy
+            line += (f"{100 * a_to_b:>7.1f}%{100 * b_to_a:>7.1f}%"
+                     f"{100 * (a_to_b + b_to_a) / 2:>9.1f}%")
+        else:
+            line += f"{'-':>8}{'-':>8}{'-':>10}"
+        best_px, best = optimize_threshold([*runs_a, *runs_b], "accuracy")
+        print(line + f"{best_px:>9.3f}{100 * best:>7.1f}%{seconds:>9.1f}", flush=True)
 
 
 def main() -> None:
@@ -174,7 +188,11 @@ def main() -> None:
                         help="frames of the timing sequence (more than 95, its slip onset)")
     parser.add_argument("--dataset", type=Path, help="labelled dataset for the accuracy table")
     parser.add_argument("--tune", type=Path,
-                        help="second labelled dataset the best threshold is fitted on")
+                        help="second labelled dataset, for cross-validated thresholds")
+    parser.add_argument("--config", type=Path,
+                        help="configuration file for the accuracy runs, e.g. the dataset's "
+                        "finger calibration (examples/synthetic_dataset.py writes one)")
+    parser.add_argument("--no-timing", action="store_true", help="only the accuracy table")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", metavar="NAME", action="append", default=[],
                         help="time only the settings whose name contains NAME (repeatable; "
@@ -183,23 +201,29 @@ def main() -> None:
 
     chosen = {name: p for name, p in settings().items()
               if name == PAPER or not args.only or any(o in name for o in args.only)}
-    scene = dataclasses.replace(demo_scene(), frames=args.frames)
-    left, right = finger_calibration(scene)
-    fingers = FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
-    frames = list(SyntheticGraspSource(scene))
-    print(f"{len(frames)} frames of {scene.width}x{scene.height}, layers "
-          f"{list(SlipParams().layers)}, slip from frame {scene.slip_onset_frame}; "
-          f"ms per frame by stage")
-    timing_table(frames, fingers, chosen)
+    if not args.no_timing:
+        scene = dataclasses.replace(demo_scene(), frames=args.frames)
+        left, right = finger_calibration(scene)
+        fingers = FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+        frames = list(SyntheticGraspSource(scene))
+        print(f"{len(frames)} frames of {scene.width}x{scene.height}, layers "
+              f"{list(SlipParams().layers)}, slip from frame {scene.slip_onset_frame}; "
+              f"ms per frame by stage")
+        timing_table(frames, fingers, chosen)
 
-    print("\ntraced memory peak of the default detector (MiB)")
-    default = with_fingers(SlipParams(), fingers)
-    for n in sorted({min(100, len(frames)), len(frames)}):
-        print(f"  after {n:>4} frames: {traced_peak_mb(frames[:n], default):.1f}")
+        print("\ntraced memory peak of the default detector (MiB)")
+        default = with_fingers(SlipParams(), fingers)
+        for n in sorted({min(100, len(frames)), len(frames)}):
+            print(f"  after {n:>4} frames: {traced_peak_mb(frames[:n], default):.1f}")
 
     if args.dataset is None:
         print("\n(no --dataset: accuracy not measured)")
         return
+    if args.config is not None:
+        base = load_config(args.config).slip
+        chosen = {name: dataclasses.replace(p, fingers=base.fingers)
+                  for name, p in chosen.items()}
+        print(f"\nfinger calibration from {args.config}")
     accuracy_table(args.dataset, args.tune, chosen, args.workers)
 
 

@@ -4,18 +4,27 @@
 
 Half the grasps slip (0.3 to 3 px a frame, mostly downwards), half are held; half the
 objects are textured; some are squeezed sideways, partly occluded, or seen against
-moving clutter. Every sequence is written in the gripsight sequence format.
+moving clutter. Every sequence is written in the gripsight sequence format, and the
+gripper's finger calibration (the same for every sequence) to OUT_DIR/gripper.toml.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
+from gripsight.config import Config, FingerParams, SlipParams, config_to_dict
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic import GraspScene, Squeeze, SyntheticGraspSource
+from gripsight.sources.synthetic import (
+    GraspScene,
+    Squeeze,
+    SyntheticGraspSource,
+    finger_calibration,
+)
 
 
 def scenes(count: int, width: int, height: int, seed: int) -> list[tuple[str, GraspScene]]:
@@ -61,6 +70,15 @@ def main() -> None:
             for frame in source:
                 writer.write(frame)
         print(f"{name}: slip={info.label.slip} onset={info.label.onset_frame}")
+    # The gripper is the same in every sequence: one finger calibration for the dataset.
+    left, right = finger_calibration(GraspScene(width=width, height=height))
+    fingers = FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+    config = Config(slip=dataclasses.replace(SlipParams(), fingers=fingers))
+    calibration = config_to_dict(config)["slip"]["fingers"]
+    text = tomli_w.dumps({"slip": {"fingers": calibration}})
+    (args.out / "gripper.toml").write_text(text, encoding="utf-8")
+    print(f"finger calibration: {args.out / 'gripper.toml'} "
+          f"(gripsight evaluate {args.out} --config {args.out / 'gripper.toml'})")
 
 
 if __name__ == "__main__":

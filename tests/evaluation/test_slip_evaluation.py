@@ -114,6 +114,21 @@ def test_dataset_runs_the_same_in_one_or_two_processes(dataset: Path) -> None:
     assert by_name["textured/slip"].grasp_start_frame == 4
 
 
+def test_evaluation_runs_every_layer_even_with_early_stop(dataset: Path) -> None:
+    import dataclasses
+
+    from gripsight.evaluation.slip import run_sequence
+
+    path, name = next((p, n) for p, n in find_sequences(dataset) if n == "textured/slip")
+    every = run_sequence(path, name, SlipParams())
+    early = run_sequence(path, name, dataclasses.replace(SlipParams(), early_stop=True))
+    assert isinstance(every, SequenceRun) and isinstance(early, SequenceRun)
+    # Scores are the largest magnitude over all layers either way, so any threshold
+    # scored afterwards is exact.
+    assert np.array_equal(every.scores_px, early.scores_px, equal_nan=True)
+    assert predict(every, 1.0)[0]
+
+
 def test_no_sequence_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(SourceError, match="no sequence found"):
         find_sequences(tmp_path)

@@ -39,8 +39,11 @@ of parameters, runs the detector once over every sequence, and finds the exact b
 threshold_px for the objective (the threshold is not drawn). The first trial of a new
 study is the base configuration (--config / --set), so the best is never worse than it.
 
-Searched (everything else stays at the base configuration):
+Searched (everything else stays at the base configuration; the flow.* values only in
+trials that use Farneback):
 {_space_text()}
+--flow-methods and --flow-scales add the flow method (Farneback or a DIS preset) and the
+flow scale to the search.
 
 Trials are kept in an Optuna storage: by default the SQLite file ./{DEFAULT_STORAGE_FILE}
 in the current folder. A study is continued when it exists, so a run can be stopped

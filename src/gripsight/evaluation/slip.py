@@ -146,11 +146,17 @@ def run_sequence(
 
     A top-level function of picklable arguments, so it runs the same in this process, a
     process pool or a Dask worker. Unreadable data is returned as :class:`Skipped`.
+
+    Every layer is run on every frame (``params.early_stop`` is turned off): a frame's
+    score is then the largest magnitude over its layers, which is what makes scoring any
+    other threshold exact. Early stopping reports the first layer that fires at the
+    configured threshold instead, which would bias every other threshold.
     """
     from gripsight.sources.sequence import SequenceSource
 
     if single_thread:
         cv2.setNumThreads(1)
+    params = dataclasses.replace(params, early_stop=False)
     start = time.perf_counter()
     try:
         source = SequenceSource(path)
