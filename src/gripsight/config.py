@@ -34,6 +34,9 @@ __all__ = [
     "FilterParams",
     "StabiliseParams",
     "SlipParams",
+    "LabRange",
+    "LabCalibrationParams",
+    "GraspParams",
     "Config",
     "Preset",
     "preset_config",
@@ -244,10 +247,147 @@ class SlipParams:
 
 
 @dataclass(frozen=True)
+class LabRange:
+    """The gripper's colour: an inclusive interval per Lab channel (S2 §3, Algorithm 1).
+
+    Values are OpenCV 8-bit Lab units, each in ``[0, 255]``: ``L = L* * 255 / 100``,
+    ``a = a* + 128``, ``b = b* + 128`` (what :func:`cv2.cvtColor` gives for ``uint8``
+    RGB). A pixel is gripper-coloured when ``l_min <= L <= l_max`` and the same for a
+    and b. S2 §2 sets the range for each gripper from about five images under different
+    lighting (``gripsight grasp calibrate``); S2 publishes no values. The defaults fit
+    the orange gripper of the synthetic head-camera scene (*gripsight*); calibrate for a
+    real gripper.
+    """
+
+    l_min: int = 70
+    l_max: int = 200
+    a_min: int = 162
+    a_max: int = 190
+    b_min: int = 166
+    b_max: int = 202
+
+    def __post_init__(self) -> None:
+        for channel in ("l", "a", "b"):
+            low = getattr(self, f"{channel}_min")
+            high = getattr(self, f"{channel}_max")
+            for name, value in ((f"{channel}_min", low), (f"{channel}_max", high)):
+                _check(
+                    not isinstance(value, bool) and isinstance(value, int) and 0 <= value <= 255,
+                    f"grasp.gripper_lab.{name}",
+                    "an integer in [0, 255]",
+                    value,
+                )
+            _check(
+                low <= high,
+                f"grasp.gripper_lab.{channel}_min",
+                f"<= {channel}_max = {high}",
+                low,
+            )
+
+
+@dataclass(frozen=True)
+class LabCalibrationParams:
+    """How the Lab range is derived from calibration images and masks (S2 §2).
+
+    S2 §2 adjusts the range from about five images; how is not given. Here each
+    channel's range runs from the ``low_percentile`` to the ``high_percentile`` of the
+    gripper pixels of all images together, widened by ``margin`` on each side, so that a
+    few mislabelled mask pixels cannot stretch it (*gripsight*).
+    """
+
+    low_percentile: float = 1.0
+    high_percentile: float = 99.0
+    #: Added below the low and above the high percentile, 8-bit Lab units (*gripsight*).
+    margin: int = 2
+
+    def __post_init__(self) -> None:
+        _check(
+            0 <= self.low_percentile < self.high_percentile <= 100,
+            "grasp.calibration.low_percentile, high_percentile",
+            "0 <= low_percentile < high_percentile <= 100",
+            (self.low_percentile, self.high_percentile),
+        )
+        _check(self.margin >= 0, "grasp.calibration.margin", ">= 0", self.margin)
+
+
+@dataclass(frozen=True)
+class GraspParams:
+    """The S2 grasp-status monitor: held or not, from an RGB-D head camera."""
+
+    #: S2 §3 / Algorithm 1: the Lab components of the gripper.
+    gripper_lab: LabRange = field(default_factory=LabRange)
+    calibration: LabCalibrationParams = field(default_factory=LabCalibrationParams)
+    #: S2 §3: a pixel is a depth edge when its depth jumps by more than this to one of
+    #: its 8 neighbours: "0.01 depth units (approximately 1 cm)". Pixels bordering
+    #: missing depth are edges too (S2 §3, Fig. 7).
+    depth_threshold_m: float = 0.01
+    #: S2 §3: contact points are between two objects "separated by less than 5 cm".
+    contact_threshold_m: float = 0.05
+    #: Two surfaces within this many pixels of each other may touch: bridges the
+    #: one-pixel gaps in the depth at object borders (*gripsight*; 1 = the 8 immediate
+    #: neighbours, as S2 Algorithm 1).
+    contact_radius_px: int = 2
+    #: A contour starts at the image bottom (S2 §3, Fig. 7) when it reaches this many
+    #: rows from it (*gripsight*).
+    bottom_margin_px: int = 2
+    #: An object is contained between the fingers (S2 §3) when at least this fraction
+    #: of its pixels lies inside the convex hull of the gripper (*gripsight*).
+    min_inside_fraction: float = 0.5
+    #: Objects smaller than this (depth specks) are ignored (*gripsight*).
+    min_object_pixels: int = 30
+    #: Fewer gripper pixels than this: the frame is not valid, "no gripper pixels"
+    #: (*gripsight*).
+    min_gripper_pixels: int = 50
+    #: ``held`` when at least this many contact points lie between the fingers. S2
+    #: Algorithm 1 reports their presence (1); 20 is *gripsight*'s default, calibrated
+    #: on the synthetic head-camera scenes at 640 x 480 (see the grasp tests).
+    min_contact_points: int = 20
+    #: Also compute the Lab mask and the raw contact points outside the arm contour's
+    #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
+    #: either way; ``false`` computes them only where they can change it.
+    full_frame_masks: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.depth_threshold_m > 0, "grasp.depth_threshold_m", "> 0", self.depth_threshold_m)
+        _check(
+            self.contact_threshold_m > self.depth_threshold_m,
+            "grasp.contact_threshold_m",
+            f"> depth_threshold_m = {self.depth_threshold_m}",
+            self.contact_threshold_m,
+        )
+        _check(
+            self.contact_radius_px >= 1, "grasp.contact_radius_px", ">= 1", self.contact_radius_px
+        )
+        _check(self.bottom_margin_px >= 0, "grasp.bottom_margin_px", ">= 0", self.bottom_margin_px)
+        _check(
+            0 < self.min_inside_fraction <= 1,
+            "grasp.min_inside_fraction",
+            "in (0, 1]",
+            self.min_inside_fraction,
+        )
+        _check(
+            self.min_object_pixels >= 1, "grasp.min_object_pixels", ">= 1", self.min_object_pixels
+        )
+        _check(
+            self.min_gripper_pixels >= 1,
+            "grasp.min_gripper_pixels",
+            ">= 1",
+            self.min_gripper_pixels,
+        )
+        _check(
+            self.min_contact_points >= 1,
+            "grasp.min_contact_points",
+            ">= 1",
+            self.min_contact_points,
+        )
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration tree."""
 
     slip: SlipParams = field(default_factory=SlipParams)
+    grasp: GraspParams = field(default_factory=GraspParams)
 
 
 Preset = Literal["gripsight", "paper"]
@@ -259,7 +399,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
     ``gripsight`` is :class:`Config`'s defaults. ``paper`` is the published pipelines as
     written, with every *gripsight* addition off: for S0, Farneback on the full frame at
     full size, every layer run, the mean-direction horizontal test, and a frame without
-    depth reported invalid.
+    depth reported invalid; for S2, contacts between immediate neighbours only and held
+    on any contact point.
 
     Examples
     --------
@@ -278,7 +419,9 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 min_magnitude_px=0.0,
                 background=replace(slip.background, missing_depth="invalid"),
                 flow=FlowParams(method="farneback", crop_to_mask=False, scale=1.0),
-            )
+            ),
+            # S2 Algorithm 1: immediate neighbours, any contact point means held.
+            grasp=replace(GraspParams(), contact_radius_px=1, min_contact_points=1),
         )
     raise ConfigError(f"preset: expected one of gripsight, paper, got {preset!r}")
 

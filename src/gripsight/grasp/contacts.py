@@ -1,0 +1,379 @@
+"""The arm contour, the isolated gripper and the contact points between its fingers (S2 §3).
+
+S2 §3 keeps, of all the depth contours, those that start at the image bottom (the camera
+is on the robot's head, so the arm enters from below), combines them with the Lab
+segmentation to isolate the gripper, and checks for contact points with "only the
+objects contained between the robot fingers". Here:
+
+- the contours are the 8-connected components of the depth-edge image; the arm contour
+  is every component that reaches the bottom rows (:func:`arm_contour`);
+- the gripper is every 8-connected component of the Lab mask that touches the arm
+  contour (:func:`isolate_gripper`), so a gripper-coloured object elsewhere drops out;
+- the objects are the 8-connected components of the pixels with depth that are neither
+  edges nor gripper; one is contained between the fingers when most of it lies inside
+  the convex hull of the gripper (:func:`objects_between_fingers`), so the table or the
+  wall seen between the fingers is not;
+- a contact point is a raw contact point on the arm contour within reach of both the
+  gripper and a contained object (:func:`count_contacts`).
+
+Each step works inside the bounding box of the previous one, and on the whole image only
+when that box cannot decide, so the cost follows the size of the arm in the image rather
+than the size of the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import GraspParams
+from gripsight.grasp.edges import Box
+
+__all__ = [
+    "Box",
+    "arm_contour",
+    "isolate_gripper",
+    "FingerObjects",
+    "objects_between_fingers",
+    "count_contacts",
+    "grow_box",
+    "reaches_cut",
+]
+
+BoolImage = NDArray[np.bool_]
+
+_DEFAULT = GraspParams()
+_NEIGHBOURS = np.ones((3, 3), dtype=np.uint8)
+
+
+def grow_box(box: Box, margin_px: int, shape: tuple[int, ...]) -> Box:
+    """``box`` grown by ``margin_px`` on every side and clipped to an image of ``shape``."""
+    x, y, w, h = box
+    height, width = shape[:2]
+    x0, y0 = max(x - margin_px, 0), max(y - margin_px, 0)
+    x1, y1 = min(x + w + margin_px, width), min(y + h + margin_px, height)
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def _slices(box: Box) -> tuple[slice, slice]:
+    x, y, w, h = box
+    return slice(y, y + h), slice(x, x + w)
+
+
+def _bounding_box(mask: BoolImage, origin: tuple[int, int] = (0, 0)) -> Box | None:
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    x, y = origin
+    return (
+        x + int(cols[0]),
+        y + int(rows[0]),
+        int(cols[-1] - cols[0]) + 1,
+        int(rows[-1] - rows[0]) + 1,
+    )
+
+
+def arm_contour(
+    edges: BoolImage, *, bottom_margin_px: int = _DEFAULT.bottom_margin_px
+) -> tuple[BoolImage, Box | None]:
+    """The depth contours that start at the image bottom.
+
+    Parameters
+    ----------
+    edges : ndarray, shape (H, W), bool
+        Depth edges (:func:`~gripsight.grasp.edges.depth_edges`).
+    bottom_margin_px : int
+        A contour starts at the bottom when it reaches this many rows from the last one.
+
+    Returns
+    -------
+    arm : ndarray, shape (H, W), bool
+        Every 8-connected edge component that reaches the bottom rows.
+    box : (x, y, width, height) or None
+        Bounding box of ``arm``; None when there is no such contour.
+
+    References
+    ----------
+    S2 §3 and Fig. 7: "all the contours out of the image bottom are discarded".
+
+    Examples
+    --------
+    >>> e = np.zeros((6, 6), bool); e[2:, 1] = True; e[1, 4] = True
+    >>> arm, box = arm_contour(e, bottom_margin_px=0)
+    >>> arm.astype(int)[:, 1].tolist(), bool(arm[1, 4]), box
+    ([0, 0, 1, 1, 1, 1], False, (1, 2, 1, 4))
+    """
+    height = edges.shape[0]
+    first_row = max(height - 1 - bottom_margin_px, 0)
+    band = edges[first_row:]
+    if not band.any():
+        return np.zeros_like(edges), None
+    # One seed per 8-connected piece of the bottom band, then a flood fill from each:
+    # the fill visits only the edge pixels of the contours it follows.
+    n, labels = cv2.connectedComponents(band.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    pieces, first = np.unique(np.asarray(labels).ravel(), return_index=True)
+    image = edges.view(np.uint8).copy()
+    for index in first[pieces > 0]:
+        row, col = divmod(int(index), band.shape[1])
+        seed = (col, first_row + row)
+        if image[seed[1], seed[0]] == 1:
+            cv2.floodFill(image, None, seed, 2, 0, 0, 8)
+    arm: BoolImage = image == 2
+    return arm, _bounding_box(arm)
+
+
+def isolate_gripper(
+    lab_mask: BoolImage, arm: BoolImage, *, box: Box | None = None
+) -> tuple[BoolImage, Box | None]:
+    """The gripper: the Lab-mask components that touch the arm contour.
+
+    A component touches the contour when one of its pixels is on it or next to it
+    (8-neighbourhood), which allows a one-pixel misalignment of colour and depth
+    borders.
+
+    Parameters
+    ----------
+    lab_mask : ndarray, shape (H, W), bool
+        Gripper-coloured pixels (:func:`~gripsight.grasp.segment.segment_lab`).
+    arm : ndarray, shape (H, W), bool
+        The arm contour (:func:`arm_contour`).
+    box : (x, y, width, height) or None
+        Look for components only inside this box (they are cut at its sides); the whole
+        image when None. With the arm contour's box grown by one pixel, a gripper whose
+        outline is all depth edge lies inside; see :func:`reaches_cut`.
+
+    Returns
+    -------
+    gripper : ndarray, shape (H, W), bool
+    box : (x, y, width, height) or None
+        Bounding box of ``gripper``; None when it is empty.
+
+    References
+    ----------
+    S2 §3: "Once the contours are obtained, they are combined with the colour segmented
+    image. In this way, the gripper is properly identified within the visual scene."
+    """
+    region = box if box is not None else (0, 0, lab_mask.shape[1], lab_mask.shape[0])
+    gripper = np.zeros_like(lab_mask)
+    roi = _slices(region)
+    lab_roi = np.ascontiguousarray(lab_mask[roi])
+    near_arm = np.asarray(cv2.dilate(arm[roi].view(np.uint8), _NEIGHBOURS), dtype=np.uint8)
+    seeds = lab_roi & near_arm.view(np.bool_)
+    if not seeds.any():
+        return gripper, None
+    n, labels = cv2.connectedComponents(lab_roi.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    lut = np.zeros(n, dtype=bool)
+    lut[np.asarray(labels)[seeds]] = True
+    lut[0] = False
+    inside = lut[labels]
+    gripper[roi] = inside
+    return gripper, _bounding_box(inside, (region[0], region[1]))
+
+
+def reaches_cut(mask: BoolImage, box: Box) -> bool:
+    """Whether ``mask`` touches a side of ``box`` that is not a side of the image.
+
+    A component found inside ``box`` that does may run on beyond it.
+    """
+    x, y, w, h = box
+    height, width = mask.shape[:2]
+    part = mask[y : y + h, x : x + w]
+    return bool(
+        (y > 0 and part[0].any())
+        or (y + h < height and part[-1].any())
+        or (x > 0 and part[:, 0].any())
+        or (x + w < width and part[:, -1].any())
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class FingerObjects:
+    """What lies between the fingers on one frame.
+
+    Parameters
+    ----------
+    between : ndarray, shape (H, W), bool
+        The convex hull of the gripper, less the gripper itself.
+    objects : ndarray, shape (H, W), bool
+        Pixels of the objects contained between the fingers.
+    count : int
+        How many such objects.
+    """
+
+    between: BoolImage
+    objects: BoolImage
+    count: int
+
+
+def objects_between_fingers(
+    free: BoolImage,
+    gripper: BoolImage,
+    box: Box,
+    *,
+    min_inside_fraction: float = _DEFAULT.min_inside_fraction,
+    min_object_pixels: int = _DEFAULT.min_object_pixels,
+) -> FingerObjects:
+    """The objects contained between the fingers.
+
+    The objects are the 8-connected components of ``free``; one is contained when at
+    least ``min_inside_fraction`` of its pixels lie in the convex hull of the gripper.
+    Components are labelled inside the gripper's bounding box grown by half its larger
+    side, and on the whole image only when a component cut by that region's border
+    passes the test on its part inside it.
+
+    Parameters
+    ----------
+    free : ndarray, shape (H, W), bool
+        Pixels with depth that are neither depth edges nor gripper.
+    gripper : ndarray, shape (H, W), bool
+        The isolated gripper (:func:`isolate_gripper`).
+    box : (x, y, width, height)
+        Bounding box of ``gripper``.
+    min_inside_fraction : float
+        Fraction of an object's pixels that must lie in the gripper's convex hull.
+    min_object_pixels : int
+        Smaller components are ignored.
+
+    Returns
+    -------
+    FingerObjects
+
+    References
+    ----------
+    S2 §3: "only the objects contained between the robot fingers are considered".
+    """
+    shape = gripper.shape
+    hull_roi = _slices(box)
+    hull = _convex_hull(gripper[hull_roi])
+    between = np.zeros_like(gripper)
+    between[hull_roi] = hull & ~gripper[hull_roi]
+    objects = np.zeros_like(gripper)
+    if not between[hull_roi].any():
+        return FingerObjects(between, objects, 0)
+
+    region = grow_box(box, max(box[2], box[3]) // 2, shape)
+    contained = _contained(free, between, region, min_inside_fraction, min_object_pixels)
+    if contained is None:  # an object may run on beyond the region: label the whole image
+        region = (0, 0, shape[1], shape[0])
+        contained = _contained(free, between, region, min_inside_fraction, min_object_pixels)
+    assert contained is not None
+    chosen, labels = contained
+    which = np.flatnonzero(chosen)
+    part = objects[_slices(region)]
+    for label in which:  # one pass per contained object, not per pixel
+        part |= labels == label
+    return FingerObjects(between, objects, len(which))
+
+
+def _convex_hull(mask: BoolImage) -> BoolImage:
+    """The filled convex hull of ``mask``'s pixels, from the first and last pixel of each
+    row (the hull of a set is the hull of its row extremes)."""
+    hull = np.zeros(mask.shape, dtype=np.uint8)
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0:
+        return hull.view(np.bool_)
+    inner = mask[rows]
+    first = np.argmax(inner, axis=1)
+    last = mask.shape[1] - 1 - np.argmax(inner[:, ::-1], axis=1)
+    points = np.concatenate(
+        (np.column_stack((first, rows)), np.column_stack((last, rows)))
+    ).astype(np.int32)
+    cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
+    return hull.view(np.bool_)
+
+
+def _contained(
+    free: BoolImage,
+    between: BoolImage,
+    region: Box,
+    min_inside_fraction: float,
+    min_object_pixels: int,
+) -> tuple[NDArray[np.bool_], NDArray[np.int32]] | None:
+    """Which components of ``free`` inside ``region`` are contained; their labels.
+
+    None when a component cut by a side of the region passes the test on its part
+    inside: its whole may not, so the region cannot decide.
+    """
+    roi = _slices(region)
+    n, labels_img = cv2.connectedComponents(
+        np.ascontiguousarray(free[roi]).view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+    )
+    labels = np.asarray(labels_img, dtype=np.int32)
+    area = np.bincount(labels.ravel(), minlength=n)
+    inside = np.bincount(labels[between[roi]], minlength=n)
+    contained = (inside >= min_inside_fraction * area) & (area >= min_object_pixels)
+    contained[0] = False
+    x, y, w, h = region
+    height, width = free.shape
+    cut = np.zeros(n, dtype=bool)
+    for side, is_cut in (
+        (labels[0], y > 0),
+        (labels[-1], y + h < height),
+        (labels[:, 0], x > 0),
+        (labels[:, -1], x + w < width),
+    ):
+        if is_cut:
+            cut[side] = True
+    if (contained & cut).any():
+        return None
+    return contained, labels
+
+
+def count_contacts(
+    contacts: BoolImage,
+    arm: BoolImage,
+    gripper: BoolImage,
+    objects: BoolImage,
+    box: Box,
+    *,
+    contact_radius_px: int = _DEFAULT.contact_radius_px,
+) -> tuple[BoolImage, int]:
+    """Contact points between the gripper and the objects contained between its fingers.
+
+    A pixel counts when it is a raw contact point, on the arm contour, and within
+    ``contact_radius_px`` of both the gripper and a contained object (so both sides of
+    the border between a finger and the object count).
+
+    Parameters
+    ----------
+    contacts : ndarray, shape (H, W), bool
+        Raw contact points (:func:`~gripsight.grasp.edges.contact_points`); only the
+        part inside ``box`` grown by ``contact_radius_px`` is read.
+    arm : ndarray, shape (H, W), bool
+        The arm contour (:func:`arm_contour`).
+    gripper : ndarray, shape (H, W), bool
+        The isolated gripper.
+    objects : ndarray, shape (H, W), bool
+        Objects contained between the fingers (:func:`objects_between_fingers`).
+    box : (x, y, width, height)
+        Bounding box of ``gripper``.
+    contact_radius_px : int
+
+    Returns
+    -------
+    points : ndarray, shape (H, W), bool
+        The counted contact points.
+    count : int
+
+    References
+    ----------
+    S2 Algorithm 1: ``if LAB_segmented && Contact_points then nContactPoints++``, where
+    ``Contact_points`` needs ``Arm_detection``; S2 §3: "the overlap between this last
+    image and the raw contact points segmentation".
+    """
+    r = contact_radius_px
+    roi = _slices(grow_box(box, r, gripper.shape))
+    points = np.zeros_like(gripper)
+    candidates = contacts[roi] & arm[roi]
+    if not candidates.any() or not objects[roi].any():
+        return points, 0
+    kernel = np.ones((2 * r + 1, 2 * r + 1), dtype=np.uint8)
+    near_gripper = cv2.dilate(np.ascontiguousarray(gripper[roi]).view(np.uint8), kernel)
+    near_objects = cv2.dilate(np.ascontiguousarray(objects[roi]).view(np.uint8), kernel)
+    found = candidates & (np.asarray(near_gripper) > 0) & (np.asarray(near_objects) > 0)
+    points[roi] = found
+    return points, int(np.count_nonzero(found))

@@ -1,0 +1,112 @@
+"""Pictures of what the grasp monitor sees (S2 Fig. 10-11). Drawing returns new images."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.grasp.monitor import GraspStatus
+from gripsight.grasp.segment import check_colour
+
+__all__ = ["draw_grasp"]
+
+BoolImage = NDArray[np.bool_]
+
+_PINK = (255, 64, 200)  # S2 Fig. 11 shows the contact points in pink
+_MAGENTA_DIM = (150, 60, 150)
+_YELLOW = (240, 210, 40)
+_CYAN = (40, 200, 240)
+_GREEN = (40, 220, 90)
+_RED = (230, 40, 40)
+_BLUE = (60, 120, 255)
+_WHITE = (235, 235, 235)
+_ALPHA = 0.45  # opacity of the mask tints
+_BAR_PX = 28  # height of the title bar
+
+
+def _tint(image: NDArray[np.uint8], mask: BoolImage | None, rgb: tuple[int, int, int]) -> None:
+    if mask is None or not mask.any():
+        return
+    colour = np.asarray(rgb, dtype=np.float32)
+    pixels = image[mask].astype(np.float32)
+    image[mask] = np.rint(pixels * (1.0 - _ALPHA) + colour * _ALPHA).astype(np.uint8)
+
+
+def _thicken(mask: BoolImage) -> BoolImage:
+    grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), dtype=np.uint8))
+    return np.asarray(grown, dtype=np.uint8).view(np.bool_)
+
+
+def _title(status: GraspStatus) -> str:
+    if not status.valid:
+        return f"not valid: {status.reason}"
+    verdict = "HELD" if status.held else "not held"
+    return f"{verdict}  {status.contact_points} contact points  {status.gripper_pixels} gripper px"
+
+
+def _bar(image: NDArray[np.uint8], text: str, colour: tuple[int, int, int]) -> None:
+    cv2.rectangle(image, (0, 0), (image.shape[1], _BAR_PX), (0, 0, 0), -1)
+    cv2.putText(image, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
+
+
+def draw_grasp(
+    colour: NDArray[np.uint8],
+    status: GraspStatus,
+    *,
+    title: str | None = None,
+    panels: bool = False,
+) -> NDArray[np.uint8]:
+    """The frame with the Lab mask, the arm contour and the contact points (S2 Fig. 10).
+
+    On the frame: gripper-coloured pixels tinted cyan, the isolated gripper green, the
+    objects contained between the fingers blue, the arm contour (contours from the image
+    bottom) yellow, and the counted contact points pink (S2 Fig. 11); a bar on top gives
+    the verdict.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+        The RGB frame ``status`` was computed on; it is not changed.
+    status : GraspStatus
+        From :func:`~gripsight.grasp.monitor.assess_grasp`.
+    title : str or None
+        Text for the bar, before the verdict (e.g. ``"#12"``).
+    panels : bool
+        Also draw, to the right, the Lab mask with the arm contour (S2 Fig. 10, second
+        column) and every raw contact point (dim) with the counted ones (pink) on black
+        (fourth and last columns).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3) or (H, 3 W, 3), uint8
+        RGB.
+    """
+    colour = check_colour(colour)
+    out = colour.copy()
+    _tint(out, status.lab_mask, _CYAN)
+    _tint(out, status.gripper, _GREEN)
+    _tint(out, status.objects, _BLUE)
+    if status.arm is not None:
+        out[status.arm] = _YELLOW
+    if status.contacts is not None and status.contacts.any():
+        out[_thicken(status.contacts)] = _PINK
+    text = _title(status) if title is None else f"{title}  {_title(status)}"
+    _bar(out, text, _GREEN if status.held else (_WHITE if status.valid else _RED))
+    if not panels:
+        return out
+
+    shape = colour.shape
+    lab = np.zeros(shape, dtype=np.uint8)
+    if status.lab_mask is not None:
+        lab[status.lab_mask] = _WHITE
+    if status.arm is not None:
+        lab[status.arm] = _YELLOW
+    _bar(lab, "Lab segmentation + arm contour", _WHITE)
+    touch = np.zeros(shape, dtype=np.uint8)
+    if status.contact_map is not None:
+        touch[status.contact_map] = _MAGENTA_DIM
+    if status.contacts is not None and status.contacts.any():
+        touch[_thicken(status.contacts)] = _PINK
+    _bar(touch, "contact points: all (dim), between the fingers (pink)", _WHITE)
+    return np.hstack((out, lab, touch))

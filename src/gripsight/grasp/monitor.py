@@ -1,0 +1,309 @@
+"""The S2 grasp-status monitor: is the gripper holding an object? One pure step, one holder.
+
+:func:`assess_grasp` runs S2 Algorithm 1 on one RGB-D frame; :class:`GraspMonitor`
+feeds it frames in order and turns the results into :class:`GraspEvent` records.
+
+Pipeline (S2 §3, Fig. 8):
+
+1. RGB to Lab; pixels in the gripper's Lab range (:mod:`~gripsight.grasp.segment`);
+2. depth edges and raw contact points (:mod:`~gripsight.grasp.edges`);
+3. the contours that start at the image bottom (the arm), the Lab components on them
+   (the gripper), the objects contained between the fingers and the contact points
+   between the gripper and those objects (:mod:`~gripsight.grasp.contacts`);
+4. ``held`` when at least ``min_contact_points`` contact points were found.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import GraspParams
+from gripsight.errors import InputError
+from gripsight.frames import Frame
+from gripsight.grasp.contacts import (
+    arm_contour,
+    count_contacts,
+    grow_box,
+    isolate_gripper,
+    objects_between_fingers,
+    reaches_cut,
+)
+from gripsight.grasp.edges import Box, contact_points, depth_edges
+from gripsight.grasp.events import GraspEvent
+from gripsight.grasp.segment import check_colour, rgb_to_lab, segment_lab
+
+__all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "GraspMonitor"]
+
+BoolImage = NDArray[np.bool_]
+
+_DEFAULT = GraspParams()
+
+
+@dataclass(frozen=True, eq=False)
+class GraspStatus:
+    """S2's verdict on one RGB-D frame, with the images that led to it.
+
+    Every mask is ``(H, W)`` bool; a mask is None when the frame stopped before it was
+    computed (``valid`` is then False and ``reason`` says why).
+
+    Parameters
+    ----------
+    held : bool
+        ``contact_points >= min_contact_points``; False when not valid.
+    contact_points : int
+        Contact points between the gripper and the objects contained between its
+        fingers (pixels).
+    gripper_pixels : int
+        Pixels of the isolated gripper.
+    valid : bool
+    reason : str or None
+        ``"no depth"``, ``"no depth readings"``, ``"no arm contour"`` or
+        ``"no gripper pixels"``.
+    lab_mask : ndarray or None
+        Gripper-coloured pixels (S2's ``LAB_segmented``), distractors included.
+    edges : ndarray or None
+        Depth edges, missing-depth borders included (``Edge_detection``).
+    arm : ndarray or None
+        Depth contours that start at the image bottom (``Arm_detection``).
+    contact_map : ndarray or None
+        Raw contact points between any two objects (S2 Fig. 6).
+    gripper : ndarray or None
+        The isolated gripper: Lab components on the arm contour.
+    between : ndarray or None
+        The gripper's convex hull less the gripper.
+    objects : ndarray or None
+        Objects contained between the fingers.
+    contacts : ndarray or None
+        The counted contact points.
+
+    References
+    ----------
+    S2 §3, Algorithm 1, Fig. 8 and 10.
+    """
+
+    held: bool
+    contact_points: int
+    gripper_pixels: int
+    valid: bool
+    reason: str | None = None
+    lab_mask: BoolImage | None = None
+    edges: BoolImage | None = None
+    arm: BoolImage | None = None
+    contact_map: BoolImage | None = None
+    gripper: BoolImage | None = None
+    between: BoolImage | None = None
+    objects: BoolImage | None = None
+    contacts: BoolImage | None = None
+
+    def event(self, frame: int, stamp_s: float) -> GraspEvent:
+        """This status as the per-frame record of frame number ``frame``."""
+        return GraspEvent(
+            frame=frame,
+            stamp_s=stamp_s,
+            held=self.held,
+            contact_points=self.contact_points,
+            gripper_pixels=self.gripper_pixels,
+            valid=self.valid,
+            reason=self.reason,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class GraspAnalysis:
+    """The event of one frame and the status behind it."""
+
+    event: GraspEvent
+    status: GraspStatus
+
+
+def _check_depth(depth: object, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    if not isinstance(depth, np.ndarray) or not np.issubdtype(depth.dtype, np.floating):
+        got = getattr(depth, "dtype", type(depth).__name__)
+        raise InputError(f"depth: expected a float array in metres, got {got}")
+    if depth.shape != shape:
+        raise InputError(f"depth: expected shape {shape} like colour, got {depth.shape}")
+    return np.asarray(depth, dtype=np.float32)
+
+
+def assess_grasp(
+    colour: NDArray[np.uint8],
+    depth: NDArray[np.floating] | None,
+    *,
+    params: GraspParams = _DEFAULT,
+) -> GraspStatus:
+    """Is the gripper holding an object? S2 Algorithm 1 on one RGB-D frame.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+        RGB image from a camera that sees the gripper, the arm entering from the image
+        bottom (a robot's head camera).
+    depth : ndarray, shape (H, W), float, or None
+        Depth in metres registered to ``colour``; NaN or 0 where there is no reading.
+        None: the frame is not valid (``reason="no depth"``).
+    params : GraspParams
+
+    Returns
+    -------
+    GraspStatus
+        With ``params.full_frame_masks`` false, ``lab_mask`` and ``contact_map`` hold
+        only the parts inside the arm contour's and the gripper's bounding boxes.
+
+    Raises
+    ------
+    InputError
+        ``colour`` is not ``(H, W, 3)`` uint8, or ``depth`` is not a float array of
+        shape ``(H, W)``.
+
+    References
+    ----------
+    S2 §3, Algorithm 1 and Fig. 8.
+
+    Examples
+    --------
+    >>> from gripsight.sources.synthetic_head import HeadScene, render_head_view
+    >>> frame = render_head_view(HeadScene(grasp_frame=0), 0).frame
+    >>> assess_grasp(frame.colour, frame.depth).held
+    True
+    """
+    colour = check_colour(colour)
+    if depth is None:
+        return GraspStatus(False, 0, 0, False, "no depth")
+    depth32 = _check_depth(depth, colour.shape[:2])
+    full = params.full_frame_masks
+    lab_full = segment_lab(rgb_to_lab(colour), lab_range=params.gripper_lab) if full else None
+    cues = depth_edges(depth32, depth_threshold_m=params.depth_threshold_m)
+
+    def contact_map(box: Box | None) -> BoolImage:
+        return contact_points(
+            cues,
+            depth_threshold_m=params.depth_threshold_m,
+            contact_threshold_m=params.contact_threshold_m,
+            contact_radius_px=params.contact_radius_px,
+            box=box,
+        )
+
+    def invalid(reason: str, arm: BoolImage | None = None) -> GraspStatus:
+        raw = contact_map(None) if full else None
+        return GraspStatus(False, 0, 0, False, reason, lab_full, cues.edges, arm, raw)
+
+    if not cues.valid.any():
+        return invalid("no depth readings")
+    arm, arm_box = arm_contour(cues.edges, bottom_margin_px=params.bottom_margin_px)
+    if arm_box is None:
+        return invalid("no arm contour", arm)
+    gripper, box, lab_mask = _find_gripper(colour, arm, arm_box, lab_full, params)
+    gripper_pixels = int(np.count_nonzero(gripper))
+    if box is None or gripper_pixels < params.min_gripper_pixels:
+        raw = contact_map(None) if full else None
+        return GraspStatus(
+            False, 0, gripper_pixels, False, "no gripper pixels", lab_mask, cues.edges, arm,
+            raw, gripper,
+        )
+    raw = contact_map(None if full else grow_box(box, params.contact_radius_px, colour.shape))
+    free = cues.valid & ~cues.edges & ~gripper
+    found = objects_between_fingers(
+        free,
+        gripper,
+        box,
+        min_inside_fraction=params.min_inside_fraction,
+        min_object_pixels=params.min_object_pixels,
+    )
+    points, count = count_contacts(
+        raw, arm, gripper, found.objects, box, contact_radius_px=params.contact_radius_px
+    )
+    return GraspStatus(
+        held=count >= params.min_contact_points,
+        contact_points=count,
+        gripper_pixels=gripper_pixels,
+        valid=True,
+        reason=None,
+        lab_mask=lab_mask,
+        edges=cues.edges,
+        arm=arm,
+        contact_map=raw,
+        gripper=gripper,
+        between=found.between,
+        objects=found.objects,
+        contacts=points,
+    )
+
+
+def _find_gripper(
+    colour: NDArray[np.uint8],
+    arm: BoolImage,
+    arm_box: Box,
+    lab_full: BoolImage | None,
+    params: GraspParams,
+) -> tuple[BoolImage, Box | None, BoolImage]:
+    """The isolated gripper, its box and the Lab mask it was found on.
+
+    The gripper's outline is on the arm contour, so its colour is first looked for
+    inside the contour's box; a gripper that runs on beyond a side of the box (a part
+    without a depth edge, such as fingertips resting on a surface) is looked for again
+    in a box grown by half the larger side of its own, up to the whole frame. The
+    result is the same as on the whole frame.
+    """
+    shape = colour.shape
+    lab_mask = lab_full if lab_full is not None else np.zeros(shape[:2], dtype=bool)
+    done: Box | None = None  # the part of lab_mask already segmented
+    region = grow_box(arm_box, 1, shape)
+    while True:
+        if lab_full is None and region != done:
+            roi = _slices(region)
+            lab_mask[roi] = segment_lab(rgb_to_lab(colour[roi]), lab_range=params.gripper_lab)
+            done = region
+        gripper, box = isolate_gripper(lab_mask, arm, box=region)
+        if box is None or not reaches_cut(gripper, region):
+            return gripper, box, lab_mask
+        x, y, w, h = box
+        grown = grow_box(box, max(max(w, h) // 2, 1), shape)
+        # The next region holds this one and the grown gripper box.
+        x0, y0 = min(region[0], grown[0]), min(region[1], grown[1])
+        x1 = max(region[0] + region[2], grown[0] + grown[2])
+        y1 = max(region[1] + region[3], grown[1] + grown[3])
+        region = (x0, y0, x1 - x0, y1 - y0)
+
+
+def _slices(box: Box) -> tuple[slice, slice]:
+    x, y, w, h = box
+    return slice(y, y + h), slice(x, x + w)
+
+
+class GraspMonitor:
+    """Streaming S2 grasp monitor: feed frames, get one :class:`GraspEvent` each.
+
+    S2 judges every frame on its own, so the holder keeps only its parameters and the
+    last status (for drawing).
+
+    Parameters
+    ----------
+    params : GraspParams
+
+    Examples
+    --------
+    >>> monitor = GraspMonitor()
+    >>> for frame in source:            # doctest: +SKIP
+    ...     event = monitor.update(frame)
+    """
+
+    def __init__(self, params: GraspParams = _DEFAULT) -> None:
+        self.params = params
+        self.last: GraspStatus | None = None
+
+    def reset(self) -> None:
+        """Forget the last status."""
+        self.last = None
+
+    def update(self, frame: Frame) -> GraspEvent:
+        """Judge ``frame``."""
+        return self.analyse(frame).event
+
+    def analyse(self, frame: Frame) -> GraspAnalysis:
+        """Like :meth:`update`, also returning the status with its masks."""
+        status = assess_grasp(frame.colour, frame.depth, params=self.params)
+        self.last = status
+        return GraspAnalysis(status.event(frame.index, frame.stamp_s), status)

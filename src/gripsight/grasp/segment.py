@@ -1,0 +1,268 @@
+"""Lab colour segmentation of the gripper and its calibration from masked images (S2 §2-3).
+
+S2 converts the RGB image to Lab and keeps the pixels whose three components each lie
+in an interval set for the gripper (S2 Algorithm 1); the intervals come from "a
+Lab-component analysis of the robot gripper under different illumination conditions"
+on about five images (S2 §2, §3). Here the analysis takes percentiles of the gripper
+pixels, so a few mislabelled mask pixels cannot widen the range.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import LabCalibrationParams, LabRange
+from gripsight.errors import InputError
+
+__all__ = [
+    "SeparationReport",
+    "rgb_to_lab",
+    "segment_lab",
+    "lab_bounds",
+    "calibrate_lab_range",
+    "separation_report",
+    "check_colour",
+]
+
+ColourImage = NDArray[np.uint8]
+BoolImage = NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class SeparationReport:
+    """How well a Lab range separates the gripper from the background on masked images.
+
+    Parameters
+    ----------
+    true_positive_rate : float
+        Fraction of the gripper pixels (mask 255) inside the range.
+    false_positive_rate : float
+        Fraction of the background pixels (mask 0) inside the range; NaN without any.
+    iou : float
+        Intersection over union of the in-range pixels and the gripper pixels.
+    gripper_pixels, background_pixels : int
+        Pixel counts over all images.
+    per_image_iou : tuple of float
+        ``iou`` of each image on its own, in input order.
+    """
+
+    true_positive_rate: float
+    false_positive_rate: float
+    iou: float
+    gripper_pixels: int
+    background_pixels: int
+    per_image_iou: tuple[float, ...]
+
+
+def check_colour(colour: object, name: str = "colour") -> ColourImage:
+    """``colour`` as an ``(H, W, 3)`` uint8 array, or :class:`InputError` saying what is wrong."""
+    if not isinstance(colour, np.ndarray) or colour.dtype != np.uint8:
+        got = getattr(colour, "dtype", type(colour).__name__)
+        raise InputError(f"{name}: expected uint8 RGB array, got {got}")
+    if colour.ndim != 3 or colour.shape[2] != 3:
+        raise InputError(f"{name}: expected shape (H, W, 3), got {colour.shape}")
+    return colour
+
+
+def rgb_to_lab(colour: ColourImage) -> ColourImage:
+    """RGB to OpenCV 8-bit Lab.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+        RGB image.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+        ``L = L* * 255 / 100``, ``a = a* + 128``, ``b = b* + 128``.
+
+    References
+    ----------
+    S2 §2-3: Lab is the colour space least sensitive to illumination.
+
+    Examples
+    --------
+    >>> rgb_to_lab(np.full((1, 1, 3), 255, np.uint8))[0, 0].tolist()
+    [255, 128, 128]
+    """
+    return np.asarray(cv2.cvtColor(check_colour(colour), cv2.COLOR_RGB2Lab), dtype=np.uint8)
+
+
+def lab_bounds(lab_range: LabRange) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """The range's low and high corners as ``(3,)`` uint8 arrays (L, a, b)."""
+    low = np.array([lab_range.l_min, lab_range.a_min, lab_range.b_min], dtype=np.uint8)
+    high = np.array([lab_range.l_max, lab_range.a_max, lab_range.b_max], dtype=np.uint8)
+    return low, high
+
+
+def segment_lab(lab: ColourImage, *, lab_range: LabRange) -> BoolImage:
+    """Pixels whose three Lab components lie in the gripper's range (bounds included).
+
+    Parameters
+    ----------
+    lab : ndarray, shape (H, W, 3), uint8
+        OpenCV 8-bit Lab (see :func:`rgb_to_lab`).
+    lab_range : LabRange
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+
+    References
+    ----------
+    S2 Algorithm 1: ``L_min <= L <= L_max && a_min <= a <= a_max && b_min <= b <= b_max``.
+    """
+    low, high = lab_bounds(lab_range)
+    return np.asarray(cv2.inRange(lab, low, high), dtype=np.uint8).view(np.bool_)
+
+
+def _check_pairs(
+    images: Sequence[ColourImage], masks: Sequence[NDArray[np.generic]]
+) -> list[BoolImage]:
+    if len(images) == 0:
+        raise InputError("images: expected at least one calibration image, got none")
+    if len(images) != len(masks):
+        raise InputError(
+            f"masks: expected one mask per image ({len(images)}), got {len(masks)}"
+        )
+    out: list[BoolImage] = []
+    for i, (image, mask) in enumerate(zip(images, masks, strict=True)):
+        check_colour(image, f"images[{i}]")
+        if not isinstance(mask, np.ndarray) or mask.shape != image.shape[:2]:
+            got = getattr(mask, "shape", type(mask).__name__)
+            raise InputError(
+                f"masks[{i}]: expected shape {image.shape[:2]} like images[{i}], got {got}"
+            )
+        if mask.dtype == np.bool_:
+            out.append(np.asarray(mask, dtype=np.bool_))
+            continue
+        if mask.dtype != np.uint8:
+            raise InputError(f"masks[{i}]: expected uint8 (0 or 255) or bool, got {mask.dtype}")
+        odd = (mask != 0) & (mask != 255)
+        if odd.any():
+            raise InputError(
+                f"masks[{i}]: expected only 0 and 255, got {int(odd.sum())} pixels with other "
+                f"values (e.g. {int(mask[odd][0])})"
+            )
+        out.append(mask == 255)
+    return out
+
+
+def calibrate_lab_range(
+    images: Sequence[ColourImage],
+    masks: Sequence[NDArray[np.generic]],
+    *,
+    low_percentile: float = LabCalibrationParams.low_percentile,
+    high_percentile: float = LabCalibrationParams.high_percentile,
+    margin: int = LabCalibrationParams.margin,
+) -> tuple[LabRange, SeparationReport]:
+    """Derive the gripper's Lab range from images and their gripper masks.
+
+    Each channel's interval runs from the ``low_percentile`` to the ``high_percentile``
+    of the gripper pixels of all images together (rounded outwards) and is widened by
+    ``margin`` on each side, clipped to ``[0, 255]``.
+
+    Parameters
+    ----------
+    images : sequence of ndarray, shape (H, W, 3), uint8
+        RGB images of the gripper, ideally under different lighting (S2 §2: five).
+    masks : sequence of ndarray, shape (H, W), uint8 or bool
+        255 (or True) = gripper, 0 = background; one per image, same size.
+    low_percentile, high_percentile : float
+        Percentiles of the gripper pixels that bound the range, in ``[0, 100]``.
+    margin : int
+        Widening on each side, 8-bit Lab units.
+
+    Returns
+    -------
+    lab_range : LabRange
+    report : SeparationReport
+        How well ``lab_range`` separates gripper from background on these images.
+
+    Raises
+    ------
+    InputError
+        No images, a mask of the wrong size or with values other than 0 and 255, no
+        gripper pixels at all, or percentiles out of order.
+
+    References
+    ----------
+    S2 §2 (five images under different conditions) and §3 (an interval per Lab
+    component from a Lab-component analysis of the gripper).
+    """
+    if not 0 <= low_percentile < high_percentile <= 100:
+        raise InputError(
+            "low_percentile, high_percentile: expected 0 <= low < high <= 100, "
+            f"got {low_percentile}, {high_percentile}"
+        )
+    if margin < 0:
+        raise InputError(f"margin: expected >= 0, got {margin}")
+    bools = _check_pairs(images, masks)
+    labs = [rgb_to_lab(image) for image in images]
+    gripper = np.concatenate([lab[mask] for lab, mask in zip(labs, bools, strict=True)])
+    if len(gripper) == 0:
+        raise InputError("masks: expected some gripper pixels (255), got none in any mask")
+    low = np.percentile(gripper, low_percentile, axis=0)
+    high = np.percentile(gripper, high_percentile, axis=0)
+    lo = [max(0, math.floor(float(v)) - margin) for v in low]
+    hi = [min(255, math.ceil(float(v)) + margin) for v in high]
+    lab_range = LabRange(
+        l_min=lo[0], l_max=hi[0], a_min=lo[1], a_max=hi[1], b_min=lo[2], b_max=hi[2]
+    )
+    return lab_range, _report(labs, bools, lab_range)
+
+
+def separation_report(
+    images: Sequence[ColourImage],
+    masks: Sequence[NDArray[np.generic]],
+    *,
+    lab_range: LabRange,
+) -> SeparationReport:
+    """How well ``lab_range`` separates the gripper (mask 255) from the rest.
+
+    Parameters
+    ----------
+    images : sequence of ndarray, shape (H, W, 3), uint8
+    masks : sequence of ndarray, shape (H, W), uint8 (0 or 255) or bool
+    lab_range : LabRange
+
+    Returns
+    -------
+    SeparationReport
+    """
+    bools = _check_pairs(images, masks)
+    return _report([rgb_to_lab(image) for image in images], bools, lab_range)
+
+
+def _report(
+    labs: Sequence[ColourImage], masks: Sequence[BoolImage], lab_range: LabRange
+) -> SeparationReport:
+    tp = fp = gripper = background = union = 0
+    per_image: list[float] = []
+    for lab, mask in zip(labs, masks, strict=True):
+        inside = segment_lab(lab, lab_range=lab_range)
+        i_tp = int(np.count_nonzero(inside & mask))
+        i_gripper = int(np.count_nonzero(mask))
+        i_inside = int(np.count_nonzero(inside))
+        i_union = i_gripper + i_inside - i_tp
+        per_image.append(i_tp / i_union if i_union else math.nan)
+        tp += i_tp
+        fp += i_inside - i_tp
+        gripper += i_gripper
+        background += mask.size - i_gripper
+        union += i_union
+    return SeparationReport(
+        true_positive_rate=tp / gripper if gripper else math.nan,
+        false_positive_rate=fp / background if background else math.nan,
+        iou=tp / union if union else math.nan,
+        gripper_pixels=gripper,
+        background_pixels=background,
+        per_image_iou=tuple(per_image),
+    )

@@ -1,0 +1,227 @@
+"""The S2 grasp monitor on synthetic head-camera scenes with a known grasp."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gripsight.config import GraspParams, LabRange
+from gripsight.errors import InputError
+from gripsight.frames import Frame
+from gripsight.grasp import GraspEvent, GraspMonitor, assess_grasp
+from gripsight.sources.synthetic_head import HeadScene, SyntheticHeadSource, render_head_view
+
+from .conftest import view
+
+PARAMS = GraspParams()
+
+
+def test_an_object_between_the_fingers_is_held() -> None:
+    v = view(grasp_frame=0)
+    status = assess_grasp(v.frame.colour, v.frame.depth)
+    assert status.valid and status.reason is None
+    assert status.held
+    assert status.contact_points >= 10 * PARAMS.min_contact_points
+    assert status.contacts is not None and status.objects is not None
+    # The contact points lie on the border between the fingers and the held box.
+    border = _near(v.gripper_mask, 2) & _near(v.object_mask, 2)
+    assert np.all(border[status.contacts])
+    # The contained object is the held box (less its edge pixels).
+    assert (status.objects & ~v.object_mask).sum() == 0
+    assert status.objects.sum() > 0.8 * v.object_mask.sum()
+
+
+def test_the_isolated_gripper_is_the_gripper() -> None:
+    v = view(grasp_frame=0)
+    status = assess_grasp(v.frame.colour, v.frame.depth)
+    assert status.gripper is not None
+    assert np.array_equal(status.gripper, v.gripper_mask)
+    assert status.gripper_pixels == int(v.gripper_mask.sum())
+
+
+@pytest.mark.parametrize(
+    "scene, frame",
+    [
+        ({"grasp_frame": None, "rest_on_table": False}, 0),  # open, empty, in the air
+        ({"grasp_frame": 0, "drop_frame": 1}, 1),  # closed on nothing after a drop
+    ],
+)
+def test_an_empty_gripper_is_not_held(scene: dict[str, object], frame: int) -> None:
+    v = view(frame, **scene)
+    status = assess_grasp(v.frame.colour, v.frame.depth)
+    assert status.valid and not status.held
+    assert status.contact_points == 0
+    assert status.gripper_pixels == int(v.gripper_mask.sum())
+
+
+def test_fingertips_touching_the_table_hold_nothing() -> None:
+    v = view(grasp_frame=None, rest_on_table=True)
+    assert v.touching_table
+    status = assess_grasp(v.frame.colour, v.frame.depth)
+    assert status.valid and not status.held and status.contact_points == 0
+    # The table does touch the gripper: raw contact points line the fingers ...
+    assert status.contact_map is not None and status.arm is not None
+    touching = status.contact_map & status.arm & _near(v.gripper_mask, 2)
+    assert touching.sum() > 10 * PARAMS.min_contact_points
+    # ... and would count if the table seen between the fingers were an object there.
+    loose = replace(PARAMS, min_inside_fraction=1e-6)
+    assert assess_grasp(v.frame.colour, v.frame.depth, params=loose).held
+
+
+def test_a_gripper_coloured_distractor_does_not_count() -> None:
+    for scene in ({"grasp_frame": 0}, {"grasp_frame": None}):
+        with_it = view(**scene, distractor=True)
+        without = view(**scene, distractor=False)
+        full = replace(PARAMS, full_frame_masks=True)
+        a = assess_grasp(with_it.frame.colour, with_it.frame.depth, params=full)
+        b = assess_grasp(without.frame.colour, without.frame.depth, params=full)
+        assert a.lab_mask is not None and a.gripper is not None
+        # It is segmented by colour, touches the table (raw contacts at its base) ...
+        assert a.lab_mask[with_it.distractor_mask].mean() > 0.95
+        assert a.contact_map is not None
+        assert (a.contact_map & _near(with_it.distractor_mask, 2)).any()
+        # ... and is not part of the gripper and changes nothing.
+        assert not (a.gripper & with_it.distractor_mask).any()
+        assert (a.held, a.contact_points, a.gripper_pixels) == (
+            b.held, b.contact_points, b.gripper_pixels
+        )
+
+
+def test_zero_and_nan_depth_give_the_same_verdict() -> None:
+    nan = view(grasp_frame=0, missing_as_zero=False)
+    zero = view(grasp_frame=0, missing_as_zero=True)
+    assert nan.frame.depth is not None and zero.frame.depth is not None
+    assert np.isnan(nan.frame.depth).any() and (zero.frame.depth == 0).any()
+    a = assess_grasp(nan.frame.colour, nan.frame.depth)
+    b = assess_grasp(zero.frame.colour, zero.frame.depth)
+    assert a.held and (a.contact_points, a.gripper_pixels) == (b.contact_points, b.gripper_pixels)
+    assert a.contacts is not None and b.contacts is not None
+    assert np.array_equal(a.contacts, b.contacts)
+
+
+def test_missing_depth_regions_do_not_break_the_grasp() -> None:
+    v = view(grasp_frame=0, missing_depth=True, edge_holes=0.5)
+    depth = v.frame.depth
+    assert depth is not None
+    # The arm's nearest rows, wall patches, the tray and half the box outline: no depth.
+    assert np.isnan(depth[-5:][v.frame.colour[-5:, :, 0] < 90]).all()
+    assert np.isnan(depth).mean() > 0.03
+    status = assess_grasp(v.frame.colour, depth)
+    assert status.valid and status.held
+    # A large hole right across the fingers and the box leaves the gripper judged.
+    holed = depth.copy()
+    holed[250:270, :] = np.nan
+    status = assess_grasp(v.frame.colour, holed)
+    assert status.valid and status.held
+
+
+def test_holes_in_the_box_outline_are_bridged_by_the_contact_radius() -> None:
+    v = view(grasp_frame=0, edge_holes=1.0, seed=3)
+    wide = assess_grasp(v.frame.colour, v.frame.depth)
+    narrow = assess_grasp(
+        v.frame.colour, v.frame.depth, params=replace(PARAMS, contact_radius_px=1)
+    )
+    assert wide.held and wide.contact_points > narrow.contact_points
+
+
+def test_the_default_minimum_separates_held_from_empty_with_margin() -> None:
+    held: list[int] = []
+    empty: list[int] = []
+    for seed in range(3):
+        for depth_noise_m in (0.001, 0.003):
+            scene = HeadScene(
+                frames=30, grasp_frame=10, drop_frame=20, seed=seed,
+                depth_noise_m=depth_noise_m, noise_std=3.0,
+            )
+            for index in (0, 15, 25):
+                v = render_head_view(scene, index)
+                status = assess_grasp(v.frame.colour, v.frame.depth)
+                (held if v.held else empty).append(status.contact_points)
+    assert max(empty) < PARAMS.min_contact_points
+    assert min(held) > 10 * PARAMS.min_contact_points
+
+
+def test_full_frame_masks_change_the_pictures_not_the_verdict() -> None:
+    for scene in ({"grasp_frame": 0}, {"grasp_frame": None}, {"grasp_frame": 0, "drop_frame": 1}):
+        v = view(1 if "drop_frame" in scene else 0, **scene)
+        fast = assess_grasp(v.frame.colour, v.frame.depth)
+        full = assess_grasp(
+            v.frame.colour, v.frame.depth, params=replace(PARAMS, full_frame_masks=True)
+        )
+        assert (fast.held, fast.contact_points, fast.gripper_pixels) == (
+            full.held, full.contact_points, full.gripper_pixels
+        )
+        assert fast.lab_mask is not None and full.lab_mask is not None
+        assert full.lab_mask[v.distractor_mask].all() and not fast.lab_mask[v.distractor_mask].any()
+
+
+def test_frames_that_cannot_be_judged_say_why() -> None:
+    v = view(grasp_frame=0)
+    colour, depth = v.frame.colour, v.frame.depth
+    assert depth is not None
+    status = assess_grasp(colour, None)
+    assert (status.valid, status.held, status.reason) == (False, False, "no depth")
+    status = assess_grasp(colour, np.full_like(depth, np.nan))
+    assert (status.valid, status.reason) == (False, "no depth readings")
+    status = assess_grasp(colour, np.full_like(depth, 1.2))  # a flat wall: no contours
+    assert (status.valid, status.reason) == (False, "no arm contour")
+    blue = LabRange(l_min=0, l_max=255, a_min=0, a_max=120, b_min=0, b_max=100)
+    status = assess_grasp(colour, depth, params=replace(PARAMS, gripper_lab=blue))
+    assert (status.valid, status.held, status.reason) == (False, False, "no gripper pixels")
+
+
+def test_inputs_are_checked_and_not_changed() -> None:
+    v = view(grasp_frame=0)
+    colour, depth = v.frame.colour, v.frame.depth
+    assert depth is not None
+    before = colour.copy(), depth.copy()
+    assess_grasp(colour, depth)
+    assert np.array_equal(colour, before[0])
+    np.testing.assert_array_equal(depth, before[1])
+    with pytest.raises(InputError, match=r"depth: expected shape \(480, 640\) like colour"):
+        assess_grasp(colour, depth[:100])
+    with pytest.raises(InputError, match="depth: expected a float array"):
+        assess_grasp(colour, np.nan_to_num(depth * 1000).astype(np.uint16))
+    with pytest.raises(InputError, match="colour: expected uint8"):
+        assess_grasp(colour.astype(np.float32), depth)
+
+
+def test_the_monitor_follows_a_grasp_and_a_drop() -> None:
+    scene = HeadScene(frames=12, grasp_frame=4, drop_frame=9, seed=5)
+    source = SyntheticHeadSource(scene)
+    monitor = GraspMonitor()
+    events = [monitor.update(frame) for frame in source]
+    assert [e.held for e in events] == [bool(f.labels["held"]) for f in source]
+    assert [e.held for e in events] == [False] * 4 + [True] * 5 + [False] * 3
+    assert [e.frame for e in events] == list(range(12))
+    assert events[5].stamp_s == pytest.approx(5 / scene.fps)
+    assert all(e.valid for e in events)
+    assert monitor.last is not None and not monitor.last.held
+    monitor.reset()
+    assert monitor.last is None
+
+
+def test_event_record_has_exactly_the_documented_fields() -> None:
+    v = view(grasp_frame=0)
+    analysis = GraspMonitor().analyse(v.frame)
+    record = analysis.event.to_dict()
+    assert list(record) == list(GraspEvent.FIELDS) == [
+        "frame", "stamp_s", "held", "contact_points", "gripper_pixels", "valid", "reason",
+    ]
+    assert record["held"] is True and record["valid"] is True and record["reason"] is None
+    assert record["contact_points"] == analysis.status.contact_points
+    no_depth = Frame(colour=v.frame.colour, depth=None, stamp_s=1.5, index=7)
+    assert GraspMonitor().update(no_depth).to_dict() == {
+        "frame": 7, "stamp_s": 1.5, "held": False, "contact_points": 0,
+        "gripper_pixels": 0, "valid": False, "reason": "no depth",
+    }
+
+
+def _near(mask: np.ndarray, radius_px: int) -> np.ndarray:
+    import cv2
+
+    size = 2 * radius_px + 1
+    grown = cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8))
+    return np.asarray(grown, dtype=bool)
