@@ -14,7 +14,7 @@ from gripsight.cli.common import (
     load_args_config,
     progress_bar,
 )
-from gripsight.errors import SourceError
+from gripsight.errors import SourceError, UsageError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES
 from gripsight.evaluation.slip import optimize_threshold, summarise
@@ -30,6 +30,12 @@ Prints accuracy, precision, recall and F1 for all, textured and untextured objec
 confusion matrix, and where labels give onset_frame the detection delay and the false
 alarms before the onset. Sequences that cannot be read are listed as skipped; the exit
 status is 1 only when nothing could be evaluated.
+
+With --task grasp, every frame with a held label in labels.csv is one case: the S2 grasp
+monitor's held against it. Prints per-frame accuracy, precision, recall and F1, ms per
+frame and per-sequence accuracy. The gripper colour is --calibration, else each
+sequence's calibration/ folder, else a [grasp.gripper_lab] set in --config; a sequence
+with none of them is skipped.
 """
 
 
@@ -47,7 +53,14 @@ def add_evaluate_parser(
     )
     parser.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder")
     parser.add_argument(
-        "--task", choices=["slip"], default="slip", help="what to evaluate (default: slip)"
+        "--task", choices=["slip", "grasp"], default="slip",
+        help="slip: the slip detector against label.slip (default); grasp: the grasp "
+        "monitor's per-frame held against labels.csv held",
+    )
+    parser.add_argument(
+        "--calibration", metavar="gripper.toml", type=Path,
+        help="with --task grasp: the gripper colour for every sequence (default: each "
+        "sequence's calibration/ folder)",
     )
     parser.add_argument("--json", metavar="OUT.json", type=Path, help="write the results as JSON")
     parser.add_argument(
@@ -108,6 +121,10 @@ def format_table(summary: dict[str, Any]) -> str:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``gripsight evaluate``."""
+    if args.task == "grasp":
+        return run_evaluate_grasp(args)
+    if args.calibration is not None:
+        raise UsageError("--calibration applies to --task grasp only")
     config = load_args_config(args)
     sequences = find_sequences(args.dataset)
     start = time.perf_counter()
@@ -176,3 +193,61 @@ def _finite(value: Any) -> Any:
         return [_finite(v) for v in value]
     return value
 
+
+
+def run_evaluate_grasp(args: argparse.Namespace) -> int:
+    """``gripsight evaluate --task grasp``."""
+    import dataclasses
+
+    from gripsight.cli.grasp import resolve_gripper_colour
+    from gripsight.config import LabRange
+    from gripsight.evaluation.grasp import GraspTask, run_grasp_task, summarise_grasp
+
+    if args.optimize is not None or args.report is not None:
+        raise UsageError("--optimize and --report apply to --task slip only")
+    config = load_args_config(args)
+    given = args.calibration is not None
+    if given:
+        config, _ = resolve_gripper_colour(config, args.calibration, None)
+    task = GraspTask(config.grasp, use_sequence_calibration=not given,
+                     require_calibration=not given and config.grasp.gripper_lab == LabRange())
+    sequences = find_sequences(args.dataset)
+    start = time.perf_counter()
+    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
+        results = run_dataset(
+            sequences, task, workers=args.workers, dask_address=args.dask_address,
+            progress=update, runner=run_grasp_task,
+        )
+    seconds = time.perf_counter() - start
+    if not results.runs:
+        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
+        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    config = dataclasses.replace(config, grasp=task.params)
+    summary = summarise_grasp(results.runs, results.skipped, config, seconds=seconds)
+    o = summary["overall"]
+    print(f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
+          f"{len(results.skipped)} skipped, {summary['frames']} frames "
+          f"({summary['labelled_frames']} labelled, {summary['invalid_frames']} not judged), "
+          f"{seconds:.1f} s")
+    for s in results.skipped:
+        print(f"skipped        {s.sequence}: {s.reason}")
+    print("\n".join([
+        f"accuracy       {_pct(o['accuracy'])}",
+        f"precision      {_pct(o['precision'])}",
+        f"recall         {_pct(o['recall'])}",
+        f"f1             {_pct(o['f1'])}",
+        f"ms per frame   {summary['ms_per_frame']:.2f}",
+        "",
+        "confusion matrix (frames)  predicted held   predicted not held",
+        f"  labelled held            {o['tp']:>14}   {o['fn']:>18}",
+        f"  labelled not held        {o['fp']:>14}   {o['tn']:>18}",
+        "",
+        f"{'sequence':<32}{'frames':>8}{'accuracy':>10}{'ms/frame':>10}  colour from",
+    ]))
+    for row in summary["per_sequence"]:
+        print(f"{row['sequence']:<32}{row['labelled_frames']:>8}{_pct(row['accuracy']):>10}"
+              f"{row['ms_per_frame']:>10.2f}  {row['calibration']}")
+    if args.json is not None:
+        _write_json(args.json, summary)
+        print(f"json written   {args.json}")
+    return 130 if results.interrupted else 0

@@ -17,6 +17,7 @@ from gripsight.cli.common import (
     run_handler,
 )
 from gripsight.cli.evaluate import add_evaluate_parser
+from gripsight.cli.grasp import add_grasp_parsers
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
 from gripsight.runner import SlipSummary, run_slip
@@ -101,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_config_options(demo)
     demo.set_defaults(handler=_cmd_demo)
 
+    add_grasp_parsers(commands, common)
     add_evaluate_parser(commands, common)
     add_tune_parser(commands, common)
 

@@ -13,10 +13,10 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from gripsight.config import SlipParams
 from gripsight.errors import GripsightError, SourceError, UsageError
-from gripsight.evaluation.slip import SequenceRun, Skipped, run_sequence
+from gripsight.evaluation.slip import Skipped, run_sequence
 
 __all__ = ["find_sequences", "RunResults", "run_dataset", "default_workers"]
 
@@ -62,19 +62,23 @@ def default_workers() -> int:
 
 @dataclass
 class RunResults:
-    """What a dataset run produced; ``interrupted`` when Ctrl-C stopped it early."""
+    """What a dataset run produced; ``interrupted`` when Ctrl-C stopped it early.
 
-    runs: list[SequenceRun] = field(default_factory=list)
+    ``runs`` holds what the task's runner returns for each sequence it could run
+    (:class:`~gripsight.evaluation.slip.SequenceRun` for slip).
+    """
+
+    runs: list[Any] = field(default_factory=list)
     skipped: list[Skipped] = field(default_factory=list)
     interrupted: bool = False
     total: int = 0
 
-    def add(self, result: SequenceRun | Skipped) -> None:
+    def add(self, result: Any) -> None:
         """Keep one result."""
-        if isinstance(result, SequenceRun):
-            self.runs.append(result)
-        else:
+        if isinstance(result, Skipped):
             self.skipped.append(result)
+        else:
+            self.runs.append(result)
 
     def sort(self) -> None:
         """Order by sequence name."""
@@ -82,21 +86,28 @@ class RunResults:
         self.skipped.sort(key=lambda s: s.sequence)
 
 
+#: A task's per-sequence function: ``runner(path, name, params, single_thread=...)``,
+#: top level and with picklable arguments, returning its run or a ``Skipped``.
+SequenceRunner = Callable[..., Any]
+
+
 def run_dataset(
     sequences: list[tuple[Path, str]],
-    params: SlipParams,
+    params: Any,
     *,
     workers: int | None = None,
     dask_address: str | None = None,
     progress: Progress | None = None,
+    runner: SequenceRunner = run_sequence,
 ) -> RunResults:
-    """Run the slip detector over ``sequences``.
+    """Run a task (by default the slip detector) over ``sequences``.
 
     Parameters
     ----------
     sequences : list of (path, name)
         From :func:`find_sequences`.
     params : SlipParams
+        The task's parameters (``GraspParams`` for the grasp task).
     workers : int or None
         Local processes; None for :func:`default_workers`; 1 runs in this process.
     dask_address : str or None
@@ -104,6 +115,9 @@ def run_dataset(
         installed. Overrides ``workers``.
     progress : callable or None
         ``progress(done, total)`` after every sequence.
+    runner : callable
+        The per-sequence function: :func:`~gripsight.evaluation.slip.run_sequence`, or
+        :func:`~gripsight.evaluation.grasp.run_grasp_sequence` for the grasp task.
 
     Returns
     -------
@@ -113,7 +127,7 @@ def run_dataset(
     results = RunResults(total=len(sequences))
     done = 0
 
-    def keep(result: SequenceRun | Skipped) -> None:
+    def keep(result: Any) -> None:
         nonlocal done
         results.add(result)
         done += 1
@@ -122,7 +136,7 @@ def run_dataset(
 
     try:
         if dask_address is not None:
-            for result in _on_dask(sequences, params, dask_address):
+            for result in _on_dask(sequences, params, dask_address, runner):
                 keep(result)
         else:
             n = default_workers() if workers is None else workers
@@ -130,9 +144,9 @@ def run_dataset(
                 raise UsageError(f"--workers: expected 1 or more, got {n}")
             if n == 1 or len(sequences) == 1:
                 for path, name in sequences:
-                    keep(run_sequence(path, name, params))
+                    keep(runner(path, name, params))
             else:
-                for result in _in_processes(sequences, params, n):
+                for result in _in_processes(sequences, params, n, runner):
                     keep(result)
     except KeyboardInterrupt:
         results.interrupted = True
@@ -141,8 +155,8 @@ def run_dataset(
 
 
 def _in_processes(
-    sequences: list[tuple[Path, str]], params: SlipParams, workers: int
-) -> Iterator[SequenceRun | Skipped]:
+    sequences: list[tuple[Path, str]], params: Any, workers: int, runner: SequenceRunner
+) -> Iterator[Any]:
     # "spawn": a forked child inherits OpenCV's thread pool in an unknown state and can
     # deadlock in its first parallel call.
     pool = ProcessPoolExecutor(
@@ -150,8 +164,8 @@ def _in_processes(
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_ignore_interrupts,
     )
-    futures: set[Future[SequenceRun | Skipped]] = {
-        pool.submit(run_sequence, path, name, params, single_thread=True)
+    futures: set[Future[Any]] = {
+        pool.submit(runner, path, name, params, single_thread=True)
         for path, name in sequences
     }
     try:
@@ -171,8 +185,8 @@ def _ignore_interrupts() -> None:
 
 
 def _on_dask(
-    sequences: list[tuple[Path, str]], params: SlipParams, address: str
-) -> Iterator[SequenceRun | Skipped]:
+    sequences: list[tuple[Path, str]], params: Any, address: str, runner: SequenceRunner
+) -> Iterator[Any]:
     try:
         from distributed import Client, as_completed
     except ImportError as err:
@@ -185,7 +199,7 @@ def _on_dask(
         raise GripsightError(f"--dask {address}: cannot reach the scheduler: {err}") from err
     try:
         futures = [
-            client.submit(run_sequence, str(path), name, params, single_thread=True, pure=False)
+            client.submit(runner, str(path), name, params, single_thread=True, pure=False)
             for path, name in sequences
         ]
         try:

@@ -32,7 +32,7 @@ from gripsight.sources.sequence import (
     SEQUENCE_VIDEO_NAMES,
 )
 
-__all__ = ["SequenceWriter", "depth_units_from_metres"]
+__all__ = ["SequenceWriter", "depth_units_from_metres", "write_calibration_images"]
 
 #: Largest value a 16-bit depth PNG holds.
 _DEPTH_MAX_UNITS = np.iinfo(np.uint16).max
@@ -337,3 +337,46 @@ class SequenceWriter(Sink):
 
     def __repr__(self) -> str:
         return f"SequenceWriter({str(self._path)!r}, fps={self._fps}, frames={self._count})"
+
+
+def write_calibration_images(
+    folder: str | Path,
+    pairs: list[tuple[NDArray[np.uint8], NDArray[np.uint8]]],
+) -> Path:
+    """Write gripper images and masks as a sequence's ``calibration/`` folder.
+
+    Parameters
+    ----------
+    folder : path
+        The sequence folder (``calibration/`` is made in it).
+    pairs : list of (image, mask)
+        ``image`` ``(H, W, 3)`` uint8 RGB; ``mask`` ``(H, W)`` uint8, 255 = gripper.
+        Written as ``000.png`` and ``000_mask.png``, ``001.png`` ...
+
+    Returns
+    -------
+    Path
+        The ``calibration/`` folder.
+    """
+    target = Path(folder) / "calibration"
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise SourceError(f"{target}: cannot create: {err.strerror or err}") from err
+    for i, (image, mask) in enumerate(pairs):
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise InputError(f"calibration image {i}: expected (H, W, 3) uint8, "
+                             f"got {image.dtype} {image.shape}")
+        if mask.shape != image.shape[:2] or mask.dtype != np.uint8:
+            raise InputError(f"calibration mask {i}: expected {image.shape[:2]} uint8 like "
+                             f"its image, got {mask.dtype} {mask.shape}")
+        for name, data in ((f"{i:03d}.png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR)),
+                           (f"{i:03d}_mask.png", mask)):
+            ok, encoded = cv2.imencode(".png", data)
+            if not ok:
+                raise SourceError(f"{target / name}: cannot encode PNG")
+            try:
+                (target / name).write_bytes(encoded.tobytes())
+            except OSError as err:
+                raise SourceError(f"{target / name}: cannot write: {err.strerror}") from err
+    return target

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.config import FlowParams, SlipParams
+from gripsight.errors import InputError
 from gripsight.events import SlipEvent
 from gripsight.frames import Frame
 from gripsight.slip.background import FingerModel, mask_outside_fingers, remove_background
@@ -220,6 +221,20 @@ def _full_size_flow(
     return np.asarray(cv2.bitwise_and(flow, flow, mask=region.mask_u8), dtype=np.float32)
 
 
+def _given_object(
+    mask: NDArray[np.bool_], shape: tuple[int, ...], params: SlipParams
+) -> ObjectMask:
+    if mask.shape != shape or mask.dtype != np.bool_:
+        raise InputError(
+            f"object_mask: expected a bool array of shape {shape} like the frame, "
+            f"got {mask.dtype} {mask.shape}"
+        )
+    if not mask.any():
+        return ObjectMask(None, None, (None, None), "no object pixels")
+    ellipse = fit_object_ellipse(mask.view(np.uint8), params=params.ellipse)  # drawn only
+    return ObjectMask(ellipse, mask, (None, None))
+
+
 @dataclass(frozen=True)
 class LayerResult:
     """One temporal layer on one frame.
@@ -304,12 +319,23 @@ class SlipDetector:
         if lowpass is not None and self.params.filter.enabled and distance in self._last_input:
             lowpass.step(self._last_input[distance])
 
-    def update(self, frame: Frame) -> SlipEvent:
-        """Judge ``frame`` against the frames before it."""
-        return self.analyse(frame).event
+    def update(self, frame: Frame, *, object_mask: NDArray[np.bool_] | None = None) -> SlipEvent:
+        """Judge ``frame`` against the frames before it (see :meth:`analyse`)."""
+        return self.analyse(frame, object_mask=object_mask).event
 
-    def analyse(self, frame: Frame) -> SlipAnalysis:
-        """Like :meth:`update`, also returning the masks, per-layer results and flow."""
+    def analyse(
+        self, frame: Frame, *, object_mask: NDArray[np.bool_] | None = None
+    ) -> SlipAnalysis:
+        """Like :meth:`update`, also returning the masks, per-layer results and flow.
+
+        Parameters
+        ----------
+        frame : Frame
+        object_mask : ndarray, shape (H, W), bool, or None
+            Where the object is, found by another stage (the grasp monitor's object
+            between the fingers, for a head camera); replaces S0's depth, finger and
+            ellipse masks for this frame. None: S0's masks (S0 §2.2).
+        """
         params = self.params
         grey = to_grey(frame.colour)
         if self._stabiliser is not None:
@@ -318,7 +344,10 @@ class SlipDetector:
         grey = shrink(grey, scale)  # flow runs at this size; history keeps it
         history = list(self._history)
         self._history.append(grey)
-        obj = find_object(frame, params=params, fingers=self._fingers)
+        if object_mask is None:
+            obj = find_object(frame, params=params, fingers=self._fingers)
+        else:
+            obj = _given_object(object_mask, frame.colour.shape[:2], params)
         if not history:
             return self._invalid(frame, "first frame", obj)
         if obj.mask is None:

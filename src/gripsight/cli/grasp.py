@@ -1,0 +1,245 @@
+"""``gripsight grasp``, ``gripsight grasp calibrate`` and ``gripsight watch``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tomllib
+from pathlib import Path
+
+from gripsight.cli.common import add_config_options, load_args_config, progress_bar
+from gripsight.config import Config, LabRange, load_config
+from gripsight.errors import ConfigError, UsageError
+
+__all__ = ["add_grasp_parsers", "resolve_gripper_colour"]
+
+_GRASP_DESCRIPTION = """\
+Is the gripper holding an object? Stream SOURCE (an RGB-D sequence folder from a camera
+that sees the gripper, such as a robot's head camera with the arm entering from the
+image bottom) through the S2 grasp monitor: Lab colour segmentation of the gripper,
+depth edges (a jump of more than 1 cm, and every border of missing depth), the contours
+that start at the image bottom, and the contact points (surfaces closer than 5 cm)
+between the gripper and an object contained between its fingers. A frame is held when
+at least grasp.min_contact_points contact points are found.
+
+The gripper's colour comes from, in this order: --calibration FILE (written by
+`gripsight grasp calibrate`), the sequence's own calibration/ folder, or a
+[grasp.gripper_lab] table in --config. With none of them the command stops with an
+error: a colour range is specific to a gripper and its lighting.
+
+  gripsight grasp calibrate DIR -o gripper.toml
+derives the range from DIR's images and masks (NNN.png and NNN_mask.png, 255 = gripper;
+DIR may be a sequence folder holding calibration/), robustly (1st to 99th percentile of
+the gripper pixels per channel), and prints how well it separates gripper from
+background on those images."""
+
+_WATCH_DESCRIPTION = """\
+One record per frame for a robot controller: the S2 grasp monitor says whether the
+object is held, and while it is, the S0 slip detector judges the object the monitor
+found between the fingers. state is holding, slipping, lost (not held after having
+been held), empty (not held yet) or unknown (the monitor could not judge the frame).
+The gripper colour is found as for `gripsight grasp`."""
+
+
+def add_grasp_parsers(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
+    common: argparse.ArgumentParser,
+) -> None:
+    """Declare ``gripsight grasp`` and ``gripsight watch`` on the main sub-commands."""
+    grasp = commands.add_parser(
+        "grasp",
+        parents=[common],
+        help="is the gripper holding an object (S2); `grasp calibrate` for its colour",
+        usage="gripsight grasp SOURCE [options]\n"
+              "       gripsight grasp calibrate DIR -o gripper.toml",
+        description=_GRASP_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    grasp.add_argument("source", metavar="SOURCE", type=Path,
+                       help="sequence folder with depth (or the word calibrate)")
+    grasp.add_argument("folder", metavar="DIR", type=Path, nargs="?",
+                       help="with calibrate: the calibration images and masks")
+    grasp.add_argument("-o", "--output", metavar="gripper.toml", type=Path,
+                       help="with calibrate: where to write the calibrated range")
+    _add_calibration_option(grasp)
+    grasp.add_argument("--events", metavar="OUT.jsonl", type=Path,
+                       help="write one JSON line per frame: frame, stamp_s, held, "
+                       "contact_points, gripper_pixels, valid, reason")
+    grasp.add_argument("--csv", metavar="OUT.csv", type=Path,
+                       help="write the same records as CSV")
+    grasp.add_argument("--video", metavar="OUT.mp4", type=Path,
+                       help="write a video with the Lab mask, the arm contour and the "
+                       "contact points drawn (as S2 Fig. 10)")
+    grasp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_config_options(grasp)
+    grasp.set_defaults(handler=_cmd_grasp)
+
+    watch = commands.add_parser(
+        "watch",
+        parents=[common],
+        help="held, slipping or lost, per frame (grasp monitor and slip detector joined)",
+        description=_WATCH_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    watch.add_argument("source", metavar="SOURCE", type=Path, help="sequence folder with depth")
+    _add_calibration_option(watch)
+    watch.add_argument("--events", metavar="OUT.jsonl", type=Path,
+                       help="write one JSON line per frame: frame, stamp_s, state, held, "
+                       "slip, direction_deg, magnitude_px, contact_points, reason")
+    watch.add_argument("--csv", metavar="OUT.csv", type=Path, help="the same records as CSV")
+    watch.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_config_options(watch)
+    watch.set_defaults(handler=_cmd_watch)
+
+
+def _add_calibration_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--calibration", metavar="gripper.toml", type=Path,
+        help="the gripper's Lab colour range, as written by `gripsight grasp calibrate`",
+    )
+
+
+def _read_calibration(path: Path) -> LabRange:
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise ConfigError(f"{path}: no such calibration file") from err
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    if not isinstance(data.get("grasp"), dict) or "gripper_lab" not in data["grasp"]:
+        raise ConfigError(
+            f"{path}: no [grasp.gripper_lab] table (write one with "
+            "`gripsight grasp calibrate DIR -o gripper.toml`)"
+        )
+    return load_config(path).grasp.gripper_lab
+
+
+def resolve_gripper_colour(
+    config: Config, calibration: Path | None, source: Path | None
+) -> tuple[Config, str]:
+    """The configuration with the gripper colour to use, and where it came from.
+
+    Order: ``calibration`` (a file written by ``grasp calibrate``), the sequence
+    folder's ``calibration/`` images, a ``[grasp.gripper_lab]`` set in the
+    configuration.
+
+    Raises
+    ------
+    UsageError
+        None of the three gives a colour.
+    ConfigError, SourceError
+        The calibration file or folder cannot be used.
+    """
+    if calibration is not None:
+        lab = _read_calibration(calibration)
+        where = str(calibration)
+    elif source is not None and (source / "calibration").is_dir():
+        from gripsight.grasp.calibration import calibrate_folder
+
+        lab, report, images = calibrate_folder(source / "calibration",
+                                               params=config.grasp.calibration)
+        where = (f"{source / 'calibration'} ({len(images)} images, "
+                 f"IoU {report.iou:.3f} with their masks)")
+    elif config.grasp.gripper_lab != LabRange():
+        return config, "configuration"
+    else:
+        raise UsageError(
+            "no gripper colour: give --calibration gripper.toml (from `gripsight grasp "
+            "calibrate DIR -o gripper.toml`), add a calibration/ folder to the sequence, "
+            "or set [grasp.gripper_lab] in --config"
+        )
+    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
+    return dataclasses.replace(config, grasp=grasp), where
+
+
+def _cmd_grasp(args: argparse.Namespace) -> int:
+    if str(args.source) == "calibrate":
+        return _cmd_calibrate(args)
+    if args.folder is not None or args.output is not None:
+        raise UsageError("grasp: DIR and -o belong to `gripsight grasp calibrate DIR -o FILE`")
+    from gripsight.runner import run_grasp
+    from gripsight.sources import open_source
+
+    config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
+                                           args.source)
+    source = open_source(args.source)
+    with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
+        summary = run_grasp(source, config.grasp, events_path=args.events,
+                            csv_path=args.csv, video_path=args.video, progress=update)
+    changes = ", ".join(f"{frame}: {'held' if held else 'not held'}"
+                        for frame, held in summary.changes) or "none"
+    lines = [
+        f"source            {args.source}",
+        f"gripper colour    {where}",
+        f"frames            {summary.frames}",
+        f"valid frames      {summary.valid_frames}",
+    ]
+    if summary.invalid_reasons:
+        why = ", ".join(f"{r} ({n})" for r, n in summary.invalid_reasons.items())
+        lines.append(f"not judged        {why}")
+    lines += [
+        f"held frames       {summary.held_frames}",
+        f"changes           {changes}",
+        f"ms per frame      {summary.ms_per_frame:.2f}",
+    ]
+    for name in ("events", "csv", "video"):
+        path = getattr(args, name)
+        if path is not None:
+            lines.append(f"{name + ' written':<17} {path}")
+    print("\n".join(lines))
+    return 0
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from gripsight.grasp.calibration import calibrate_folder, write_calibration
+
+    if args.folder is None or args.output is None:
+        raise UsageError("grasp calibrate: expected `gripsight grasp calibrate DIR -o FILE`")
+    config = load_args_config(args)
+    lab, report, images = calibrate_folder(args.folder, params=config.grasp.calibration)
+    write_calibration(args.output, lab, report, names=images.names, source=images.folder)
+    print("\n".join([
+        f"calibration images  {len(images)} in {images.folder}",
+        f"Lab range           L {lab.l_min}-{lab.l_max}, a {lab.a_min}-{lab.a_max}, "
+        f"b {lab.b_min}-{lab.b_max} (OpenCV 8-bit Lab)",
+        f"gripper in range    {100 * report.true_positive_rate:.2f} % of gripper pixels",
+        f"background in range {100 * report.false_positive_rate:.2f} % of background pixels",
+        f"IoU with the masks  {report.iou:.3f}",
+        f"written             {args.output}",
+    ]))
+    if report.iou < 0.5:
+        print("warning: the range separates gripper from background poorly on these "
+              "images; check the masks, or add images", file=sys.stderr)
+    return 0
+
+
+def _cmd_watch(args: argparse.Namespace) -> int:
+    from gripsight.runner import run_watch
+    from gripsight.sources import open_source
+
+    config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
+                                           args.source)
+    source = open_source(args.source)
+    with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
+        summary = run_watch(source, config, events_path=args.events, csv_path=args.csv,
+                            progress=update)
+    states = ", ".join(f"{state} {n}" for state, n in summary.states.items())
+    changes = ", ".join(f"{frame}: {state}" for frame, state in summary.changes) or "none"
+    lines = [
+        f"source            {args.source}",
+        f"gripper colour    {where}",
+        f"frames            {summary.frames}",
+        f"states            {states}",
+        f"changes           {changes}",
+        f"ms per frame      {summary.ms_per_frame:.2f}",
+    ]
+    for name in ("events", "csv"):
+        path = getattr(args, name)
+        if path is not None:
+            lines.append(f"{name + ' written':<17} {path}")
+    print("\n".join(lines))
+    return 0

@@ -1,0 +1,181 @@
+"""One record per frame from the slip detector and the grasp monitor watching one grasp.
+
+A robot controller wants one answer per frame: is the object held, is it slipping, has it
+been lost? :class:`Watcher` runs the S2 grasp monitor on each frame and, while the object
+is held, the S0 slip detector on the object the monitor found between the fingers, and
+joins them into a :class:`WatchEvent`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import Config
+from gripsight.frames import Frame
+from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
+from gripsight.slip.detector import SlipAnalysis, SlipDetector
+from gripsight.sources.base import CameraPlacement
+
+__all__ = ["GraspState", "WatchEvent", "WatchAnalysis", "Watcher", "grasp_state"]
+
+#: ``holding``: held, not slipping. ``slipping``: held and the slip detector fired.
+#: ``lost``: not held any more after having been held. ``empty``: not held, and not
+#: held before either. ``unknown``: the grasp monitor could not judge the frame.
+GraspState = Literal["holding", "slipping", "lost", "empty", "unknown"]
+
+
+def grasp_state(held: bool | None, slip: bool, was_held: bool) -> GraspState:
+    """The state of one frame from its verdicts.
+
+    Parameters
+    ----------
+    held : bool or None
+        The grasp monitor's verdict; None when it could not judge the frame.
+    slip : bool
+        The slip detector's verdict (ignored unless held).
+    was_held : bool
+        Whether an earlier frame of this grasp was held.
+
+    Examples
+    --------
+    >>> grasp_state(True, False, False), grasp_state(True, True, True)
+    ('holding', 'slipping')
+    >>> grasp_state(False, False, True), grasp_state(False, False, False)
+    ('lost', 'empty')
+    """
+    if held is None:
+        return "unknown"
+    if held:
+        return "slipping" if slip else "holding"
+    return "lost" if was_held else "empty"
+
+
+@dataclass(frozen=True)
+class WatchEvent:
+    """The joined verdict on one frame.
+
+    Parameters
+    ----------
+    frame : int
+    stamp_s : float
+    state : {"holding", "slipping", "lost", "empty", "unknown"}
+        See :data:`GraspState`.
+    held : bool or None
+        The grasp monitor's verdict (S2); None when the frame could not be judged.
+    slip : bool
+        The slip detector's verdict (S0) on the held object; False when not held.
+    direction_deg : float or None
+        Slip direction in image coordinates (0 = +x right, 90 = +y down) when slipping.
+    magnitude_px : float or None
+        The slip detector's decisive magnitude, when it judged the frame.
+    contact_points : int
+        Contact points between the fingers (S2).
+    reason : str or None
+        Why the state is ``unknown``, or why the slip detector did not judge a held
+        frame (``"first frame"``, ...).
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = (
+        "frame",
+        "stamp_s",
+        "state",
+        "held",
+        "slip",
+        "direction_deg",
+        "magnitude_px",
+        "contact_points",
+        "reason",
+    )
+
+    frame: int
+    stamp_s: float
+    state: GraspState
+    held: bool | None
+    slip: bool
+    direction_deg: float | None
+    magnitude_px: float | None
+    contact_points: int
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class WatchAnalysis:
+    """The joined event with what each detector saw (``slip`` is None when not run)."""
+
+    event: WatchEvent
+    grasp: GraspAnalysis
+    slip: SlipAnalysis | None
+
+
+class Watcher:
+    """Grasp monitor and slip detector on the same frames, joined per frame.
+
+    The slip detector sees every frame (so its layers have history) but judges only the
+    object between the fingers while the monitor says it is held; when the object is not
+    held its filters are reset.
+
+    Parameters
+    ----------
+    config : Config
+        ``config.grasp`` for the monitor, ``config.slip`` for the detector.
+    camera : {"eye-in-hand", "external"}
+        Passed to the slip detector (an external camera is stabilised on the gripper).
+    """
+
+    def __init__(
+        self, config: Config = Config(), *, camera: CameraPlacement = "external"
+    ) -> None:
+        self.config = config
+        self._monitor = GraspMonitor(config.grasp)
+        self._detector = SlipDetector(config.slip, camera=camera)
+        self._was_held = False
+
+    def reset(self) -> None:
+        """Forget the grasp (call between grasps)."""
+        self._monitor.reset()
+        self._detector.reset()
+        self._was_held = False
+
+    def update(self, frame: Frame) -> WatchEvent:
+        """Judge ``frame``."""
+        return self.analyse(frame).event
+
+    def analyse(self, frame: Frame) -> WatchAnalysis:
+        """Like :meth:`update`, also returning each detector's analysis."""
+        grasp = self._monitor.analyse(frame)
+        status = grasp.status
+        held = status.held if status.valid else None
+        slip: SlipAnalysis | None = None
+        reason = status.reason
+        if held and status.objects is not None:
+            slip = self._detector.analyse(frame, object_mask=status.objects)
+            reason = slip.event.reason
+        else:
+            # Keep the detector's history going, without judging what is not held.
+            self._detector.analyse(frame, object_mask=_nothing(frame))
+        slipping = bool(slip is not None and slip.event.slip)
+        event = WatchEvent(
+            frame=frame.index,
+            stamp_s=frame.stamp_s,
+            state=grasp_state(held, slipping, self._was_held),
+            held=held,
+            slip=slipping,
+            direction_deg=slip.event.direction_deg if slipping and slip is not None else None,
+            magnitude_px=slip.event.magnitude_px if slip is not None else None,
+            contact_points=status.contact_points,
+            reason=reason,
+        )
+        self._was_held = self._was_held or bool(held)
+        return WatchAnalysis(event, grasp, slip)
+
+
+def _nothing(frame: Frame) -> NDArray[np.bool_]:
+    return np.zeros(frame.colour.shape[:2], dtype=bool)

@@ -1,0 +1,187 @@
+"""`gripsight grasp`, `grasp calibrate`, `watch` and `evaluate --task grasp`, run as a user
+runs them, on sequences written with our own writer."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from gripsight.config import load_config
+from gripsight.grasp.events import GraspEvent
+from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
+from gripsight.sources.sequence import SequenceSource
+from gripsight.sources.synthetic_head import (
+    HeadScene,
+    SyntheticHeadSource,
+    render_calibration_images,
+)
+from gripsight.watch import WatchEvent
+
+SCENES = {
+    "held": HeadScene(frames=16, seed=11, grasp_frame=5),
+    "dropped": HeadScene(frames=16, seed=12, grasp_frame=4, drop_frame=11),
+    "empty": HeadScene(frames=16, seed=13, grasp_frame=None, missing_as_zero=True),
+}
+
+
+def gripsight(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gripsight", *map(str, args)],
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Three labelled head-camera sequences, each with its own calibration/ folder."""
+    root = tmp_path_factory.mktemp("head")
+    for name, scene in SCENES.items():
+        source = SyntheticHeadSource(scene)
+        info = source.info
+        with SequenceWriter(root / name, fps=info.fps, intrinsics=info.intrinsics,
+                            camera=info.camera, label=info.label, object=info.object) as w:
+            for frame in source:
+                w.write(frame)
+        write_calibration_images(root / name, render_calibration_images(seed=scene.seed))
+    return root
+
+
+def labels(folder: Path) -> list[bool]:
+    return [bool(f.labels["held"]) for f in SequenceSource(folder)]
+
+
+def test_grasp_command_writes_events_and_a_video(dataset: Path, tmp_path: Path) -> None:
+    folder = dataset / "dropped"
+    out = gripsight("grasp", folder, "--events", tmp_path / "e.jsonl",
+                    "--csv", tmp_path / "e.csv", "--video", tmp_path / "g.mp4", "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert f"{folder / 'calibration'} (5 images" in out.stdout
+    events = [json.loads(line) for line in (tmp_path / "e.jsonl").read_text().splitlines()]
+    assert [list(e) for e in events] == [list(GraspEvent.FIELDS)] * 16
+    assert [e["held"] for e in events] == labels(folder)
+    assert "changes           4: held, 11: not held" in out.stdout
+    header = (tmp_path / "e.csv").read_text().splitlines()[0]
+    assert header == ",".join(GraspEvent.FIELDS)
+    video = cv2.VideoCapture(str(tmp_path / "g.mp4"))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 16
+    ok, picture = video.read()
+    assert ok and picture.shape == (480, 640, 3)
+
+
+def test_calibrate_writes_a_range_the_monitor_uses(dataset: Path, tmp_path: Path) -> None:
+    toml = tmp_path / "gripper.toml"
+    out = gripsight("grasp", "calibrate", dataset / "held", "-o", toml)
+    assert out.returncode == 0, out.stderr
+    assert "IoU with the masks" in out.stdout
+    lab = load_config(toml).grasp.gripper_lab
+    assert lab.a_min < lab.a_max and lab.b_min < lab.b_max
+    # A copy of the sequence without calibration/ needs the file.
+    bare = tmp_path / "bare"
+    shutil.copytree(dataset / "held", bare)
+    shutil.rmtree(bare / "calibration")
+    refused = gripsight("grasp", bare)
+    assert refused.returncode == 2
+    assert refused.stderr.count("\n") == 1 and "no gripper colour" in refused.stderr
+    used = gripsight("grasp", bare, "--calibration", toml, "--events", tmp_path / "e.jsonl",
+                     "--quiet")
+    assert used.returncode == 0, used.stderr
+    held = [json.loads(line)["held"] for line in (tmp_path / "e.jsonl").read_text().splitlines()]
+    assert held == labels(bare)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "no such calibration file"),
+    ("[slip]\nthreshold_px = 1.0\n", "no [grasp.gripper_lab] table"),
+    ("[grasp.gripper_lab]\nl_min = 300\n", "grasp.gripper_lab.l_min"),
+    ("[grasp.gripper_lab\n", "not valid TOML"),
+])
+def test_bad_calibration_files_are_one_line_errors(
+    dataset: Path, tmp_path: Path, content: str | None, message: str
+) -> None:
+    path = tmp_path / "gripper.toml"
+    if content is not None:
+        path.write_text(content)
+    out = gripsight("grasp", dataset / "held", "--calibration", path)
+    assert out.returncode == 2
+    assert message in out.stderr and out.stderr.count("\n") == 1
+
+
+def test_calibrate_errors_name_the_folder(tmp_path: Path) -> None:
+    empty = tmp_path / "nothing"
+    empty.mkdir()
+    out = gripsight("grasp", "calibrate", empty, "-o", tmp_path / "g.toml")
+    assert out.returncode == 1 and str(empty) in out.stderr
+    assert not (tmp_path / "g.toml").exists()
+    usage = gripsight("grasp", "calibrate", empty)
+    assert usage.returncode == 2 and "-o" in usage.stderr
+
+
+def test_watch_follows_the_grasp_and_the_drop(dataset: Path, tmp_path: Path) -> None:
+    out = gripsight("watch", dataset / "dropped", "--events", tmp_path / "w.jsonl", "--quiet")
+    assert out.returncode == 0, out.stderr
+    events = [json.loads(line) for line in (tmp_path / "w.jsonl").read_text().splitlines()]
+    assert [list(e) for e in events] == [list(WatchEvent.FIELDS)] * 16
+    states = [e["state"] for e in events]
+    assert states == ["empty"] * 4 + ["holding"] * 7 + ["lost"] * 5
+    assert "changes           0: empty, 4: holding, 11: lost" in out.stdout
+    # While held, the slip detector judged the object between the fingers.
+    assert all(e["magnitude_px"] is not None for e in events[5:11])
+
+
+def test_evaluate_grasp_scores_every_labelled_frame(dataset: Path, tmp_path: Path) -> None:
+    out = gripsight("evaluate", dataset, "--task", "grasp", "--json", tmp_path / "r.json",
+                    "--workers", "1", "--quiet")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["task"] == "grasp"
+    assert summary["sequences"] == 3 and summary["labelled_frames"] == 48
+    overall = summary["overall"]
+    truth = [held for name in SCENES for held in labels(dataset / name)]
+    assert overall["tp"] + overall["fn"] == sum(truth)
+    assert overall["accuracy"] >= 0.95
+    assert summary["ms_per_frame"] > 0
+    assert {row["calibration"] for row in summary["per_sequence"]} == {"calibration/"}
+    assert {"accuracy", "precision", "recall", "f1"} <= set(overall)
+
+
+def test_evaluate_grasp_skips_a_sequence_without_colour(dataset: Path, tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    shutil.copytree(dataset, data)
+    shutil.rmtree(data / "empty" / "calibration")
+    out = gripsight("evaluate", data, "--task", "grasp", "--workers", "1", "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert "skipped        empty: no gripper colour" in out.stdout
+    # With one calibration file for all, every sequence is scored.
+    toml = tmp_path / "g.toml"
+    assert gripsight("grasp", "calibrate", dataset / "held", "-o", toml).returncode == 0
+    out = gripsight("evaluate", data, "--task", "grasp", "--calibration", toml,
+                    "--workers", "1", "--quiet")
+    assert out.returncode == 0 and "3 sequences evaluated, 0 skipped" in out.stdout
+
+
+def test_slip_detector_judges_a_given_object_mask() -> None:
+    from gripsight.errors import InputError
+    from gripsight.frames import Frame
+    from gripsight.slip.detector import SlipDetector
+
+    rng = np.random.default_rng(5)
+    texture = cv2.GaussianBlur(rng.integers(0, 255, (300, 400, 3), dtype=np.uint8), (5, 5), 1)
+    mask = np.zeros((240, 320), bool)
+    mask[60:180, 100:220] = True
+    detector = SlipDetector()
+    events = []
+    for i in range(6):
+        dy = 3 * max(0, i - 2)  # the object moves down from frame 3
+        colour = np.ascontiguousarray(texture[40 - dy : 280 - dy, 40:360])
+        frame = Frame(colour, None, i / 30, i)
+        events.append(detector.update(frame, object_mask=mask))
+    assert [e.slip for e in events[1:]] == [False, False, True, True, True]
+    assert events[4].direction_deg == pytest.approx(90, abs=10)  # down the image
+    with pytest.raises(InputError, match="object_mask"):
+        detector.update(Frame(texture[:240, :320].copy(), None, 1.0, 9),
+                        object_mask=np.ones((10, 10), bool))
