@@ -1,4 +1,4 @@
-"""Regenerate the figures of docs/slip.md from the built-in sample.
+"""Regenerate the figures of docs/slip.md and docs/grasp.md from the built-in scenes.
 
     python docs/figures/make_figures.py
 """
@@ -19,7 +19,24 @@ HERE = Path(__file__).resolve().parent
 WANTED = {40: "demo_lift_no_slip.png", 100: "demo_slip.png"}
 
 
+def grasp_figure() -> None:
+    """A held frame of the synthetic head-camera scene, drawn as the grasp video draws it."""
+    from gripsight.config import GraspParams
+    from gripsight.grasp.draw import draw_grasp
+    from gripsight.grasp.monitor import assess_grasp
+    from gripsight.sources.synthetic_head import HeadScene, render_head_view
+
+    frame = render_head_view(HeadScene(seed=1, grasp_frame=0), 6).frame
+    params = dataclasses.replace(GraspParams(), full_frame_masks=True)
+    status = assess_grasp(frame.colour, frame.depth, params=params)
+    image = draw_grasp(frame.colour, status, panels=True)
+    small = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
+                       interpolation=cv2.INTER_AREA)
+    cv2.imwrite(str(HERE / "grasp_frame.png"), cv2.cvtColor(small, cv2.COLOR_RGB2BGR))
+
+
 def main() -> None:
+    grasp_figure()
     scene = demo_scene()
     left, right = finger_calibration(scene)
     params = dataclasses.replace(

@@ -1,0 +1,111 @@
+"""Milliseconds per 640x480 RGB-D frame of the S2 grasp monitor, against S2's 160 ms.
+
+Frames of the synthetic head-camera scene (held, fingertips resting on the table with
+nothing held, and after a drop) are rendered before timing; each is judged ``--repeat``
+times with one OpenCV thread and with every core. Also times the monitor with
+``full_frame_masks`` (the Lab mask and raw contact points over the whole image, for
+pictures) and, per stage, what the monitor spends its time on.
+
+    python benchmarks/grasp_speed.py [--repeat 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import cv2
+import numpy as np
+
+import gripsight.grasp.monitor as monitor_module
+from gripsight.config import GraspParams
+from gripsight.frames import Frame
+from gripsight.grasp.monitor import assess_grasp
+from gripsight.sources.synthetic_head import HeadScene, render_head_view
+
+#: S2 §4: 160 ms per 640x480 image.
+PAPER_MS = 160.0
+
+SCENES = {
+    "held": (HeadScene(seed=1, grasp_frame=0), 5),
+    "on the table, empty": (HeadScene(seed=2, grasp_frame=None, rest_on_table=True), 5),
+    "after a drop": (HeadScene(seed=3, grasp_frame=0, drop_frame=3), 8),
+}
+
+#: Functions the monitor calls, timed as stages.
+STAGES = ("rgb_to_lab", "segment_lab", "depth_edges", "arm_contour", "isolate_gripper",
+          "objects_between_fingers", "contact_points", "count_contacts")
+
+
+@contextmanager
+def stage_timers() -> Iterator[dict[str, float]]:
+    """Seconds in each of :data:`STAGES` while the block runs."""
+    spent = dict.fromkeys(STAGES, 0.0)
+    originals = {name: getattr(monitor_module, name) for name in STAGES}
+
+    def timed(name: str, original: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - t0
+        return wrapper
+
+    for name, original in originals.items():
+        setattr(monitor_module, name, timed(name, original))
+    try:
+        yield spent
+    finally:
+        for name, original in originals.items():
+            setattr(monitor_module, name, original)
+
+
+def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, float, bool]:
+    """Median and minimum ms per call, and the verdict."""
+    times = []
+    held = False
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        held = assess_grasp(frame.colour, frame.depth, params=params).held
+        times.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(times)), 1000 * min(times), held
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=50)
+    args = parser.parse_args()
+    frames = {name: render_head_view(scene, i).frame for name, (scene, i) in SCENES.items()}
+    default = GraspParams()
+    settings = {"default": default,
+                "full_frame_masks": dataclasses.replace(default, full_frame_masks=True)}
+    cores = cv2.getNumThreads()
+    print(f"640x480 frames, {args.repeat} calls each; S2 reports {PAPER_MS:.0f} ms per image")
+    print(f"{'scene':<22}{'setting':<18}{'threads':>8}{'median ms':>11}{'min ms':>8}"
+          f"{'x S2':>7}{'held':>6}")
+    for threads in dict.fromkeys((1, cores)):
+        cv2.setNumThreads(threads)
+        for scene, frame in frames.items():
+            for name, params in settings.items():
+                median, least, held = time_frame(frame, params, args.repeat)
+                print(f"{scene:<22}{name:<18}{threads:>8}{median:>11.2f}{least:>8.2f}"
+                      f"{PAPER_MS / median:>7.0f}{held!s:>6}")
+    cv2.setNumThreads(1)
+    print("\nms per frame by stage (default, one thread, all scenes)")
+    with stage_timers() as spent:
+        for frame in frames.values():
+            for _ in range(args.repeat):
+                assess_grasp(frame.colour, frame.depth, params=default)
+    calls = args.repeat * len(frames)
+    for name in STAGES:
+        print(f"  {name:<26}{1000 * spent[name] / calls:>7.2f}")
+    cv2.setNumThreads(cores)
+
+
+if __name__ == "__main__":
+    main()
