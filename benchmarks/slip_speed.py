@@ -57,7 +57,13 @@ def settings() -> dict[str, SlipParams]:
         "dis fast, box": flow(method="dis", dis_preset="fast"),
         "dis medium, box, scale 0.5": flow(method="dis", dis_preset="medium", scale=0.5),
         "default (gripsight)": default,
+        "default, early_stop": dataclasses.replace(default, early_stop=True),
     }
+
+
+#: Settings the accuracy table leaves out: evaluation runs every layer whatever
+#: early_stop says, so its accuracy is the default's.
+TIMING_ONLY = ("default, early_stop",)
 
 
 #: Module-level functions of the detector timed as stages, in pipeline order.
@@ -162,6 +168,8 @@ def accuracy_table(dataset: Path, tune: Path | None, chosen: dict[str, SlipParam
     print(f"{'setting':<28}{'thr px':>8}{'acc B':>8}{'prec B':>8}{'rec B':>8}"
           f"{'A->B':>8}{'B->A':>8}{'cross-val':>10}{'best px':>9}{'best':>8}{'seconds':>9}")
     for name, params in chosen.items():
+        if name in TIMING_ONLY:
+            continue
         t0 = time.perf_counter()
         runs_b = run_dataset(test, params, workers=workers).runs
         runs_a = run_dataset(fit, params, workers=workers).runs if fit else []

@@ -115,10 +115,12 @@ class EllipseParams:
 class FlowParams:
     """Dense optical flow (S0 §2.3.1: Farneback with the values below)."""
 
-    #: ``farneback`` (S0) or ``dis``: OpenCV's Dense Inverse Search (*gripsight*), with
-    #: ``dis_preset``. The Farneback values below do not apply to DIS.
-    method: Literal["farneback", "dis"] = "farneback"
-    dis_preset: Literal["ultrafast", "fast", "medium"] = "fast"
+    #: ``farneback`` (S0) or ``dis``: OpenCV's Dense Inverse Search with ``dis_preset``
+    #: (*gripsight*'s default: at 640x480 it runs the four layers at camera rate on one
+    #: core, and scored higher than Farneback on the synthetic evaluation sets; see
+    #: docs/slip.md, Speed). The Farneback values below apply to Farneback only.
+    method: Literal["farneback", "dis"] = "dis"
+    dis_preset: Literal["ultrafast", "fast", "medium"] = "ultrafast"
     pyr_scale: float = 0.5
     levels: int = 3
     winsize_px: int = 15
@@ -196,9 +198,10 @@ class SlipParams:
     """The S0 slip detector."""
 
     #: A layer fires when the majority of its voting pixels move more than this.
-    #: S0 optimises it on its dataset and does not publish the value; 1.0 px is
-    #: *gripsight*'s default (see docs/slip.md for how it was chosen).
-    threshold_px: float = 1.0
+    #: S0 optimises it on its dataset and does not publish the value. 2.25 px is
+    #: *gripsight*'s default for DIS, fitted for accuracy on a synthetic 640x480
+    #: evaluation set; the ``paper`` preset (Farneback) uses 1.0 px. See docs/slip.md.
+    threshold_px: float = 2.25
     #: S0 Algorithm 1: MAJORITY = 0.5.
     majority: float = 0.5
     #: Pixels at or below this magnitude do not vote. S0 Algorithm 1 drops exactly zero
@@ -414,6 +417,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
         return Config(
             slip=replace(
                 slip,
+                threshold_px=1.0,
                 horizontal_test="mean",
                 early_stop=False,
                 min_magnitude_px=0.0,

@@ -166,7 +166,9 @@ def test_misses_come_first_and_plots_are_capped(
     grid = re.search(r'<div class="grid">(.*?)</div>', page, re.S)
     assert grid
     shown = [html.unescape(n) for n in re.findall(r'alt="magnitude of ([^"]*)"', grid.group(1))]
-    assert sorted(shown) == sorted(_misses(runs, 1.0))
+    misses = _misses(runs, 1.0)
+    assert 1 <= len(misses) <= 2 and len(shown) == 2
+    assert set(shown[: len(misses)]) == misses  # the misses first, then the rest
     assert "2 of 5 sequences plotted" in page
 
 

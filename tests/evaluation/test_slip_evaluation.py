@@ -78,7 +78,8 @@ def test_summary_has_the_stable_names() -> None:
         fake_run("y/still", False, [0.1, 0.1, 0.1], textured=False),
         fake_run("y/alarm", False, [0.1, 1.5], textured=None),
     ]
-    summary = summarise(runs, [Skipped("z", "broken")], Config(), seconds=2.5)
+    config = Config(slip=SlipParams(threshold_px=1.0))
+    summary = summarise(runs, [Skipped("z", "broken")], config, seconds=2.5)
     assert list(summary) == [
         "task", "sequences", "skipped", "threshold_px", "overall", "textured", "untextured",
         "delay_frames", "delay_s", "false_alarms_before_onset", "per_sequence", "config",
@@ -202,8 +203,9 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(dataset: Path, tmp_path: P
         os.symlink(dataset / "textured" / "slip", many / f"s{i:02d}")
     out = tmp_path / "partial.json"
     proc = subprocess.Popen(
+        # --paper (full-frame Farneback) keeps 40 sequences busy for longer than 6 s.
         [sys.executable, "-m", "gripsight", "evaluate", str(many), "--workers", workers,
-         "--json", str(out)],
+         "--json", str(out), "--paper"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     time.sleep(6.0)

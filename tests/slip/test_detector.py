@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import pytest
 
-from gripsight.config import FilterParams, SlipParams
+from gripsight.config import FilterParams, FlowParams, SlipParams
 from gripsight.events import SlipEvent
 from gripsight.frames import Frame
 from gripsight.slip.detector import SlipDetector
@@ -15,9 +16,17 @@ from gripsight.slip.detector import SlipDetector
 from .conftest import SceneFn
 
 
-def run(frames: Iterable[Frame], params: SlipParams = SlipParams(), camera: str = "eye-in-hand"
+def S0(**kwargs: Any) -> SlipParams:
+    """S0's detector as these tests of its behaviour expect: Farneback with S0's values in
+    the object box and a 1 px threshold (the defaults use DIS, with their own threshold)."""
+    kwargs.setdefault("flow", FlowParams(method="farneback"))
+    kwargs.setdefault("threshold_px", 1.0)
+    return SlipParams(**kwargs)
+
+
+def run(frames: Iterable[Frame], params: SlipParams | None = None, camera: str = "eye-in-hand"
         ) -> list[SlipEvent]:
-    detector = SlipDetector(params, camera=camera)  # type: ignore[arg-type]
+    detector = SlipDetector(params or S0(), camera=camera)  # type: ignore[arg-type]
     return [detector.update(f) for f in frames]
 
 
@@ -54,12 +63,12 @@ def test_one_sided_horizontal_squeeze_is_not_slip(scene: SceneFn) -> None:
     def push(i: int) -> tuple[float, float]:
         return (1.0 * max(0, i - 4), 0.0)
 
-    events = run(scene(16, object_motion=push), SlipParams(threshold_px=0.5))
+    events = run(scene(16, object_motion=push), S0(threshold_px=0.5))
     assert slips(events) == []
     assert all(e.direction_deg is not None and abs(e.direction_deg) < 25 for e in events[6:])
     # The motion is seen: with no horizontal band it is called slip.
     band_off = run(scene(16, object_motion=push),
-                   SlipParams(threshold_px=0.5, horizontal_band_deg=0.0))
+                   S0(threshold_px=0.5, horizontal_band_deg=0.0))
     assert slips(band_off) == list(range(5, 16))
 
 
@@ -69,13 +78,13 @@ def test_symmetric_squeeze_needs_the_axis_test(scene: SceneFn) -> None:
     def stretch(i: int) -> float:
         return 1.0 + 0.015 * max(0, i - 4)
 
-    mean = run(scene(16, squeeze=stretch), SlipParams(threshold_px=0.5))
-    axis = run(scene(16, squeeze=stretch), SlipParams(threshold_px=0.5, horizontal_test="axis"))
+    mean = run(scene(16, squeeze=stretch), S0(threshold_px=0.5))
+    axis = run(scene(16, squeeze=stretch), S0(threshold_px=0.5, horizontal_test="axis"))
     assert slips(mean) != []  # S0 as published is fooled
     assert slips(axis) == []
     # ... while the axis test still sees a vertical slip.
     down = run(scene(14, object_motion=lambda i: (0.0, 2.0 * max(0, i - 10))),
-               SlipParams(horizontal_test="axis"))
+               S0(horizontal_test="axis"))
     assert slips(down) == [11, 12, 13]
 
 
@@ -99,7 +108,7 @@ def test_slow_slip_is_caught_only_by_the_eight_frame_layer(scene: SceneFn) -> No
     assert fired, "the slow slip was missed"
     assert {e.layer for e in fired} == {8}
     # Without the 8-frame layer the same slip goes unseen.
-    assert slips(run(scene(40, object_motion=slow), SlipParams(layers=(1, 2, 4)))) == []
+    assert slips(run(scene(40, object_motion=slow), S0(layers=(1, 2, 4)))) == []
 
 
 def test_filter_smooths_the_extra_layers(scene: SceneFn) -> None:
@@ -107,7 +116,7 @@ def test_filter_smooths_the_extra_layers(scene: SceneFn) -> None:
         return (0.0, 0.2 * max(0, i - 20))
 
     filtered = run(scene(50, object_motion=late))
-    raw = run(scene(50, object_motion=late), SlipParams(filter=FilterParams(enabled=False)))
+    raw = run(scene(50, object_motion=late), S0(filter=FilterParams(enabled=False)))
     # Unfiltered, layer 8 fires as soon as it sees 8 frames of motion; filtered, later.
     assert slips(raw)[0] < slips(filtered)[0]
 
@@ -121,7 +130,7 @@ def test_moving_background_outside_the_mask_is_not_slip(scene: SceneFn) -> None:
 def test_no_depth_is_reported_when_asked(scene: SceneFn) -> None:
     from gripsight.config import BackgroundParams
 
-    params = SlipParams(background=BackgroundParams(missing_depth="invalid"))
+    params = S0(background=BackgroundParams(missing_depth="invalid"))
     events = run(scene(3, depth=False), params)
     assert [e.reason for e in events] == ["first frame", "no depth", "no depth"]
     assert not any(e.valid for e in events)
@@ -146,7 +155,7 @@ def test_no_object_is_reported(scene: SceneFn) -> None:
         assert f.depth is not None
         far = np.full_like(f.depth, 2.0)
         frames.append(Frame(f.colour, far, f.stamp_s, f.index))
-    events = run(frames, SlipParams())
+    events = run(frames, S0())
     assert [e.reason for e in events[1:]] == ["no object pixels"] * 2
 
 
@@ -157,7 +166,8 @@ def test_crop_gives_the_same_verdicts_as_full_frame(scene: SceneFn) -> None:
         return (0.0, 1.5 * max(0, i - 8))
 
     cropped = run(scene(14, object_motion=motion))
-    full = run(scene(14, object_motion=motion), SlipParams(flow=FlowParams(crop_to_mask=False)))
+    full = run(scene(14, object_motion=motion),
+               S0(flow=FlowParams(method="farneback", crop_to_mask=False)))
     assert slips(cropped) == slips(full)
     for a, b in zip(cropped[1:], full[1:], strict=True):
         assert a.magnitude_px == pytest.approx(b.magnitude_px, abs=0.05)
@@ -191,11 +201,11 @@ def test_external_camera_is_stabilised_on_the_gripper(scene: SceneFn) -> None:
         filter=FilterParams(order=2, cutoff_hz=10.0, enabled=False),
     )
     shaken = run(_moved(scene(20), lift), camera="eye-in-hand")
-    stabilised = run(_moved(scene(20), lift), SlipParams(stabilise=raw_track), camera="external")
+    stabilised = run(_moved(scene(20), lift), S0(stabilise=raw_track), camera="external")
     assert len(slips(shaken)) > 5
     assert slips(stabilised) == []
     # "auto" stabilises only an external camera; "on" forces it.
-    forced = run(_moved(scene(20), lift), SlipParams(stabilise=StabiliseParams(
+    forced = run(_moved(scene(20), lift), S0(stabilise=StabiliseParams(
         mode="on", template_box_px=(130, 110, 60, 60), filter=raw_track.filter)))
     assert slips(forced) == []
 
@@ -220,7 +230,7 @@ def _synthetic_params(scene: object) -> SlipParams:
 
     left, right = finger_calibration(scene)  # type: ignore[arg-type]
     return dataclasses.replace(
-        SlipParams(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+        S0(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
     )
 
 
@@ -272,7 +282,7 @@ def test_analyse_layer_on_a_known_shift() -> None:
     a, b = shifted(tex, 0, 0, (240, 320)), shifted(tex, 1.0, -1.5, (240, 320))
     mask = np.zeros((240, 320), bool)
     mask[60:200, 80:260] = True
-    vote, direction, flow = analyse_layer(a, b, mask, box=mask_box(mask))
+    vote, direction, flow = analyse_layer(a, b, mask, params=S0(), box=mask_box(mask))
     assert vote.voters > 0.9 * mask.sum()
     assert vote.magnitude_px == pytest.approx(np.hypot(1.0, 1.5), abs=0.15)
     assert direction is not None
@@ -281,7 +291,7 @@ def test_analyse_layer_on_a_known_shift() -> None:
 
 
 @pytest.mark.parametrize("flow", [
-    {"scale": 0.5},
+    {"method": "farneback", "scale": 0.5},
     {"method": "dis", "dis_preset": "fast"},
     {"method": "dis", "dis_preset": "medium", "scale": 0.5},
 ])
@@ -295,7 +305,7 @@ def test_faster_flow_settings_recover_a_known_shift_in_full_size_pixels(flow: di
     a, b = shifted(tex, 0, 0, (240, 320)), shifted(tex, 0.0, 2.0, (240, 320))
     mask = np.zeros((240, 320), bool)
     mask[60:200, 80:260] = True
-    params = SlipParams(flow=FlowParams(**flow))
+    params = S0(flow=FlowParams(**flow))
     vote, direction, _ = analyse_layer(a, b, mask, params=params, box=mask_box(mask))
     assert vote.magnitude_px == pytest.approx(2.0, abs=0.2)
     assert direction is not None and direction.direction_deg == pytest.approx(90.0, abs=5)
@@ -346,3 +356,25 @@ def test_early_stop_keeps_the_verdicts_and_skips_layers_after_the_first_firing()
     end = scene.slip_onset_frame + scene.slip_frames
     differ = [i for i, (a, b) in enumerate(zip(full_slips, early_slips, strict=True)) if a != b]
     assert all(i > end and full_slips[i] and not early_slips[i] for i in differ)
+
+
+def test_default_detector_finds_the_demo_slip_and_nothing_before() -> None:
+    import dataclasses
+
+    from gripsight.config import FingerParams
+    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+
+    scene = demo_scene()
+    left, right = finger_calibration(scene)
+    params = dataclasses.replace(
+        SlipParams(), fingers=FingerParams(left_closure_to_x_px=left, right_closure_to_x_px=right)
+    )
+    assert params.flow.method == "dis"
+    events = run(SyntheticGraspSource(scene), params)
+    assert scene.slip_onset_frame is not None
+    fired = slips(events)
+    assert fired and 0 <= fired[0] - scene.slip_onset_frame <= 2
+    # Through grasp and lift (the table sliding through the mask) the still box stays
+    # far under the threshold.
+    before = [e.magnitude_px for e in events[1 : scene.slip_onset_frame]]
+    assert max(m for m in before if m is not None) < params.threshold_px / 4

@@ -54,7 +54,7 @@ def rubberwhale() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 def test_rubberwhale_endpoint_error(rubberwhale: tuple[np.ndarray, ...]) -> None:
     f1, f2, truth, valid = rubberwhale
-    epe = endpoint_error(compute_flow(f1, f2, params=FlowParams()), truth, valid)
+    epe = endpoint_error(compute_flow(f1, f2, params=FlowParams(method="farneback")), truth, valid)
     zero = endpoint_error(np.zeros_like(truth), truth, valid)
     # Measured 0.361 px with S0's Farneback values (zero flow: 1.256 px).
     assert epe < 0.40
