@@ -47,6 +47,7 @@ def settings() -> dict[str, SlipParams]:
                                     early_stop=False)
 
     def flow(**kwargs: Any) -> SlipParams:
+        kwargs.setdefault("method", "farneback")
         return dataclasses.replace(farneback, flow=FlowParams(**kwargs))
 
     return {
@@ -54,6 +55,7 @@ def settings() -> dict[str, SlipParams]:
         "farneback in the box": farneback,
         "farneback, box, scale 0.5": flow(scale=0.5),
         "dis ultrafast, box": flow(method="dis", dis_preset="ultrafast"),
+        "dis ultrafast, box, scale 0.5": flow(method="dis", dis_preset="ultrafast", scale=0.5),
         "dis fast, box": flow(method="dis", dis_preset="fast"),
         "dis medium, box, scale 0.5": flow(method="dis", dis_preset="medium", scale=0.5),
         "default (gripsight)": default,
@@ -203,8 +205,9 @@ def main() -> None:
     parser.add_argument("--no-timing", action="store_true", help="only the accuracy table")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", metavar="NAME", action="append", default=[],
-                        help="time only the settings whose name contains NAME (repeatable; "
-                        "the paper-literal baseline always runs)")
+                        help="run only the settings whose name contains NAME (repeatable; "
+                        "the paper-literal baseline is always timed, and scored only when "
+                        "NAME matches it)")
     args = parser.parse_args()
 
     chosen = {name: p for name, p in settings().items()
@@ -227,6 +230,8 @@ def main() -> None:
     if args.dataset is None:
         print("\n(no --dataset: accuracy not measured)")
         return
+    if args.only and not any(o in PAPER for o in args.only):
+        chosen.pop(PAPER)
     if args.config is not None:
         base = load_config(args.config).slip
         chosen = {name: dataclasses.replace(p, fingers=base.fingers)
