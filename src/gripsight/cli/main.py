@@ -45,14 +45,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gripsight",
         description=(
-            "Is the object in the gripper still held, is it slipping? "
-            "Slip detection from an RGB-D camera (S0)."
+            "Is the object in the gripper still held, is it slipping?\n"
+            "Slip detection from an RGB-D camera (S0) and grasp-status monitoring from a\n"
+            "camera that sees the gripper (S2). --paper on any command runs the\n"
+            "published pipelines as written."
         ),
         epilog=(
             "Exit status: 0 success, 1 unreadable or bad data, 2 usage or configuration "
             "mistake. Examples:\n"
             "  gripsight demo --video demo.mp4\n"
             "  gripsight slip recording/ --events slip.jsonl --set slip.threshold_px=1.5\n"
+            "  gripsight grasp recording/ --calibration gripper.toml --video held.mp4\n"
+            "  gripsight watch recording/ --events state.jsonl\n"
             "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
             "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
             "  gripsight config show > gripsight.toml"
