@@ -41,6 +41,7 @@ __all__ = [
     "Preset",
     "preset_config",
     "load_config",
+    "read_toml",
     "apply_overrides",
     "config_to_dict",
     "config_to_toml",
@@ -467,23 +468,27 @@ def load_config(
     ConfigError
         The file cannot be read or parsed, a key is unknown, or a value has the wrong type.
     """
-    data: dict[str, Any] = {}
     config = preset_config(preset)
     if path is not None:
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError as err:
-            raise ConfigError(f"{path}: no such configuration file") from err
-        except OSError as err:
-            raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"{path}: not valid TOML: {err}") from err
+        data = read_toml(path)
         try:
             config = _build(Config, _deep_merge(config_to_dict(config), data), "")
         except ConfigError as err:
             raise ConfigError(f"{path}: {err}") from None
     return apply_overrides(config, overrides)
+
+
+def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:
+    """The tables of a TOML file; ``ConfigError`` naming the file and ``what`` it is."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise ConfigError(f"{path}: no such {what}") from err
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
 
 
 def apply_overrides(config: Config, overrides: Iterable[str]) -> Config:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
-__all__ = ["SlipEvent"]
+__all__ = ["SlipEvent", "GraspEvent", "GraspState", "WatchEvent"]
 
 
 @dataclass(frozen=True)
@@ -62,3 +62,114 @@ class SlipEvent:
     def invalid(cls, frame: int, stamp_s: float, reason: str) -> SlipEvent:
         """A frame that cannot be judged."""
         return cls(frame, stamp_s, False, None, None, None, False, reason)
+
+
+@dataclass(frozen=True)
+class GraspEvent:
+    """The grasp monitor's verdict on one frame.
+
+    Parameters
+    ----------
+    frame : int
+        Frame index in its source.
+    stamp_s : float
+        Frame time in seconds.
+    held : bool
+        True when at least ``min_contact_points`` contact points lie between the
+        fingers (S2 Algorithm 1). False on a frame that is not valid.
+    contact_points : int
+        Contact points between the gripper and an object contained between its fingers,
+        in pixels (S2 Algorithm 1's ``nContactPoints``). 0 when not valid.
+    gripper_pixels : int
+        Pixels of the isolated gripper: gripper-coloured and joined to a contour that
+        starts at the image bottom. 0 when the frame has no depth.
+    valid : bool
+        False when the frame cannot be judged; ``reason`` says why.
+    reason : str or None
+        ``"no depth"``, ``"no depth readings"``, ``"no arm contour"``,
+        ``"no gripper pixels"``; None on a valid frame.
+
+    References
+    ----------
+    S2 §3, Algorithm 1.
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = (
+        "frame",
+        "stamp_s",
+        "held",
+        "contact_points",
+        "gripper_pixels",
+        "valid",
+        "reason",
+    )
+
+    frame: int
+    stamp_s: float
+    held: bool
+    contact_points: int
+    gripper_pixels: int
+    valid: bool
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
+        return asdict(self)
+
+
+#: ``holding``: held, not slipping. ``slipping``: held and the slip detector fired.
+#: ``lost``: not held any more after having been held. ``empty``: not held, and not
+#: held before either. ``unknown``: the grasp monitor could not judge the frame.
+GraspState = Literal["holding", "slipping", "lost", "empty", "unknown"]
+
+
+@dataclass(frozen=True)
+class WatchEvent:
+    """The joined verdict on one frame.
+
+    Parameters
+    ----------
+    frame : int
+    stamp_s : float
+    state : {"holding", "slipping", "lost", "empty", "unknown"}
+        See :data:`GraspState`.
+    held : bool or None
+        The grasp monitor's verdict (S2); None when the frame could not be judged.
+    slip : bool
+        The slip detector's verdict (S0) on the held object; False when not held.
+    direction_deg : float or None
+        Slip direction in image coordinates (0 = +x right, 90 = +y down) when slipping.
+    magnitude_px : float or None
+        The slip detector's decisive magnitude, when it judged the frame.
+    contact_points : int
+        Contact points between the fingers (S2).
+    reason : str or None
+        Why the state is ``unknown``, or why the slip detector did not judge a held
+        frame (``"first frame"``, ...).
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = (
+        "frame",
+        "stamp_s",
+        "state",
+        "held",
+        "slip",
+        "direction_deg",
+        "magnitude_px",
+        "contact_points",
+        "reason",
+    )
+
+    frame: int
+    stamp_s: float
+    state: GraspState
+    held: bool | None
+    slip: bool
+    direction_deg: float | None
+    magnitude_px: float | None
+    contact_points: int
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
+        return asdict(self)

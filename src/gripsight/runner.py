@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from gripsight.config import Config, GraspParams, SlipParams
-from gripsight.events import SlipEvent
+from gripsight.events import GraspEvent, SlipEvent, WatchEvent
+from gripsight.frames import Frame
 from gripsight.grasp.draw import draw_grasp
-from gripsight.grasp.events import GraspEvent
 from gripsight.grasp.monitor import GraspMonitor
 from gripsight.sinks.events import CsvSink, JsonLinesSink
 from gripsight.sinks.video import VideoSink
-from gripsight.slip.detector import SlipDetector
+from gripsight.slip.detector import SlipAnalysis, SlipDetector
 from gripsight.sources.base import Source
-from gripsight.watch import Watcher, WatchEvent
+from gripsight.watch import Watcher
 
 __all__ = [
     "SlipSummary",
@@ -29,6 +33,55 @@ __all__ = [
 ]
 
 ProgressCallback = Callable[[int, int | None], None]
+
+
+@dataclass
+class _Stream:
+    """One pass of a detector over a source: its events, written to the sinks as they come.
+
+    Iterating yields ``(event, analysis)`` per frame after the event has gone to every
+    sink, ``on_event`` and ``progress``; ``seconds`` is the time spent in ``analyse``.
+    The sinks are closed when the iteration ends, however it ends.
+    """
+
+    source: Source
+    analyse: Callable[[Frame], Any]
+    fields: tuple[str, ...]
+    events_path: str | Path | None = None
+    csv_path: str | Path | None = None
+    video_path: str | Path | None = None
+    draw: Callable[[Frame, Any], NDArray[np.uint8]] | None = None
+    progress: ProgressCallback | None = None
+    on_event: Callable[[Any], None] | None = None
+    seconds: float = 0.0
+
+    def __iter__(self) -> Iterator[tuple[Any, Any]]:
+        jsonl = JsonLinesSink(self.events_path) if self.events_path is not None else None
+        table = CsvSink(self.csv_path, self.fields) if self.csv_path is not None else None
+        video = (VideoSink(self.video_path, self.source.info.fps)
+                 if self.video_path is not None and self.draw is not None else None)
+        done = 0
+        try:
+            for frame in self.source:
+                t0 = time.perf_counter()
+                analysis = self.analyse(frame)
+                self.seconds += time.perf_counter() - t0
+                event = analysis.event
+                for sink in (jsonl, table):
+                    if sink is not None:
+                        sink.write(event)
+                if video is not None and self.draw is not None:
+                    video.write(self.draw(frame, analysis))
+                if self.on_event is not None:
+                    self.on_event(event)
+                done += 1
+                if self.progress is not None:
+                    self.progress(done, self.source.info.frames)
+                yield event, analysis
+        finally:
+            for out in (jsonl, table, video):
+                if out is not None:
+                    out.close()
 
 
 @dataclass(frozen=True)
@@ -85,53 +138,33 @@ def run_slip(
     SlipSummary
     """
     detector = SlipDetector(params, camera=source.info.camera)
-    jsonl = JsonLinesSink(events_path) if events_path is not None else None
-    table = CsvSink(csv_path, SlipEvent.FIELDS) if csv_path is not None else None
-    video = VideoSink(video_path, source.info.fps) if video_path is not None else None
-    draw = None
-    if video is not None:
+
+    def draw(frame: Frame, analysis: SlipAnalysis) -> NDArray[np.uint8]:
         from gripsight.slip.draw import draw_slip
 
-        draw = draw_slip
+        return draw_slip(frame, analysis, threshold_px=params.threshold_px)
+
+    stream = _Stream(source, detector.analyse, SlipEvent.FIELDS, events_path, csv_path,
+                     video_path, draw, progress, on_event)
     frames = valid = slips = 0
     reasons: Counter[str] = Counter()
     first: SlipEvent | None = None
-    spent = 0.0
     start = time.perf_counter()
-    try:
-        for frame in source:
-            t0 = time.perf_counter()
-            analysis = detector.analyse(frame)
-            spent += time.perf_counter() - t0
-            event = analysis.event
-            frames += 1
-            valid += event.valid
-            if not event.valid:
-                reasons[event.reason or "unknown"] += 1
-            slips += event.slip
-            if event.slip and first is None:
-                first = event
-            if jsonl is not None:
-                jsonl.write(event)
-            if table is not None:
-                table.write(event)
-            if video is not None and draw is not None:
-                video.write(draw(frame, analysis, threshold_px=params.threshold_px))
-            if on_event is not None:
-                on_event(event)
-            if progress is not None:
-                progress(frames, source.info.frames)
-    finally:
-        for sink in (jsonl, table, video):
-            if sink is not None:
-                sink.close()
+    for event, _ in stream:
+        frames += 1
+        valid += event.valid
+        if not event.valid:
+            reasons[event.reason or "unknown"] += 1
+        slips += event.slip
+        if event.slip and first is None:
+            first = event
     return SlipSummary(
         frames=frames,
         valid_frames=valid,
         slip_frames=slips,
         first_slip_frame=None if first is None else first.frame,
         first_slip_stamp_s=None if first is None else first.stamp_s,
-        detector_seconds=spent,
+        detector_seconds=stream.seconds,
         seconds=time.perf_counter() - start,
         invalid_reasons=dict(reasons.most_common()),
     )
@@ -189,50 +222,30 @@ def run_grasp(
     GraspSummary
     """
     monitor = GraspMonitor(params)
-    jsonl = JsonLinesSink(events_path) if events_path is not None else None
-    table = CsvSink(csv_path, GraspEvent.FIELDS) if csv_path is not None else None
-    video = VideoSink(video_path, source.info.fps) if video_path is not None else None
+    stream = _Stream(source, monitor.analyse, GraspEvent.FIELDS, events_path, csv_path,
+                     video_path, lambda frame, a: draw_grasp(frame.colour, a.status),
+                     progress, on_event)
     frames = valid = held = 0
     reasons: Counter[str] = Counter()
     changes: list[tuple[int, bool]] = []
     last: bool | None = None
-    spent = 0.0
     start = time.perf_counter()
-    try:
-        for frame in source:
-            t0 = time.perf_counter()
-            analysis = monitor.analyse(frame)
-            spent += time.perf_counter() - t0
-            event = analysis.event
-            frames += 1
-            valid += event.valid
-            held += event.held
-            if not event.valid:
-                reasons[event.reason or "unknown"] += 1
-            elif last is not None and event.held != last:
-                changes.append((event.frame, event.held))
-            if event.valid:
-                last = event.held
-            if jsonl is not None:
-                jsonl.write(event)
-            if table is not None:
-                table.write(event)
-            if video is not None:
-                video.write(draw_grasp(frame.colour, analysis.status))
-            if on_event is not None:
-                on_event(event)
-            if progress is not None:
-                progress(frames, source.info.frames)
-    finally:
-        for sink in (jsonl, table, video):
-            if sink is not None:
-                sink.close()
+    for event, _ in stream:
+        frames += 1
+        valid += event.valid
+        held += event.held
+        if not event.valid:
+            reasons[event.reason or "unknown"] += 1
+        elif last is not None and event.held != last:
+            changes.append((event.frame, event.held))
+        if event.valid:
+            last = event.held
     return GraspSummary(
         frames=frames,
         valid_frames=valid,
         held_frames=held,
         changes=tuple(changes),
-        monitor_seconds=spent,
+        monitor_seconds=stream.seconds,
         seconds=time.perf_counter() - start,
         invalid_reasons=dict(reasons.most_common()),
     )
@@ -273,7 +286,7 @@ def run_watch(
     config : Config
         ``grasp`` and ``slip`` parameters.
     events_path, csv_path : path or None
-        JSON-lines and CSV records (:class:`~gripsight.watch.WatchEvent`).
+        JSON-lines and CSV records (:class:`~gripsight.events.WatchEvent`).
     progress : callable or None
         ``progress(frames_done, frames_total_or_None)`` after every frame.
     on_event : callable or None
@@ -284,32 +297,14 @@ def run_watch(
     WatchSummary
     """
     watcher = Watcher(config, camera=source.info.camera)
-    jsonl = JsonLinesSink(events_path) if events_path is not None else None
-    table = CsvSink(csv_path, WatchEvent.FIELDS) if csv_path is not None else None
+    stream = _Stream(source, watcher.analyse, WatchEvent.FIELDS, events_path, csv_path,
+                     progress=progress, on_event=on_event)
     states: Counter[str] = Counter()
     changes: list[tuple[int, str]] = []
-    frames = 0
-    spent = 0.0
     start = time.perf_counter()
-    try:
-        for frame in source:
-            t0 = time.perf_counter()
-            event = watcher.update(frame)
-            spent += time.perf_counter() - t0
-            frames += 1
-            states[event.state] += 1
-            if not changes or changes[-1][1] != event.state:
-                changes.append((event.frame, event.state))
-            for sink in (jsonl, table):
-                if sink is not None:
-                    sink.write(event)
-            if on_event is not None:
-                on_event(event)
-            if progress is not None:
-                progress(frames, source.info.frames)
-    finally:
-        for sink in (jsonl, table):
-            if sink is not None:
-                sink.close()
-    return WatchSummary(frames, dict(states.most_common()), tuple(changes), spent,
-                        time.perf_counter() - start)
+    for event, _ in stream:
+        states[event.state] += 1
+        if not changes or changes[-1][1] != event.state:
+            changes.append((event.frame, event.state))
+    return WatchSummary(sum(states.values()), dict(states.most_common()), tuple(changes),
+                        stream.seconds, time.perf_counter() - start)

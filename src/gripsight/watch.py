@@ -3,29 +3,24 @@
 A robot controller wants one answer per frame: is the object held, is it slipping, has it
 been lost? :class:`Watcher` runs the S2 grasp monitor on each frame and, while the object
 is held, the S0 slip detector on the object the monitor found between the fingers, and
-joins them into a :class:`WatchEvent`.
+joins them into a :class:`~gripsight.events.WatchEvent`.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any, ClassVar, Literal
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.config import Config
+from gripsight.events import GraspState, WatchEvent
 from gripsight.frames import Frame
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
 from gripsight.sources.base import CameraPlacement
 
-__all__ = ["GraspState", "WatchEvent", "WatchAnalysis", "Watcher", "grasp_state"]
-
-#: ``holding``: held, not slipping. ``slipping``: held and the slip detector fired.
-#: ``lost``: not held any more after having been held. ``empty``: not held, and not
-#: held before either. ``unknown``: the grasp monitor could not judge the frame.
-GraspState = Literal["holding", "slipping", "lost", "empty", "unknown"]
+__all__ = ["WatchAnalysis", "Watcher", "grasp_state"]
 
 
 def grasp_state(held: bool | None, slip: bool, was_held: bool) -> GraspState:
@@ -52,58 +47,6 @@ def grasp_state(held: bool | None, slip: bool, was_held: bool) -> GraspState:
     if held:
         return "slipping" if slip else "holding"
     return "lost" if was_held else "empty"
-
-
-@dataclass(frozen=True)
-class WatchEvent:
-    """The joined verdict on one frame.
-
-    Parameters
-    ----------
-    frame : int
-    stamp_s : float
-    state : {"holding", "slipping", "lost", "empty", "unknown"}
-        See :data:`GraspState`.
-    held : bool or None
-        The grasp monitor's verdict (S2); None when the frame could not be judged.
-    slip : bool
-        The slip detector's verdict (S0) on the held object; False when not held.
-    direction_deg : float or None
-        Slip direction in image coordinates (0 = +x right, 90 = +y down) when slipping.
-    magnitude_px : float or None
-        The slip detector's decisive magnitude, when it judged the frame.
-    contact_points : int
-        Contact points between the fingers (S2).
-    reason : str or None
-        Why the state is ``unknown``, or why the slip detector did not judge a held
-        frame (``"first frame"``, ...).
-    """
-
-    FIELDS: ClassVar[tuple[str, ...]] = (
-        "frame",
-        "stamp_s",
-        "state",
-        "held",
-        "slip",
-        "direction_deg",
-        "magnitude_px",
-        "contact_points",
-        "reason",
-    )
-
-    frame: int
-    stamp_s: float
-    state: GraspState
-    held: bool | None
-    slip: bool
-    direction_deg: float | None
-    magnitude_px: float | None
-    contact_points: int
-    reason: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
-        return asdict(self)
 
 
 @dataclass(frozen=True, eq=False)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gripsight.config import load_config
-from gripsight.grasp.events import GraspEvent
+from gripsight.events import GraspEvent, WatchEvent
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.sources.sequence import SequenceSource
 from gripsight.sources.synthetic_head import (
@@ -22,7 +22,6 @@ from gripsight.sources.synthetic_head import (
     SyntheticHeadSource,
     render_calibration_images,
 )
-from gripsight.watch import WatchEvent
 
 SCENES = {
     "held": HeadScene(frames=16, seed=11, grasp_frame=5),

@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import tomllib
 from pathlib import Path
 
 from gripsight.cli.common import add_config_options, load_args_config, progress_bar
-from gripsight.config import Config, LabRange, load_config
+from gripsight.config import Config, LabRange, load_config, read_toml
 from gripsight.errors import ConfigError, UsageError
 
 __all__ = ["add_grasp_parsers", "resolve_gripper_colour"]
@@ -101,15 +100,7 @@ def _add_calibration_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _read_calibration(path: Path) -> LabRange:
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise ConfigError(f"{path}: no such calibration file") from err
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    data = read_toml(path, "calibration file")
     if not isinstance(data.get("grasp"), dict) or "gripper_lab" not in data["grasp"]:
         raise ConfigError(
             f"{path}: no [grasp.gripper_lab] table (write one with "

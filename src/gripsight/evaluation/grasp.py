@@ -160,11 +160,9 @@ def run_grasp_sequence(
 
 def grasp_confusion(runs: Sequence[GraspRun]) -> Confusion:
     """Per-frame confusion matrix over every run."""
-    total = Confusion()
-    for run in runs:
-        c = run.confusion
-        total = Confusion(total.tp + c.tp, total.fp + c.fp, total.tn + c.tn, total.fn + c.fn)
-    return total
+    return Confusion.from_pairs(
+        pair for run in runs for pair in zip(run.labels, run.predicted, strict=True)
+    )
 
 
 def summarise_grasp(

@@ -11,6 +11,7 @@ and writes the calibrated range as TOML; :mod:`~gripsight.grasp.draw` makes pict
 
 from __future__ import annotations
 
+from gripsight.events import GraspEvent
 from gripsight.grasp.calibration import (
     CalibrationSet,
     calibrate_folder,
@@ -19,7 +20,6 @@ from gripsight.grasp.calibration import (
     write_calibration,
 )
 from gripsight.grasp.draw import draw_grasp
-from gripsight.grasp.events import GraspEvent
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor, GraspStatus, assess_grasp
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range, separation_report
 

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from gripsight.config import GraspParams
 from gripsight.errors import InputError
+from gripsight.events import GraspEvent
 from gripsight.frames import Frame
 from gripsight.grasp.contacts import (
     arm_contour,
@@ -32,7 +33,6 @@ from gripsight.grasp.contacts import (
     reaches_cut,
 )
 from gripsight.grasp.edges import Box, contact_points, depth_edges
-from gripsight.grasp.events import GraspEvent
 from gripsight.grasp.segment import check_colour, rgb_to_lab, segment_lab
 
 __all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "GraspMonitor"]

@@ -38,7 +38,8 @@ Box = tuple[int, int, int, int]
 class ObjectMask:
     """Where the grasped object is on one frame.
 
-    ``ellipse`` is None and ``reason`` says why when no object is found.
+    ``mask`` is None and ``reason`` says why when no object is found. ``ellipse`` is
+    None too when the mask was given by another stage (``object_mask``).
     """
 
     ellipse: Ellipse | None
@@ -221,9 +222,7 @@ def _full_size_flow(
     return np.asarray(cv2.bitwise_and(flow, flow, mask=region.mask_u8), dtype=np.float32)
 
 
-def _given_object(
-    mask: NDArray[np.bool_], shape: tuple[int, ...], params: SlipParams
-) -> ObjectMask:
+def _given_object(mask: NDArray[np.bool_], shape: tuple[int, ...]) -> ObjectMask:
     if mask.shape != shape or mask.dtype != np.bool_:
         raise InputError(
             f"object_mask: expected a bool array of shape {shape} like the frame, "
@@ -231,8 +230,7 @@ def _given_object(
         )
     if not mask.any():
         return ObjectMask(None, None, (None, None), "no object pixels")
-    ellipse = fit_object_ellipse(mask.view(np.uint8), params=params.ellipse)  # drawn only
-    return ObjectMask(ellipse, mask, (None, None))
+    return ObjectMask(None, mask, (None, None))
 
 
 @dataclass(frozen=True)
@@ -347,7 +345,7 @@ class SlipDetector:
         if object_mask is None:
             obj = find_object(frame, params=params, fingers=self._fingers)
         else:
-            obj = _given_object(object_mask, frame.colour.shape[:2], params)
+            obj = _given_object(object_mask, frame.colour.shape[:2])
         if not history:
             return self._invalid(frame, "first frame", obj)
         if obj.mask is None:
