@@ -155,9 +155,9 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
     from gripsight.runner import run_grasp
     from gripsight.sources import open_source
 
+    source = open_source(args.source)  # an unreadable source is the first thing to say
     config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
                                            args.source)
-    source = open_source(args.source)
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
         summary = run_grasp(source, config.grasp, events_path=args.events,
                             csv_path=args.csv, video_path=args.video, progress=update)
@@ -212,9 +212,9 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     from gripsight.runner import run_watch
     from gripsight.sources import open_source
 
+    source = open_source(args.source)  # an unreadable source is the first thing to say
     config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
                                            args.source)
-    source = open_source(args.source)
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
         summary = run_watch(source, config, events_path=args.events, csv_path=args.csv,
                             progress=update)
