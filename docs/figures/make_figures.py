@@ -1,4 +1,4 @@
-"""Regenerate the figures of docs/slip.md and docs/grasp.md from the built-in scenes.
+"""Regenerate the figures of docs/slip.md, grasp.md and tactile.md from the built-in scenes.
 
     python docs/figures/make_figures.py
 """
@@ -35,7 +35,23 @@ def grasp_figure() -> None:
     cv2.imwrite(str(HERE / "grasp_frame.png"), cv2.cvtColor(small, cv2.COLOR_RGB2BGR))
 
 
+def tactile_figure() -> None:
+    """A synthetic pin array at the peak of its rotation, tracked as `gripsight tactile --video`."""
+    from gripsight.config import TactileParams
+    from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+    from gripsight.tactile.draw import draw_tactile
+    from gripsight.tactile.tracker import TactileTracker
+
+    scene = TactileScene(frames=26, rotation_period_s=10.0, twist_per_deg=0.3, seed=1)
+    tracker = TactileTracker(TactileParams())
+    for frame in SyntheticTactileSource(scene):
+        analysis = tracker.analyse(frame)
+    image = draw_tactile(frame.colour, analysis, gain=1.0)
+    cv2.imwrite(str(HERE / "tactile_tracks.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+
+
 def main() -> None:
+    tactile_figure()
     grasp_figure()
     scene = demo_scene()
     left, right = finger_calibration(scene)

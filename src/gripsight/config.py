@@ -37,6 +37,13 @@ __all__ = [
     "LabRange",
     "LabCalibrationParams",
     "GraspParams",
+    "RegionParams",
+    "TactilePreprocessParams",
+    "LKParams",
+    "BlobParams",
+    "TactileSlipParams",
+    "TactileEvaluationParams",
+    "TactileParams",
     "Config",
     "Preset",
     "preset_config",
@@ -387,11 +394,250 @@ class GraspParams:
 
 
 @dataclass(frozen=True)
+class RegionParams:
+    """The part of a tactile image that shows the marker array (S1 §2.3: "each frame was
+    cropped to focus the FOV on the pin array using a mask": a rectangle for the webcam,
+    a circle for the fibrescope)."""
+
+    #: ``"none"`` uses the whole image.
+    shape: Literal["none", "rectangle", "circle"] = "none"
+    #: Rectangle: ``[x0, y0, x1, y1]`` in pixels, x1 and y1 exclusive.
+    box_px: tuple[int, ...] = ()
+    #: Circle: ``[cx, cy]`` in pixels; empty for the image centre.
+    centre_px: tuple[float, ...] = ()
+    #: Circle radius in pixels; 0 for the largest circle inside the image.
+    radius_px: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.shape == "rectangle":
+            box = self.box_px
+            _check(
+                len(box) == 4 and box[2] > box[0] and box[3] > box[1] and min(box) >= 0,
+                "tactile.preprocess.region.box_px",
+                "[x0, y0, x1, y1] with x1 > x0 >= 0 and y1 > y0 >= 0",
+                list(box),
+            )
+        _check(
+            len(self.centre_px) in (0, 2),
+            "tactile.preprocess.region.centre_px",
+            "[] or [cx, cy]",
+            list(self.centre_px),
+        )
+        _check(self.radius_px >= 0, "tactile.preprocess.region.radius_px", ">= 0", self.radius_px)
+
+
+@dataclass(frozen=True)
+class TactilePreprocessParams:
+    """S1 §2.3: grey levels, optional brightening, a region mask, optional binarising."""
+
+    #: Brightening, ``grey * gain + offset`` clipped to 0..255. S1 §2.3 brightened the
+    #: fibrescope's frames without giving the amount; 1 and 0 leave them unchanged.
+    brighten_gain: float = 1.0
+    brighten_offset: float = 0.0
+    #: S1 §2.3 compares grey-level and binary images; grey levels tracked better (§3).
+    binary: bool = False
+    #: S1 §2.3: 100 for the webcam, 50 for the fibrescope. A pixel above it is white.
+    threshold: int = 100
+    #: S1 §2.3: opening then closing with a k x k kernel of ones, 4 for the webcam and
+    #: 2 for the fibrescope.
+    kernel_px: int = 4
+    region: RegionParams = field(default_factory=RegionParams)
+    #: The trackers see each grey frame with its region standardised to mean 128 and
+    #: standard deviation 40, so a camera's exposure changes do not read as motion
+    #: (*gripsight*; S1 §2.4.1 assumes constant illumination). Brightness is measured
+    #: before this. Binary frames are never standardised.
+    normalise: bool = True
+
+    def __post_init__(self) -> None:
+        _check(
+            self.brighten_gain > 0, "tactile.preprocess.brighten_gain", "> 0", self.brighten_gain
+        )
+        _check(
+            0 <= self.threshold <= 255, "tactile.preprocess.threshold", "in 0..255", self.threshold
+        )
+        _check(self.kernel_px >= 1, "tactile.preprocess.kernel_px", ">= 1", self.kernel_px)
+
+
+@dataclass(frozen=True)
+class LKParams:
+    """Lucas-Kanade tracking of Shi-Tomasi corners against a reference frame (S1 §2.4.1).
+
+    S1 names the method (OpenCV's ``goodFeaturesToTrack`` and ``calcOpticalFlowPyrLK``)
+    but not its settings; the values here are OpenCV's sample values unless marked.
+    """
+
+    #: Shi-Tomasi corners detected on the reference frame.
+    max_corners: int = 300
+    quality_level: float = 0.01
+    min_distance_px: float = 7.0
+    block_size_px: int = 7
+    #: Lucas-Kanade window, pixels.
+    win_size_px: int = 21
+    #: Pyramid levels above the full image. A marker array is periodic: on a level
+    #: coarser than its pitch, neighbouring markers alias and points lock onto the wrong
+    #: one (3, OpenCV's sample value, did so on 20 px arrays); 2 did not (*gripsight*).
+    max_level: int = 2
+    max_iterations: int = 30
+    epsilon: float = 0.01
+    #: Start each frame's search at the points' positions in the previous frame rather
+    #: than at the reference positions, so large slow motion stays within the window
+    #: (*gripsight*; S1 starts from the reference).
+    from_previous: bool = True
+    #: Forward-backward check: a point tracked to the frame and back must land within
+    #: this many pixels of where it started, or it is dropped as lost (*gripsight*;
+    #: 0 turns the check off and keeps what LK's status keeps, as S1).
+    fb_max_error_px: float = 0.5
+    #: When fewer than this fraction of the reference's points remain, new corners are
+    #: found in the current frame and tracked back to the reference (*gripsight*; 0 never
+    #: re-detects).
+    redetect_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check(self.max_corners >= 1, "tactile.lk.max_corners", ">= 1", self.max_corners)
+        _check(
+            0 < self.quality_level < 1, "tactile.lk.quality_level", "in (0, 1)", self.quality_level
+        )
+        _check(
+            self.min_distance_px >= 0, "tactile.lk.min_distance_px", ">= 0", self.min_distance_px
+        )
+        _check(self.block_size_px >= 3, "tactile.lk.block_size_px", ">= 3", self.block_size_px)
+        _check(self.win_size_px >= 3, "tactile.lk.win_size_px", ">= 3", self.win_size_px)
+        _check(self.max_level >= 0, "tactile.lk.max_level", ">= 0", self.max_level)
+        _check(self.max_iterations >= 1, "tactile.lk.max_iterations", ">= 1", self.max_iterations)
+        _check(self.epsilon > 0, "tactile.lk.epsilon", "> 0", self.epsilon)
+        _check(
+            self.fb_max_error_px >= 0, "tactile.lk.fb_max_error_px", ">= 0", self.fb_max_error_px
+        )
+        _check(
+            0 <= self.redetect_fraction < 1,
+            "tactile.lk.redetect_fraction",
+            "in [0, 1)",
+            self.redetect_fraction,
+        )
+
+
+@dataclass(frozen=True)
+class BlobParams:
+    """OpenCV's SimpleBlobDetector on the markers, matched to the reference (S1 §2.4.2).
+
+    S1 gives no detector settings; these are OpenCV's defaults except where marked.
+    """
+
+    #: Marker polarity: ``"dark"`` markers on a bright skin (GelSight), ``"bright"`` pins
+    #: on a dark skin (TacTip, S1's pillow), ``"auto"`` decided from the reference frame.
+    marker: Literal["auto", "dark", "bright"] = "auto"
+    min_threshold: float = 10.0
+    max_threshold: float = 220.0
+    threshold_step: float = 10.0
+    #: Marker area in pixels (*gripsight*: OpenCV's minimum of 25 misses small markers).
+    min_area_px: float = 8.0
+    max_area_px: float = 5000.0
+    min_circularity: float = 0.6
+    #: A marker is matched to the nearest blob within this distance of where it is
+    #: expected (*gripsight*); 0 for 0.45 times the markers' spacing on the reference
+    #: frame (the median distance to the nearest neighbour), so that a marker is never
+    #: matched to its neighbour.
+    max_match_px: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check(
+            0 <= self.min_threshold < self.max_threshold <= 255,
+            "tactile.blob.min_threshold, max_threshold",
+            "0 <= min_threshold < max_threshold <= 255",
+            (self.min_threshold, self.max_threshold),
+        )
+        _check(self.threshold_step > 0, "tactile.blob.threshold_step", "> 0", self.threshold_step)
+        _check(
+            0 < self.min_area_px < self.max_area_px,
+            "tactile.blob.min_area_px, max_area_px",
+            "0 < min_area_px < max_area_px",
+            (self.min_area_px, self.max_area_px),
+        )
+        _check(
+            0 <= self.min_circularity <= 1,
+            "tactile.blob.min_circularity",
+            "in [0, 1]",
+            self.min_circularity,
+        )
+        _check(self.max_match_px >= 0, "tactile.blob.max_match_px", ">= 0", self.max_match_px)
+
+
+@dataclass(frozen=True)
+class TactileSlipParams:
+    """A sequence-level slip decision from the tracked markers (*gripsight*; not in S1).
+
+    See ``docs/tactile.md`` for how each value was chosen.
+    """
+
+    #: A frame's slip score is the speed of the markers' coherent motion: the median
+    #: displacement over this many frames, in pixels.
+    window_frames: int = 5
+    #: The sequence slips when the score exceeds this many pixels.
+    threshold_px: float = 2.0
+
+    def __post_init__(self) -> None:
+        _check(self.window_frames >= 1, "tactile.slip.window_frames", ">= 1", self.window_frames)
+        _check(self.threshold_px > 0, "tactile.slip.threshold_px", "> 0", self.threshold_px)
+
+
+@dataclass(frozen=True)
+class TactileEvaluationParams:
+    """Tracked signals against robot ground truth (S1 §2.2.2 and §3)."""
+
+    #: S1 §2.2.2: "the zxy sequence was assumed for the robot arm" (scipy's convention:
+    #: lower case extrinsic).
+    euler_sequence: str = "zxy"
+    #: S1 Eq. 4: the robot frame to the pillow frame, Rot(x, 180 deg) x Rot(z, -90 deg),
+    #: row by row.
+    frame_rotation: tuple[float, ...] = (0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
+    #: ``estimate:truth`` pairs to correlate; S1 §3: LK's and the blobs' x displacement
+    #: against the rotation about the pillow's y axis, brightness against z. Prefix an
+    #: estimate with ``-`` when it should fall as the truth rises.
+    pairs: tuple[str, ...] = ("lk_dx_px:ry_deg", "blob_dx_px:ry_deg", "brightness:tz_m")
+    #: Lags searched each way, seconds (S1 §3 saw about 2 s of hysteresis).
+    max_lag_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        _check(
+            len(self.frame_rotation) == 9,
+            "tactile.evaluation.frame_rotation",
+            "9 numbers, a 3 x 3 matrix row by row",
+            list(self.frame_rotation),
+        )
+        for pair in self.pairs:
+            _check(
+                pair.count(":") == 1,
+                "tactile.evaluation.pairs",
+                "items like 'lk_dx_px:ry_deg'",
+                pair,
+            )
+        _check(self.max_lag_s >= 0, "tactile.evaluation.max_lag_s", ">= 0", self.max_lag_s)
+
+
+@dataclass(frozen=True)
+class TactileParams:
+    """S1: motion of what presses on an optical tactile skin, from its marker array."""
+
+    #: The frame every displacement is measured from (S1 §2.4.1: "the reference frame
+    #: was the first frame of the video").
+    reference_frame: int = 0
+    preprocess: TactilePreprocessParams = field(default_factory=TactilePreprocessParams)
+    lk: LKParams = field(default_factory=LKParams)
+    blob: BlobParams = field(default_factory=BlobParams)
+    slip: TactileSlipParams = field(default_factory=TactileSlipParams)
+    evaluation: TactileEvaluationParams = field(default_factory=TactileEvaluationParams)
+
+    def __post_init__(self) -> None:
+        _check(self.reference_frame >= 0, "tactile.reference_frame", ">= 0", self.reference_frame)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration tree."""
 
     slip: SlipParams = field(default_factory=SlipParams)
     grasp: GraspParams = field(default_factory=GraspParams)
+    tactile: TactileParams = field(default_factory=TactileParams)
 
 
 Preset = Literal["gripsight", "paper"]
@@ -404,7 +650,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
     written, with every *gripsight* addition off: for S0, Farneback on the full frame at
     full size, every layer run, the mean-direction horizontal test, and a frame without
     depth reported invalid; for S2, contacts between immediate neighbours only and held
-    on any contact point.
+    on any contact point; for S1, Lucas-Kanade from the reference position on every frame
+    without the forward-backward check, re-detection or contrast normalising.
 
     Examples
     --------
@@ -427,6 +674,15 @@ def preset_config(preset: Preset = "gripsight") -> Config:
             ),
             # S2 Algorithm 1: immediate neighbours, any contact point means held.
             grasp=replace(GraspParams(), contact_radius_px=1, min_contact_points=1),
+            # S1 §2.4.1: every frame searched from the reference, no consistency check,
+            # corners found once.
+            tactile=replace(
+                TactileParams(),
+                preprocess=TactilePreprocessParams(normalise=False),
+                lk=replace(
+                    LKParams(), from_previous=False, fb_max_error_px=0.0, redetect_fraction=0.0
+                ),
+            ),
         )
     raise ConfigError(f"preset: expected one of gripsight, paper, got {preset!r}")
 

@@ -5,7 +5,15 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar, Literal
 
-__all__ = ["SlipEvent", "GraspEvent", "GraspState", "WatchEvent"]
+__all__ = [
+    "SlipEvent",
+    "GraspEvent",
+    "GraspState",
+    "WatchEvent",
+    "TactileMethod",
+    "TACTILE_METHODS",
+    "TactileEvent",
+]
 
 
 @dataclass(frozen=True)
@@ -173,3 +181,108 @@ class WatchEvent:
     def to_dict(self) -> dict[str, Any]:
         """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
         return asdict(self)
+
+
+#: The tactile trackers (S1 §2.4): Lucas-Kanade corners, blobs, mean brightness.
+TactileMethod = Literal["lk", "blob", "brightness"]
+TACTILE_METHODS: tuple[TactileMethod, ...] = ("lk", "blob", "brightness")
+
+_TACTILE_COLUMNS: dict[str, tuple[str, ...]] = {
+    "lk": ("dx_px", "dy_px", "median_dx_px", "median_dy_px", "points"),
+    "blob": ("dx_px", "dy_px", "points"),
+    "brightness": ("brightness",),
+}
+
+
+@dataclass(frozen=True)
+class TactileEvent:
+    """What the tactile trackers measured on one frame, against the reference frame.
+
+    Parameters
+    ----------
+    frame : int
+    stamp_s : float
+    valid : bool
+        False before the reference frame and on frames where no tracker could measure.
+    reason : str or None
+        ``"before the reference frame"``, ``"no points"``, ...
+    lk_dx_px, lk_dy_px : float or None
+        Lucas-Kanade: mean displacement of the tracked corners (S1 §2.4.1), pixels.
+    lk_median_dx_px, lk_median_dy_px : float or None
+        Their median displacement.
+    lk_points : int or None
+        Corners still tracked.
+    blob_dx_px, blob_dy_px : float or None
+        Blobs: median displacement of the matched markers (S1 §2.4.2), pixels.
+    blob_points : int or None
+        Markers matched.
+    brightness : float or None
+        Mean grey level in the marker region (S1 §2.4.3, the press depth proxy).
+
+    A tracker that was not run leaves its fields None.
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = (
+        "frame",
+        "stamp_s",
+        "valid",
+        "reason",
+        "lk_dx_px",
+        "lk_dy_px",
+        "lk_median_dx_px",
+        "lk_median_dy_px",
+        "lk_points",
+        "blob_dx_px",
+        "blob_dy_px",
+        "blob_points",
+        "brightness",
+    )
+
+    frame: int
+    stamp_s: float
+    valid: bool
+    reason: str | None = None
+    lk_dx_px: float | None = None
+    lk_dy_px: float | None = None
+    lk_median_dx_px: float | None = None
+    lk_median_dy_px: float | None = None
+    lk_points: int | None = None
+    blob_dx_px: float | None = None
+    blob_dy_px: float | None = None
+    blob_points: int | None = None
+    brightness: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
+        return asdict(self)
+
+    @staticmethod
+    def columns(methods: tuple[TactileMethod, ...]) -> tuple[str, ...]:
+        """The table columns for ``methods``: unprefixed for one method, else prefixed.
+
+        Examples
+        --------
+        >>> TactileEvent.columns(("lk",))[:4]
+        ('frame', 'stamp_s', 'dx_px', 'dy_px')
+        >>> TactileEvent.columns(("lk", "brightness"))[-1]
+        'brightness'
+        """
+        return ("frame", "stamp_s", *TactileEvent._names(methods).values())
+
+    @staticmethod
+    def _names(methods: tuple[TactileMethod, ...]) -> dict[str, str]:
+        """Field name -> column name for ``methods``."""
+        out: dict[str, str] = {}
+        for method in methods:
+            for column in _TACTILE_COLUMNS[method]:
+                key = column if method == "brightness" else f"{method}_{column}"
+                out[key] = column if len(methods) == 1 or method == "brightness" else key
+        return out
+
+    def row(self, methods: tuple[TactileMethod, ...]) -> dict[str, Any]:
+        """The event's values under :meth:`columns` names."""
+        data = self.to_dict()
+        out: dict[str, Any] = {"frame": self.frame, "stamp_s": self.stamp_s}
+        for key, column in TactileEvent._names(methods).items():
+            out[column] = data[key]
+        return out

@@ -12,8 +12,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gripsight.config import Config, GraspParams, SlipParams
-from gripsight.events import GraspEvent, SlipEvent, WatchEvent
+from gripsight.config import Config, GraspParams, SlipParams, TactileParams
+from gripsight.events import (
+    TACTILE_METHODS,
+    GraspEvent,
+    SlipEvent,
+    TactileEvent,
+    TactileMethod,
+    WatchEvent,
+)
 from gripsight.frames import Frame
 from gripsight.grasp.draw import draw_grasp
 from gripsight.grasp.monitor import GraspMonitor
@@ -21,6 +28,8 @@ from gripsight.sinks.events import CsvSink, JsonLinesSink
 from gripsight.sinks.video import VideoSink
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
 from gripsight.sources.base import Source
+from gripsight.tactile.draw import draw_tactile
+from gripsight.tactile.tracker import TactileAnalysis, TactileTracker
 from gripsight.watch import Watcher
 
 __all__ = [
@@ -30,6 +39,8 @@ __all__ = [
     "run_grasp",
     "WatchSummary",
     "run_watch",
+    "TactileSummary",
+    "run_tactile",
 ]
 
 ProgressCallback = Callable[[int, int | None], None]
@@ -58,8 +69,11 @@ class _Stream:
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         jsonl = JsonLinesSink(self.events_path) if self.events_path is not None else None
         table = CsvSink(self.csv_path, self.fields) if self.csv_path is not None else None
-        video = (VideoSink(self.video_path, self.source.info.fps)
-                 if self.video_path is not None and self.draw is not None else None)
+        video = (
+            VideoSink(self.video_path, self.source.info.fps)
+            if self.video_path is not None and self.draw is not None
+            else None
+        )
         done = 0
         try:
             for frame in self.source:
@@ -144,8 +158,17 @@ def run_slip(
 
         return draw_slip(frame, analysis, threshold_px=params.threshold_px)
 
-    stream = _Stream(source, detector.analyse, SlipEvent.FIELDS, events_path, csv_path,
-                     video_path, draw, progress, on_event)
+    stream = _Stream(
+        source,
+        detector.analyse,
+        SlipEvent.FIELDS,
+        events_path,
+        csv_path,
+        video_path,
+        draw,
+        progress,
+        on_event,
+    )
     frames = valid = slips = 0
     reasons: Counter[str] = Counter()
     first: SlipEvent | None = None
@@ -222,9 +245,17 @@ def run_grasp(
     GraspSummary
     """
     monitor = GraspMonitor(params)
-    stream = _Stream(source, monitor.analyse, GraspEvent.FIELDS, events_path, csv_path,
-                     video_path, lambda frame, a: draw_grasp(frame.colour, a.status),
-                     progress, on_event)
+    stream = _Stream(
+        source,
+        monitor.analyse,
+        GraspEvent.FIELDS,
+        events_path,
+        csv_path,
+        video_path,
+        lambda frame, a: draw_grasp(frame.colour, a.status),
+        progress,
+        on_event,
+    )
     frames = valid = held = 0
     reasons: Counter[str] = Counter()
     changes: list[tuple[int, bool]] = []
@@ -297,8 +328,15 @@ def run_watch(
     WatchSummary
     """
     watcher = Watcher(config, camera=source.info.camera)
-    stream = _Stream(source, watcher.analyse, WatchEvent.FIELDS, events_path, csv_path,
-                     progress=progress, on_event=on_event)
+    stream = _Stream(
+        source,
+        watcher.analyse,
+        WatchEvent.FIELDS,
+        events_path,
+        csv_path,
+        progress=progress,
+        on_event=on_event,
+    )
     states: Counter[str] = Counter()
     changes: list[tuple[int, str]] = []
     start = time.perf_counter()
@@ -306,5 +344,159 @@ def run_watch(
         states[event.state] += 1
         if not changes or changes[-1][1] != event.state:
             changes.append((event.frame, event.state))
-    return WatchSummary(sum(states.values()), dict(states.most_common()), tuple(changes),
-                        stream.seconds, time.perf_counter() - start)
+    return WatchSummary(
+        sum(states.values()),
+        dict(states.most_common()),
+        tuple(changes),
+        stream.seconds,
+        time.perf_counter() - start,
+    )
+
+
+@dataclass(frozen=True)
+class TactileSummary:
+    """What a run of the tactile trackers over one source measured.
+
+    ``lk_points_initial`` are the corners found on the reference frame and
+    ``lk_points_final`` those still tracked on the last frame; ``lk_points_lost`` and
+    ``lk_points_added`` count drops and re-detections over the run.
+    """
+
+    frames: int
+    valid_frames: int
+    reference_frame: int | None
+    lk_points_initial: int | None
+    lk_points_final: int | None
+    lk_points_lost: int
+    lk_points_added: int
+    blob_markers: int | None
+    blob_markers_final: int | None
+    tracker_seconds: float
+    seconds: float
+    invalid_reasons: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def fps(self) -> float:
+        """Frames per second through the trackers."""
+        return self.frames / self.tracker_seconds if self.tracker_seconds > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class _TactileRow:
+    """A tactile event as the table row of the methods run."""
+
+    event: TactileEvent
+    methods: tuple[TactileMethod, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.event.row(self.methods)
+
+
+@dataclass(frozen=True)
+class _TactileStep:
+    event: _TactileRow
+    analysis: TactileAnalysis
+
+
+def run_tactile(
+    source: Source,
+    params: TactileParams = TactileParams(),
+    *,
+    methods: tuple[TactileMethod, ...] = TACTILE_METHODS,
+    csv_path: str | Path | None = None,
+    events_path: str | Path | None = None,
+    points_path: str | Path | None = None,
+    video_path: str | Path | None = None,
+    video_gain: float = 1.0,
+    progress: ProgressCallback | None = None,
+    on_event: Callable[[TactileEvent], None] | None = None,
+) -> TactileSummary:
+    """Run the S1 tactile trackers over ``source``, writing tables and a video.
+
+    Parameters
+    ----------
+    source : Source
+        Frames of a camera watching a marker array.
+    params : TactileParams
+    methods : tuple of {"lk", "blob", "brightness"}
+    csv_path : path or None
+        One row per frame: ``frame,stamp_s`` and the columns of the methods run
+        (:meth:`TactileEvent.columns`).
+    events_path : path or None
+        The same rows as JSON lines.
+    points_path : path or None
+        The Lucas-Kanade tracks, one row per point and frame:
+        ``frame,stamp_s,id,ref_x_px,ref_y_px,x_px,y_px``.
+    video_path : path or None
+        MP4 with the tracks drawn (S1 Fig. 8); lines ``video_gain`` times their length.
+    progress, on_event : callable or None
+        As for :func:`run_slip`.
+    """
+    tracker = TactileTracker(params, methods=methods)
+    methods = tracker.methods
+
+    def analyse(frame: Frame) -> _TactileStep:
+        analysis = tracker.analyse(frame)
+        return _TactileStep(_TactileRow(analysis.event, methods), analysis)
+
+    stream = _Stream(
+        source,
+        analyse,
+        TactileEvent.columns(methods),
+        events_path,
+        csv_path,
+        video_path,
+        lambda frame, step: draw_tactile(frame.colour, step.analysis, gain=video_gain),
+        progress,
+        None if on_event is None else (lambda row: on_event(row.event)),
+    )
+    points = None
+    if points_path is not None:
+        from gripsight.sinks.events import open_for_writing
+
+        points = open_for_writing(points_path)
+        points.write("frame,stamp_s,id,ref_x_px,ref_y_px,x_px,y_px\n")
+    frames = valid = lost = added = 0
+    initial = final = markers = markers_final = None
+    reasons: Counter[str] = Counter()
+    start = time.perf_counter()
+    try:
+        for row, step in stream:
+            event, analysis = row.event, step.analysis
+            frames += 1
+            valid += event.valid
+            if not event.valid:
+                reasons[event.reason or "unknown"] += 1
+            if analysis.lk is not None:
+                lost += analysis.lk.lost
+                added += analysis.lk.added
+                final = len(analysis.lk)
+                if event.frame == tracker.reference_index:
+                    initial = final
+                if points is not None:
+                    lk = analysis.lk
+                    for i, r, c in zip(lk.ids, lk.reference_xy, lk.current_xy, strict=True):
+                        points.write(
+                            f"{event.frame},{event.stamp_s:.6g},{i},"
+                            f"{r[0]:.3f},{r[1]:.3f},{c[0]:.3f},{c[1]:.3f}\n"
+                        )
+            if analysis.blob is not None:
+                markers = analysis.blob.markers
+                markers_final = len(analysis.blob)
+    finally:
+        if points is not None:
+            points.close()
+    return TactileSummary(
+        frames=frames,
+        valid_frames=valid,
+        reference_frame=tracker.reference_index,
+        lk_points_initial=initial,
+        lk_points_final=final,
+        lk_points_lost=lost,
+        lk_points_added=added,
+        blob_markers=markers,
+        blob_markers_final=markers_final,
+        tracker_seconds=stream.seconds,
+        seconds=time.perf_counter() - start,
+        invalid_reasons=dict(reasons.most_common()),
+    )

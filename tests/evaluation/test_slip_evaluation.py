@@ -81,11 +81,13 @@ def test_summary_has_the_stable_names() -> None:
     config = Config(slip=SlipParams(threshold_px=1.0))
     summary = summarise(runs, [Skipped("z", "broken")], config, seconds=2.5)
     assert list(summary) == [
-        "task", "sequences", "skipped", "threshold_px", "overall", "textured", "untextured",
+        "task", "detector", "sequences", "skipped", "threshold_px", "overall", "textured",
+        "untextured",
         "delay_frames", "delay_s", "false_alarms_before_onset", "per_sequence", "config",
         "seconds", "frames",
     ]
     assert summary["task"] == "slip" and summary["sequences"] == 4
+    assert summary["detector"] == "s0"
     assert summary["skipped"] == [{"sequence": "z", "reason": "broken"}]
     assert summary["overall"] == Confusion(tp=2, fp=1, tn=1, fn=0).to_dict()
     assert summary["textured"]["tp"] == 2 and summary["untextured"]["tn"] == 1

@@ -17,7 +17,7 @@ from gripsight.cli.common import (
 from gripsight.errors import SourceError, UsageError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES
-from gripsight.evaluation.slip import optimize_threshold, summarise
+from gripsight.evaluation.slip import optimize_threshold, run_tactile_sequence, summarise
 
 __all__ = ["add_evaluate_parser", "format_table"]
 
@@ -36,6 +36,20 @@ monitor's held against it. Prints per-frame accuracy, precision, recall and F1, 
 frame and per-sequence accuracy. The gripper colour is --calibration, else each
 sequence's calibration/ folder, else a [grasp.gripper_lab] set in --config; a sequence
 with none of them is skipped.
+
+With --detector tactile (for tactile sequences: a camera watching a marker array, such
+as a GelSight), --task slip scores the marker-field slip decision instead of S0: a
+frame's score is the coherent motion of the tracked markers over tactile.slip
+.window_frames frames, and its threshold is tactile.slip.threshold_px.
+
+With --task tactile, every sequence with a trajectory.csv beside its sequence.json
+(columns stamp_s,x_m,y_m,z_m,qx,qy,qz,qw: the robot's pose on the frames' clock,
+quaternions scalar last) is tracked by S1's methods and each pair of
+tactile.evaluation.pairs (default lk_dx_px:ry_deg, blob_dx_px:ry_deg, brightness:tz_m)
+is scored with Spearman's correlation, at lag 0 and at the best lag within
+tactile.evaluation.max_lag_s (S1 saw about 2 s of hysteresis). The trajectory is turned
+into the sensor's frame by tactile.evaluation.frame_rotation (S1 Eq. 4) and Euler angles
+in tactile.evaluation.euler_sequence (S1: zxy, scipy's convention).
 """
 
 
@@ -47,29 +61,43 @@ def add_evaluate_parser(
     parser = commands.add_parser(
         "evaluate",
         parents=[common],
-        help="score the slip detector (or, --task grasp, the grasp monitor) on a "
-        "labelled dataset",
+        help="score the slip detector (or, --task grasp, the grasp monitor) on a labelled dataset",
         description=_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dataset", metavar="DATASET", type=Path, help="dataset folder")
     parser.add_argument(
-        "--task", choices=["slip", "grasp"], default="slip",
+        "--task",
+        choices=["slip", "grasp", "tactile"],
+        default="slip",
         help="slip: the slip detector against label.slip (default); grasp: the grasp "
-        "monitor's per-frame held against labels.csv held",
+        "monitor's per-frame held against labels.csv held; tactile: S1's tracked "
+        "signals against trajectory.csv",
     )
     parser.add_argument(
-        "--calibration", metavar="gripper.toml", type=Path,
+        "--detector",
+        choices=["s0", "tactile"],
+        default="s0",
+        help="with --task slip: s0, the RGB-D slip detector (default), or tactile, the "
+        "marker-field decision for tactile sequences",
+    )
+    parser.add_argument(
+        "--calibration",
+        metavar="gripper.toml",
+        type=Path,
         help="with --task grasp: the gripper colour for every sequence (default: each "
         "sequence's calibration/ folder)",
     )
     parser.add_argument("--json", metavar="OUT.json", type=Path, help="write the results as JSON")
     parser.add_argument(
-        "--report", metavar="DIR", type=Path,
+        "--report",
+        metavar="DIR",
+        type=Path,
         help="write an HTML report (tables, plots, worst misses) into DIR",
     )
     parser.add_argument(
-        "--optimize", choices=list(OBJECTIVES),
+        "--optimize",
+        choices=list(OBJECTIVES),
         help="also find the threshold that maximises accuracy, or recall weighted 2:1 over "
         "accuracy (recall2, S0 Table 2), and print the table at it (no flow is recomputed)",
     )
@@ -85,18 +113,26 @@ def _pct(value: float) -> str:
 
 def format_table(summary: dict[str, Any]) -> str:
     """The All / Textured / Untextured table and the confusion matrix as text."""
-    groups = [("All", summary["overall"]), ("Textured", summary["textured"]),
-              ("Untextured", summary["untextured"])]
-    lines = [f"threshold_px   {summary['threshold_px']:.4g}",
-             f"{'':<14}" + "".join(f"{name:>12}" for name, _ in groups)]
+    groups = [
+        ("All", summary["overall"]),
+        ("Textured", summary["textured"]),
+        ("Untextured", summary["untextured"]),
+    ]
+    lines = [
+        f"threshold_px   {summary['threshold_px']:.4g}",
+        f"{'':<14}" + "".join(f"{name:>12}" for name, _ in groups),
+    ]
     for key in ("accuracy", "precision", "recall", "f1"):
-        lines.append(f"{key:<14}" + "".join(
-            f"{_pct(g[key]) if g['tp'] + g['fp'] + g['tn'] + g['fn'] else '-':>12}"
-            for _, g in groups
-        ))
+        lines.append(
+            f"{key:<14}"
+            + "".join(
+                f"{_pct(g[key]) if g['tp'] + g['fp'] + g['tn'] + g['fn'] else '-':>12}"
+                for _, g in groups
+            )
+        )
     lines.append(
-        f"{'sequences':<14}" + "".join(f"{g['tp'] + g['fp'] + g['tn'] + g['fn']:>12}"
-                                      for _, g in groups)
+        f"{'sequences':<14}"
+        + "".join(f"{g['tp'] + g['fp'] + g['tn'] + g['fn']:>12}" for _, g in groups)
     )
     for key in ("tp", "fp", "tn", "fn"):
         lines.append(f"{key:<14}" + "".join(f"{g[key]:>12}" for _, g in groups))
@@ -114,38 +150,56 @@ def format_table(summary: dict[str, Any]) -> str:
             f"p90 {d['p90']:.1f} frames ({ds['p90']:.3f} s)"
         )
     fa = summary["false_alarms_before_onset"]
-    lines.append(
-        f"false alarms before onset  {fa['sequences']} sequences, {fa['frames']} frames"
-    )
+    lines.append(f"false alarms before onset  {fa['sequences']} sequences, {fa['frames']} frames")
     return "\n".join(lines)
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``gripsight evaluate``."""
+    if args.task != "slip" and args.detector != "s0":
+        raise UsageError("--detector applies to --task slip only")
     if args.task == "grasp":
         return run_evaluate_grasp(args)
     if args.calibration is not None:
         raise UsageError("--calibration applies to --task grasp only")
+    if args.task == "tactile":
+        return run_evaluate_tactile(args)
     config = load_args_config(args)
+    detector = args.detector
     sequences = find_sequences(args.dataset)
     start = time.perf_counter()
     with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
-        results = run_dataset(
-            sequences, config.slip, workers=args.workers, dask_address=args.dask_address,
-            progress=update,
-        )
+        if detector == "tactile":
+            results = run_dataset(
+                sequences,
+                config.tactile,
+                workers=args.workers,
+                dask_address=args.dask_address,
+                progress=update,
+                runner=run_tactile_sequence,
+            )
+        else:
+            results = run_dataset(
+                sequences,
+                config.slip,
+                workers=args.workers,
+                dask_address=args.dask_address,
+                progress=update,
+            )
     seconds = time.perf_counter() - start
     if not results.runs:
         reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
         raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
-    summary = summarise(results.runs, results.skipped, config, seconds=seconds)
+    summary = summarise(results.runs, results.skipped, config, seconds=seconds, detector=detector)
     print(
         f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
         f"{len(results.skipped)} skipped, {summary['frames']} frames, {seconds:.1f} s"
     )
     if results.interrupted:
-        print(f"interrupted    {summary['sequences'] + len(results.skipped)} of "
-              f"{results.total} sequences finished; the numbers cover those only")
+        print(
+            f"interrupted    {summary['sequences'] + len(results.skipped)} of "
+            f"{results.total} sequences finished; the numbers cover those only"
+        )
     for s in results.skipped:
         print(f"skipped        {s.sequence}: {s.reason}")
     print(format_table(summary))
@@ -153,18 +207,37 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.optimize is not None:
         threshold, value = optimize_threshold(results.runs, args.optimize)
         optimized[args.optimize] = threshold
-        at = summarise(results.runs, results.skipped, config, seconds=seconds,
-                       threshold_px=threshold)
+        key = "tactile.slip.threshold_px" if detector == "tactile" else "slip.threshold_px"
+        at = summarise(
+            results.runs,
+            results.skipped,
+            config,
+            seconds=seconds,
+            threshold_px=threshold,
+            detector=detector,
+        )
         summary["optimized"] = {
             "objective": args.optimize,
             "threshold_px": threshold,
             "value": value,
-            **{k: at[k] for k in ("overall", "textured", "untextured", "delay_frames",
-                                  "delay_s", "false_alarms_before_onset", "per_sequence")},
+            **{
+                k: at[k]
+                for k in (
+                    "overall",
+                    "textured",
+                    "untextured",
+                    "delay_frames",
+                    "delay_s",
+                    "false_alarms_before_onset",
+                    "per_sequence",
+                )
+            },
         }
         print()
-        print(f"optimized for {args.optimize}: threshold_px = {threshold:.4g} "
-              f"(objective {value:.4f}); use --set slip.threshold_px={threshold:.4g}")
+        print(
+            f"optimized for {args.optimize}: threshold_px = {threshold:.4g} "
+            f"(objective {value:.4f}); use --set {key}={threshold:.4g}"
+        )
         print(format_table(at))
     if args.json is not None:
         _write_json(args.json, summary)
@@ -195,7 +268,6 @@ def _finite(value: Any) -> Any:
     return value
 
 
-
 def run_evaluate_grasp(args: argparse.Namespace) -> int:
     """``gripsight evaluate --task grasp``."""
     import dataclasses
@@ -210,14 +282,21 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
     given = args.calibration is not None
     if given:
         config, _ = resolve_gripper_colour(config, args.calibration, None)
-    task = GraspTask(config.grasp, use_sequence_calibration=not given,
-                     require_calibration=not given and config.grasp.gripper_lab == LabRange())
+    task = GraspTask(
+        config.grasp,
+        use_sequence_calibration=not given,
+        require_calibration=not given and config.grasp.gripper_lab == LabRange(),
+    )
     sequences = find_sequences(args.dataset)
     start = time.perf_counter()
     with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
         results = run_dataset(
-            sequences, task, workers=args.workers, dask_address=args.dask_address,
-            progress=update, runner=run_grasp_task,
+            sequences,
+            task,
+            workers=args.workers,
+            dask_address=args.dask_address,
+            progress=update,
+            runner=run_grasp_task,
         )
     seconds = time.perf_counter() - start
     if not results.runs:
@@ -226,28 +305,97 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
     config = dataclasses.replace(config, grasp=task.params)
     summary = summarise_grasp(results.runs, results.skipped, config, seconds=seconds)
     o = summary["overall"]
-    print(f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
-          f"{len(results.skipped)} skipped, {summary['frames']} frames "
-          f"({summary['labelled_frames']} labelled, {summary['invalid_frames']} not judged), "
-          f"{seconds:.1f} s")
+    print(
+        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
+        f"{len(results.skipped)} skipped, {summary['frames']} frames "
+        f"({summary['labelled_frames']} labelled, {summary['invalid_frames']} not judged), "
+        f"{seconds:.1f} s"
+    )
     for s in results.skipped:
         print(f"skipped        {s.sequence}: {s.reason}")
-    print("\n".join([
-        f"accuracy       {_pct(o['accuracy'])}",
-        f"precision      {_pct(o['precision'])}",
-        f"recall         {_pct(o['recall'])}",
-        f"f1             {_pct(o['f1'])}",
-        f"ms per frame   {summary['ms_per_frame']:.2f}",
-        "",
-        "confusion matrix (frames)  predicted held   predicted not held",
-        f"  labelled held            {o['tp']:>14}   {o['fn']:>18}",
-        f"  labelled not held        {o['fp']:>14}   {o['tn']:>18}",
-        "",
-        f"{'sequence':<32}{'frames':>8}{'accuracy':>10}{'ms/frame':>10}  colour from",
-    ]))
+    print(
+        "\n".join(
+            [
+                f"accuracy       {_pct(o['accuracy'])}",
+                f"precision      {_pct(o['precision'])}",
+                f"recall         {_pct(o['recall'])}",
+                f"f1             {_pct(o['f1'])}",
+                f"ms per frame   {summary['ms_per_frame']:.2f}",
+                "",
+                "confusion matrix (frames)  predicted held   predicted not held",
+                f"  labelled held            {o['tp']:>14}   {o['fn']:>18}",
+                f"  labelled not held        {o['fp']:>14}   {o['tn']:>18}",
+                "",
+                f"{'sequence':<32}{'frames':>8}{'accuracy':>10}{'ms/frame':>10}  colour from",
+            ]
+        )
+    )
     for row in summary["per_sequence"]:
-        print(f"{row['sequence']:<32}{row['labelled_frames']:>8}{_pct(row['accuracy']):>10}"
-              f"{row['ms_per_frame']:>10.2f}  {row['calibration']}")
+        print(
+            f"{row['sequence']:<32}{row['labelled_frames']:>8}{_pct(row['accuracy']):>10}"
+            f"{row['ms_per_frame']:>10.2f}  {row['calibration']}"
+        )
+    if args.json is not None:
+        _write_json(args.json, summary)
+        print(f"json written   {args.json}")
+    return 130 if results.interrupted else 0
+
+
+def format_tactile_table(summary: dict[str, Any]) -> str:
+    """Per pair: mean Spearman correlation at lag 0 and at the best lag, and the lag."""
+    lines = [f"{'pair':<28}{'sequences':>10}{'rho':>9}{'best lag s':>12}{'rho at lag':>12}"]
+    for pair, row in summary["pairs"].items():
+
+        def num(value: float | None, fmt: str) -> str:
+            return "-" if value is None else format(value, fmt)
+
+        lines.append(
+            f"{pair:<28}{row['sequences']:>10}{num(row['rho'], '.3f'):>9}"
+            f"{num(row['best_lag_s'], '.2f'):>12}{num(row['rho_at_best_lag'], '.3f'):>12}"
+        )
+    lines.append("")
+    lines.append(f"{'sequence':<36}{'LK points kept':>16}  correlations (rho / at best lag)")
+    for row in summary["per_sequence"]:
+        kept = f"{row['lk_points_final']}/{row['lk_points_initial']}"
+        cells = "  ".join(
+            f"{pair.split(':')[0]} {c['rho']:.2f}/{c['rho_at_best_lag']:.2f}"
+            for pair, c in row["correlations"].items()
+            if c["rho"] is not None and c["rho"] == c["rho"]
+        )
+        lines.append(f"{row['sequence']:<36}{kept:>16}  {cells or '-'}")
+    return "\n".join(lines)
+
+
+def run_evaluate_tactile(args: argparse.Namespace) -> int:
+    """``gripsight evaluate --task tactile``."""
+    from gripsight.evaluation.tactile import run_tactile_task, summarise_tactile
+
+    if args.optimize is not None or args.report is not None:
+        raise UsageError("--optimize and --report apply to --task slip only")
+    config = load_args_config(args)
+    sequences = find_sequences(args.dataset)
+    start = time.perf_counter()
+    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
+        results = run_dataset(
+            sequences,
+            config.tactile,
+            workers=args.workers,
+            dask_address=args.dask_address,
+            progress=update,
+            runner=run_tactile_task,
+        )
+    seconds = time.perf_counter() - start
+    if not results.runs:
+        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
+        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    summary = summarise_tactile(results.runs, results.skipped, config, seconds=seconds)
+    print(
+        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
+        f"{len(results.skipped)} skipped, {summary['frames']} frames, {seconds:.1f} s"
+    )
+    for s in results.skipped:
+        print(f"skipped        {s.sequence}: {s.reason}")
+    print(format_tactile_table(summary))
     if args.json is not None:
         _write_json(args.json, summary)
         print(f"json written   {args.json}")

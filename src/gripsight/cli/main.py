@@ -18,6 +18,7 @@ from gripsight.cli.common import (
 )
 from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.grasp import add_grasp_parsers
+from gripsight.cli.tactile import add_tactile_parser
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
 from gripsight.runner import SlipSummary, run_slip
@@ -25,19 +26,22 @@ from gripsight.sources.base import Source
 
 __all__ = ["main", "build_parser"]
 
+
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--events", metavar="OUT.jsonl", type=Path,
+        "--events",
+        metavar="OUT.jsonl",
+        type=Path,
         help="write one JSON object per frame (flushed per line)",
     )
     parser.add_argument("--csv", metavar="OUT.csv", type=Path, help="write one CSV row per frame")
     parser.add_argument(
-        "--video", metavar="OUT.mp4", type=Path,
+        "--video",
+        metavar="OUT.mp4",
+        type=Path,
         help="write an annotated video: object ellipse, slip arrow and HSV flow panel",
     )
-    parser.add_argument(
-        "--quiet", action="store_true", help="no progress line on stderr"
-    )
+    parser.add_argument("--quiet", action="store_true", help="no progress line on stderr")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,9 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gripsight",
         description=(
             "Is the object in the gripper still held, is it slipping?\n"
-            "Slip detection from an RGB-D camera (S0) and grasp-status monitoring from a\n"
-            "camera that sees the gripper (S2). --paper on any command runs the\n"
-            "published pipelines as written."
+            "Slip detection from an RGB-D camera (S0), grasp-status monitoring from a\n"
+            "camera that sees the gripper (S2), and marker tracking on an optical tactile\n"
+            "skin (S1). --paper on any command runs the published pipelines as written."
         ),
         epilog=(
             "Exit status: 0 success, 1 unreadable or bad data, 2 usage or configuration "
@@ -57,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
             "  gripsight slip recording/ --events slip.jsonl --set slip.threshold_px=1.5\n"
             "  gripsight grasp recording/ --calibration gripper.toml --video held.mp4\n"
             "  gripsight watch recording/ --events state.jsonl\n"
+            "  gripsight tactile gelsight_clip/ --out tracks.csv --video tracks.mp4\n"
             "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
             "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
             "  gripsight config show > gripsight.toml"
@@ -100,18 +105,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_output_options(demo)
     demo.add_argument(
-        "--save", metavar="DIR", type=Path,
+        "--save",
+        metavar="DIR",
+        type=Path,
         help="also write the sample as a sequence folder that `gripsight slip DIR` reads",
     )
     add_config_options(demo)
     demo.set_defaults(handler=_cmd_demo)
 
     add_grasp_parsers(commands, common)
+    add_tactile_parser(commands, common)
     add_evaluate_parser(commands, common)
     add_tune_parser(commands, common)
 
     config = commands.add_parser(
-        "config", help="show the effective configuration",
+        "config",
+        help="show the effective configuration",
         description="Configuration commands.",
     )
     config_commands = config.add_subparsers(dest="config_command", metavar="ACTION")
@@ -192,17 +201,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         fingers = dataclasses.replace(
             fingers, left_closure_to_x_px=left, right_closure_to_x_px=right
         )
-        config = dataclasses.replace(
-            config, slip=dataclasses.replace(config.slip, fingers=fingers)
-        )
+        config = dataclasses.replace(config, slip=dataclasses.replace(config.slip, fingers=fingers))
     source = SyntheticGraspSource(scene)
     if args.save is not None:
         from gripsight.sinks.sequence import SequenceWriter
 
         info = source.info
         with SequenceWriter(
-            args.save, fps=info.fps, intrinsics=info.intrinsics, camera=info.camera,
-            label=info.label, object=info.object,
+            args.save,
+            fps=info.fps,
+            intrinsics=info.intrinsics,
+            camera=info.camera,
+            label=info.label,
+            object=info.object,
         ) as writer:
             for frame in source:
                 writer.write(frame)

@@ -16,24 +16,29 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, Protocol
 
 import cv2
 import numpy as np
 
-from gripsight.config import Config, SlipParams, config_to_dict
+from gripsight.config import Config, SlipParams, TactileParams, config_to_dict
 from gripsight.errors import GripsightError
 from gripsight.evaluation.metrics import Confusion, Objective, objective_value
+from gripsight.events import SlipEvent
+from gripsight.frames import Frame
 from gripsight.slip.detector import SlipDetector
+from gripsight.sources.base import SourceInfo
 
 __all__ = [
     "SequenceRun",
     "Skipped",
     "grasp_start_frame",
     "run_sequence",
+    "run_tactile_sequence",
+    "SlipDetectorName",
     "predict",
     "confusions",
     "candidate_thresholds",
@@ -152,23 +157,50 @@ def run_sequence(
     other threshold exact. Early stopping reports the first layer that fires at the
     configured threshold instead, which would bias every other threshold.
     """
+    params = dataclasses.replace(params, early_stop=False)
+    return _score_sequence(
+        path, name, lambda info: SlipDetector(params, camera=info.camera), single_thread
+    )
+
+
+def run_tactile_sequence(
+    path: str | Path, name: str, params: TactileParams, *, single_thread: bool = False
+) -> SequenceRun | Skipped:
+    """:func:`run_sequence` with the tactile marker-field detector.
+
+    The per-frame score is :class:`~gripsight.tactile.slip.TactileSlipDetector`'s coherent
+    marker motion; thresholds are ``params.slip.threshold_px``.
+    """
+    from gripsight.tactile.slip import TactileSlipDetector
+
+    return _score_sequence(path, name, lambda info: TactileSlipDetector(params), single_thread)
+
+
+class _Detector(Protocol):
+    def update(self, frame: Frame) -> SlipEvent: ...
+
+
+def _score_sequence(
+    path: str | Path,
+    name: str,
+    make_detector: Callable[[SourceInfo], _Detector],
+    single_thread: bool,
+) -> SequenceRun | Skipped:
     from gripsight.sources.sequence import SequenceSource
 
     if single_thread:
         cv2.setNumThreads(1)
-    params = dataclasses.replace(params, early_stop=False)
     start = time.perf_counter()
     try:
         source = SequenceSource(path)
         info = source.info
-        detector = SlipDetector(params, camera=info.camera)
+        detector = make_detector(info)
         scores: list[float] = []
         closures: list[float | None] = []
         for frame in source:
             event = detector.update(frame)
             scores.append(
-                event.magnitude_px if event.valid and event.magnitude_px is not None
-                else math.nan
+                event.magnitude_px if event.valid and event.magnitude_px is not None else math.nan
             )
             g = frame.gripper
             closures.append(None if g is None else (g.left_closure + g.right_closure) / 2)
@@ -234,9 +266,7 @@ def candidate_thresholds(runs: Sequence[SequenceRun]) -> list[float]:
     return out
 
 
-def optimize_threshold(
-    runs: Sequence[SequenceRun], objective: Objective
-) -> tuple[float, float]:
+def optimize_threshold(runs: Sequence[SequenceRun], objective: Objective) -> tuple[float, float]:
     """The threshold that maximises ``objective`` over all sequences, and its value.
 
     Ties go to the lowest threshold (the one that misses fewer slips).
@@ -260,6 +290,26 @@ def _stats(values: list[float]) -> dict[str, float | None]:
     return {"median": float(np.median(arr)), "p90": float(np.percentile(arr, 90))}
 
 
+#: ``s0``: the RGB-D slip detector (S0); ``tactile``: the tactile marker-field detector.
+SlipDetectorName = Literal["s0", "tactile"]
+
+
+def threshold_of(config: Config, detector: SlipDetectorName) -> float:
+    """The configured threshold of ``detector``."""
+    return config.tactile.slip.threshold_px if detector == "tactile" else config.slip.threshold_px
+
+
+def with_threshold(config: Config, detector: SlipDetectorName, threshold_px: float) -> Config:
+    """``config`` with ``detector``'s threshold set to ``threshold_px``."""
+    if detector == "tactile":
+        tactile = config.tactile
+        slip = dataclasses.replace(tactile.slip, threshold_px=threshold_px)
+        return dataclasses.replace(config, tactile=dataclasses.replace(tactile, slip=slip))
+    return dataclasses.replace(
+        config, slip=dataclasses.replace(config.slip, threshold_px=threshold_px)
+    )
+
+
 def summarise(
     runs: Sequence[SequenceRun],
     skipped: Sequence[Skipped],
@@ -267,18 +317,18 @@ def summarise(
     *,
     seconds: float,
     threshold_px: float | None = None,
+    detector: SlipDetectorName = "s0",
 ) -> dict[str, Any]:
     """The evaluation as a JSON-ready dict with stable names.
 
-    Keys: ``task, sequences, skipped, threshold_px, overall, textured, untextured,
-    delay_frames, delay_s, false_alarms_before_onset, per_sequence, config, seconds,
-    frames``. ``threshold_px`` defaults to ``config.slip.threshold_px``.
+    Keys: ``task, detector, sequences, skipped, threshold_px, overall, textured,
+    untextured, delay_frames, delay_s, false_alarms_before_onset, per_sequence, config,
+    seconds, frames``. ``threshold_px`` defaults to the detector's configured threshold
+    (``slip.threshold_px``, or ``tactile.slip.threshold_px``).
     """
-    threshold = config.slip.threshold_px if threshold_px is None else threshold_px
-    if threshold != config.slip.threshold_px:
-        config = dataclasses.replace(
-            config, slip=dataclasses.replace(config.slip, threshold_px=threshold)
-        )
+    threshold = threshold_of(config, detector) if threshold_px is None else threshold_px
+    if threshold != threshold_of(config, detector):
+        config = with_threshold(config, detector, threshold)
     runs = sorted(runs, key=lambda r: r.sequence)
     groups = confusions(runs, threshold)
     delays_frames: list[float] = []
@@ -311,6 +361,7 @@ def summarise(
                 delays_s.append(float(after[0]) / run.fps)
     return {
         "task": "slip",
+        "detector": detector,
         "sequences": len(runs),
         "skipped": [{"sequence": s.sequence, "reason": s.reason} for s in skipped],
         "threshold_px": threshold,

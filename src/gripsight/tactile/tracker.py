@@ -1,0 +1,194 @@
+"""The tactile trackers joined: one frame in, one :class:`TactileEvent` out.
+
+References
+----------
+S1 §2.3-2.4: preprocessing, Lucas-Kanade with Shi-Tomasi corners and SimpleBlobDetector
+markers against the reference frame, mean pixel brightness.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import TactileParams
+from gripsight.errors import InputError
+from gripsight.events import TACTILE_METHODS, TactileEvent, TactileMethod
+from gripsight.frames import Frame
+from gripsight.tactile.blob import BlobTracker, MarkerMatches
+from gripsight.tactile.lk import LKTracker, PointTracks
+from gripsight.tactile.preprocess import normalise_contrast, preprocess_tactile, region_mask
+
+__all__ = ["TactileAnalysis", "TactileTracker", "mean_brightness", "check_methods"]
+
+
+def mean_brightness(image: NDArray[np.uint8], mask: NDArray[np.bool_] | None = None) -> float:
+    """Mean grey level of ``image`` inside ``mask`` (S1 §2.4.3: the press depth proxy)."""
+    values = image[mask] if mask is not None else image
+    return float(values.mean()) if values.size else float("nan")
+
+
+def check_methods(methods: Iterable[str]) -> tuple[TactileMethod, ...]:
+    """``methods`` as a tuple in the canonical order; InputError on an unknown one."""
+    chosen = tuple(methods)
+    unknown = [m for m in chosen if m not in TACTILE_METHODS]
+    if unknown or not chosen:
+        raise InputError(
+            f"tactile methods: expected some of {', '.join(TACTILE_METHODS)}, "
+            f"got {', '.join(chosen) or 'none'}"
+        )
+    return tuple(m for m in TACTILE_METHODS if m in chosen)
+
+
+@dataclass(frozen=True, eq=False)
+class TactileAnalysis:
+    """A frame's event with what produced it, for pictures and further analysis.
+
+    Parameters
+    ----------
+    event : TactileEvent
+    image : ndarray, shape (H, W), uint8
+        The frame the trackers saw: preprocessed (grey or binary), and standardised
+        when ``normalise`` is on.
+    lk : PointTracks or None
+        The Lucas-Kanade points, when that tracker ran on this frame.
+    blob : MarkerMatches or None
+        The matched markers, when that tracker ran on this frame.
+    """
+
+    event: TactileEvent
+    image: NDArray[np.uint8]
+    lk: PointTracks | None
+    blob: MarkerMatches | None
+
+
+class TactileTracker:
+    """Measures each frame of a tactile stream against its reference frame.
+
+    Parameters
+    ----------
+    params : TactileParams
+        Preprocessing, tracker settings and ``reference_frame`` (the index of the frame
+        displacements are measured from; earlier frames are reported invalid).
+    methods : iterable of {"lk", "blob", "brightness"}
+        The trackers to run (default all three).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gripsight.frames import Frame
+    >>> rng = np.random.default_rng(1)
+    >>> image = np.repeat((rng.random((60, 80, 1)) * 255).astype(np.uint8), 3, axis=2)
+    >>> tracker = TactileTracker(methods=["lk", "brightness"])
+    >>> _ = tracker.update(Frame(image, None, 0.0, 0))
+    >>> event = tracker.update(Frame(np.roll(image, 3, axis=1), None, 0.1, 1))
+    >>> round(event.lk_median_dx_px, 1)
+    3.0
+    """
+
+    def __init__(
+        self,
+        params: TactileParams = TactileParams(),
+        *,
+        methods: Iterable[str] = TACTILE_METHODS,
+    ) -> None:
+        self.params = params
+        self.methods = check_methods(methods)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the reference frame; the next stream starts afresh."""
+        self._mask: NDArray[np.bool_] | None = None
+        self._shape: tuple[int, int] | None = None
+        self._lk: LKTracker | None = None
+        self._blob: BlobTracker | None = None
+        self._reference_index: int | None = None
+
+    @property
+    def reference_index(self) -> int | None:
+        """The index of the reference frame, once seen."""
+        return self._reference_index
+
+    def _prepare(self, shape: tuple[int, int]) -> None:
+        self._shape = shape
+        self._mask = region_mask(shape, self.params.preprocess.region)
+        mask = None if self.params.preprocess.region.shape == "none" else self._mask
+        self._lk = LKTracker(self.params.lk, mask=mask) if "lk" in self.methods else None
+        self._blob = BlobTracker(self.params.blob, mask=mask) if "blob" in self.methods else None
+
+    def analyse(self, frame: Frame) -> TactileAnalysis:
+        """Measure ``frame`` and return its event with the points behind it."""
+        shape = (int(frame.colour.shape[0]), int(frame.colour.shape[1]))
+        if self._shape is None:
+            self._prepare(shape)
+        elif shape != self._shape:
+            raise InputError(
+                f"frame {frame.index}: expected size {self._shape[1]}x{self._shape[0]}, "
+                f"got {shape[1]}x{shape[0]}"
+            )
+        assert self._mask is not None
+        preprocess = self.params.preprocess
+        image = preprocess_tactile(frame.colour, params=preprocess, mask=self._mask)
+        brightness = mean_brightness(image, self._mask) if "brightness" in self.methods else None
+        if preprocess.normalise and not preprocess.binary:
+            image = normalise_contrast(image, self._mask)
+        if self._reference_index is None:
+            if frame.index < self.params.reference_frame:
+                event = TactileEvent(
+                    frame.index,
+                    frame.stamp_s,
+                    False,
+                    "before the reference frame",
+                    brightness=brightness,
+                )
+                return TactileAnalysis(event, image, None, None)
+            self._reference_index = frame.index
+            lk = self._lk.set_reference(image) if self._lk is not None else None
+            blob = self._blob.set_reference(image) if self._blob is not None else None
+        else:
+            lk = self._lk.update(image) if self._lk is not None else None
+            blob = self._blob.update(image) if self._blob is not None else None
+        return TactileAnalysis(self._event(frame, lk, blob, brightness), image, lk, blob)
+
+    def update(self, frame: Frame) -> TactileEvent:
+        """Measure ``frame`` against the reference frame."""
+        return self.analyse(frame).event
+
+    def _event(
+        self,
+        frame: Frame,
+        lk: PointTracks | None,
+        blob: MarkerMatches | None,
+        brightness: float | None,
+    ) -> TactileEvent:
+        values: dict[str, float | int | None] = {}
+        if lk is not None:
+            values["lk_points"] = len(lk)
+            if len(lk):
+                d = lk.displacement_px.astype(np.float64)
+                mean, median = d.mean(axis=0), np.median(d, axis=0)
+                values.update(
+                    lk_dx_px=float(mean[0]),
+                    lk_dy_px=float(mean[1]),
+                    lk_median_dx_px=float(median[0]),
+                    lk_median_dy_px=float(median[1]),
+                )
+        if blob is not None:
+            values["blob_points"] = len(blob)
+            if len(blob):
+                median = np.median(blob.displacement_px.astype(np.float64), axis=0)
+                values.update(blob_dx_px=float(median[0]), blob_dy_px=float(median[1]))
+        measured = brightness is not None or any(
+            values.get(k) for k in ("lk_points", "blob_points")
+        )
+        return TactileEvent(
+            frame.index,
+            frame.stamp_s,
+            bool(measured),
+            None if measured else "no points",
+            brightness=brightness,
+            **values,  # type: ignore[arg-type]
+        )
