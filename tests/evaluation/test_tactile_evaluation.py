@@ -113,9 +113,14 @@ def test_unknown_pair_is_refused(dataset: Path) -> None:
 def test_evaluate_task_tactile_command(dataset: Path, tmp_path: Path) -> None:
     out = tmp_path / "t.json"
     result = gripsight(
-        "evaluate", dataset, "--task", "tactile", "--workers", "1", "--quiet", "--json", out
+        "evaluate", dataset, "--task", "tactile", "--workers", "1", "--quiet", "--json", out,
+        "--report", tmp_path / "report",
     )
     assert result.returncode == 0, result.stderr
+    pictures = sorted((tmp_path / "report" / "sequences").glob("*.png"))
+    assert [p.name for p in pictures] == ["000-press.png", "001-rotation.png"]
+    assert all(p.stat().st_size > 10_000 for p in pictures)
+    assert "brightness:tz_m" in (tmp_path / "report" / "index.html").read_text()
     summary = json.loads(out.read_text())
     assert summary["task"] == "tactile" and summary["sequences"] == 2
     assert summary["pairs"]["blob_dx_px:ry_deg"]["rho"] > 0.95

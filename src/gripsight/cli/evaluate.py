@@ -370,8 +370,8 @@ def run_evaluate_tactile(args: argparse.Namespace) -> int:
     """``gripsight evaluate --task tactile``."""
     from gripsight.evaluation.tactile import run_tactile_task, summarise_tactile
 
-    if args.optimize is not None or args.report is not None:
-        raise UsageError("--optimize and --report apply to --task slip only")
+    if args.optimize is not None:
+        raise UsageError("--optimize applies to --task slip only")
     config = load_args_config(args)
     sequences = find_sequences(args.dataset)
     start = time.perf_counter()
@@ -399,4 +399,9 @@ def run_evaluate_tactile(args: argparse.Namespace) -> int:
     if args.json is not None:
         _write_json(args.json, summary)
         print(f"json written   {args.json}")
+    if args.report is not None:
+        from gripsight.evaluation.tactile_report import write_tactile_report
+
+        index = write_tactile_report(args.report, summary, results.runs)
+        print(f"report written {index}")
     return 130 if results.interrupted else 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -135,6 +135,11 @@ class TactileRun:
     lk_points_lost, lk_points_added : int
         Corners dropped and re-detected over the sequence.
     seconds : float
+    stamps_s : tuple of float
+        Frame times.
+    signals : dict of str to tuple of float
+        The estimates and the resampled truths the pairs name, per frame (NaN where
+        missing), for plots.
     """
 
     sequence: str
@@ -147,6 +152,8 @@ class TactileRun:
     lk_points_lost: int
     lk_points_added: int
     seconds: float
+    stamps_s: tuple[float, ...] = ()
+    signals: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
 
 def run_tactile_task(
@@ -200,6 +207,8 @@ def run_tactile_task(
         )
     except (GripsightError, cv2.error, OSError) as err:
         return Skipped(name, str(err))
+    named = {n for pair in evaluation.pairs for n in pair.removeprefix("-").split(":")}
+    signals = {n: tuple(map(float, {**estimates, **truth}[n])) for n in sorted(named)}
     return TactileRun(
         sequence=name,
         path=str(path),
@@ -211,6 +220,8 @@ def run_tactile_task(
         lk_points_lost=lost,
         lk_points_added=added,
         seconds=time.perf_counter() - start,
+        stamps_s=tuple(map(float, estimates["stamp_s"])),
+        signals=signals,
     )
 
 
