@@ -1,4 +1,4 @@
-"""Regenerate the figures of docs/slip.md, grasp.md and tactile.md from the built-in scenes.
+"""Regenerate the figures of docs/slip.md, grasp.md, tactile.md and motion.md from built-in scenes.
 
     python docs/figures/make_figures.py
 """
@@ -50,7 +50,35 @@ def tactile_figure() -> None:
     cv2.imwrite(str(HERE / "tactile_tracks.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
 
 
+def motion_figure() -> None:
+    """S3's continuous-track scenario from simulated slip-sensor readings."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from gripsight.motion.plot import plot_track
+    from gripsight.motion.sensors import SlipSensor, simulate_readings
+    from gripsight.motion.track import sensor_track, track_rows
+
+    x, z = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    sensors = (
+        SlipSensor.make("left_top", (0.0, 0.034, 0.012), x, z),
+        SlipSensor.make("left_bottom", (0.0, 0.034, -0.012), x, z),
+        SlipSensor.make("right", (0.0, -0.034, 0.0), x, z),
+    )
+    step = Rotation.from_euler("x", 2.0, degrees=True).as_matrix()
+    readings = simulate_readings(sensors, [step] * 30, [np.array([0.002, 0.0, 0.0])] * 30)
+    steps, poses = sensor_track(sensors, readings)
+    plot_track(
+        HERE / "motion_track.png",
+        track_rows(poses, steps),
+        points_m=np.stack([s.position_m for s in sensors]),
+        poses=[p.as_matrix() for p in poses],
+        title="60 mm along X with 60 deg about X, 30 states (S3's continuous track)",
+    )
+
+
 def main() -> None:
+    motion_figure()
     tactile_figure()
     grasp_figure()
     scene = demo_scene()

@@ -44,6 +44,8 @@ __all__ = [
     "TactileSlipParams",
     "TactileEvaluationParams",
     "TactileParams",
+    "VisionMotionParams",
+    "MotionParams",
     "Config",
     "Preset",
     "preset_config",
@@ -632,12 +634,132 @@ class TactileParams:
 
 
 @dataclass(frozen=True)
+class VisionMotionParams:
+    """Corners, tracking, depth checks and RANSAC of the camera's object-motion estimate.
+
+    The corner settings are OpenCV's sample values (as :class:`~gripsight.config.LKParams`)
+    with more corners; the rest are *gripsight*'s.
+    """
+
+    #: Shi-Tomasi corners detected on the object in the previous frame.
+    max_corners: int = 400
+    quality_level: float = 0.01
+    min_distance_px: float = 7.0
+    #: RANSAC inlier distance between a point's predicted and measured 3D position, metres
+    #: (a few times a 0.3 m depth camera's noise; the synthetic plate needs far less).
+    ransac_threshold_m: float = 0.004
+    ransac_iterations: int = 300
+    #: Fewest inliers a motion needs; fewer tracked points give ``valid=False``.
+    min_inliers: int = 8
+    #: Least-squares solver of :func:`~gripsight.motion.registration.estimate_rigid_motion`.
+    method: Literal["svd", "horn"] = "svd"
+    #: Seed of RANSAC's samples.
+    seed: int = 0
+    #: Drop a point when the depth over the 3 x 3 pixels around it spans more than this, or
+    #: any of them has no reading, in either frame: it sits on a depth edge (an object
+    #: border or a hole) and its depth mixes two surfaces.
+    max_depth_jump_m: float = 0.01
+    #: Corners are looked for only this far inside the mask and from depth edges and
+    #: missing depth in the previous frame, pixels, so that LK's window (``lk.win_size_px``,
+    #: 21 px) sees one surface moving one way (half the window, *gripsight*: nearer ones
+    #: follow the background partly and were off by pixels on the synthetic plate).
+    edge_margin_px: int = 10
+    #: Where to look for corners: ``"depth"``, the near object (pixels with depth below
+    #: ``max_depth_m``, S0 §2.2's depth background removal; corners must stay near in the
+    #: current frame too); ``"none"``: every pixel with a depth reading (a textured
+    #: background with depth then gives corners too, and RANSAC follows whichever surface
+    #: has the most of them).
+    mask: Literal["depth", "none"] = "depth"
+    #: Nearest-object depth limit of ``mask="depth"``, metres.
+    max_depth_m: float = 0.5
+    #: Window, pyramid, stopping criteria and forward-backward check of the tracking; its
+    #: corner settings are replaced by the ones above.
+    lk: LKParams = field(default_factory=LKParams)
+
+    def __post_init__(self) -> None:
+        _check(self.max_corners >= 1, "motion.vision.max_corners", ">= 1", self.max_corners)
+        _check(
+            0 < self.quality_level < 1,
+            "motion.vision.quality_level",
+            "in (0, 1)",
+            self.quality_level,
+        )
+        _check(
+            self.min_distance_px >= 0, "motion.vision.min_distance_px", ">= 0", self.min_distance_px
+        )
+        _check(
+            self.ransac_threshold_m > 0,
+            "motion.vision.ransac_threshold_m",
+            "> 0",
+            self.ransac_threshold_m,
+        )
+        _check(
+            self.ransac_iterations >= 1,
+            "motion.vision.ransac_iterations",
+            ">= 1",
+            self.ransac_iterations,
+        )
+        _check(self.min_inliers >= 3, "motion.vision.min_inliers", ">= 3", self.min_inliers)
+        _check(
+            self.method in ("svd", "horn"), "motion.vision.method", "'svd' or 'horn'", self.method
+        )
+        _check(
+            self.max_depth_jump_m > 0,
+            "motion.vision.max_depth_jump_m",
+            "> 0",
+            self.max_depth_jump_m,
+        )
+        _check(
+            self.edge_margin_px >= 0, "motion.vision.edge_margin_px", ">= 0", self.edge_margin_px
+        )
+        _check(
+            self.mask in ("depth", "none"), "motion.vision.mask", "'depth' or 'none'", self.mask
+        )
+        _check(self.max_depth_m > 0, "motion.vision.max_depth_m", "> 0", self.max_depth_m)
+
+    @property
+    def corner_params(self) -> LKParams:
+        """:attr:`lk` with this object's corner settings."""
+        return dataclasses.replace(
+            self.lk,
+            max_corners=self.max_corners,
+            quality_level=self.quality_level,
+            min_distance_px=self.min_distance_px,
+        )
+
+
+@dataclass(frozen=True)
+class MotionParams:
+    """S3: the object's rigid motion between states from slip sensors at the contacts."""
+
+    #: S3 "Calculating of R and T": SVD (Kabsch) or Horn's unit quaternion; both give the
+    #: same least-squares answer.
+    method: Literal["svd", "horn"] = "svd"
+    #: Solve the sensors' in-plane model exactly after the registration (*gripsight*):
+    #: S3 registers the contacts as if they did not move along the fingers' normals.
+    refine: bool = True
+    #: Euler angles of the track, scipy's convention (lower case extrinsic).
+    euler_sequence: str = "xyz"
+    vision: VisionMotionParams = field(default_factory=VisionMotionParams)
+
+    def __post_init__(self) -> None:
+        letters = self.euler_sequence.lower()
+        _check(
+            len(letters) == 3 and set(letters) == {"x", "y", "z"},
+            "motion.euler_sequence",
+            "three different axes such as xyz or ZXY",
+            self.euler_sequence,
+        )
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration tree."""
 
     slip: SlipParams = field(default_factory=SlipParams)
     grasp: GraspParams = field(default_factory=GraspParams)
     tactile: TactileParams = field(default_factory=TactileParams)
+    motion: MotionParams = field(default_factory=MotionParams)
 
 
 Preset = Literal["gripsight", "paper"]
@@ -651,7 +773,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
     full size, every layer run, the mean-direction horizontal test, and a frame without
     depth reported invalid; for S2, contacts between immediate neighbours only and held
     on any contact point; for S1, Lucas-Kanade from the reference position on every frame
-    without the forward-backward check, re-detection or contrast normalising.
+    without the forward-backward check, re-detection or contrast normalising; for S3, the
+    registration without the in-plane refinement.
 
     Examples
     --------
@@ -683,6 +806,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                     LKParams(), from_previous=False, fb_max_error_px=0.0, redetect_fraction=0.0
                 ),
             ),
+            # S3: the registration alone.
+            motion=replace(MotionParams(), refine=False),
         )
     raise ConfigError(f"preset: expected one of gripsight, paper, got {preset!r}")
 

@@ -209,7 +209,7 @@ def test_read_any_column_order_and_renormalise(tmp_path: Path) -> None:
 
 def test_missing_file(tmp_path: Path) -> None:
     path = tmp_path / "nope.csv"
-    with pytest.raises(InputError, match=r"nope\.csv: .*no such file"):
+    with pytest.raises(InputError, match=r"nope\.csv: no such trajectory CSV file"):
         read_trajectory(path)
 
 

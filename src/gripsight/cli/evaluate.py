@@ -15,9 +15,14 @@ from gripsight.cli.common import (
     progress_bar,
 )
 from gripsight.errors import SourceError, UsageError
-from gripsight.evaluation.execute import find_sequences, run_dataset
+from gripsight.evaluation.execute import RunResults, SequenceRunner, find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES
-from gripsight.evaluation.slip import optimize_threshold, run_tactile_sequence, summarise
+from gripsight.evaluation.slip import (
+    optimize_threshold,
+    run_sequence,
+    run_tactile_sequence,
+    summarise,
+)
 
 __all__ = ["add_evaluate_parser", "format_table"]
 
@@ -154,6 +159,29 @@ def format_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _run_task(
+    args: argparse.Namespace, params: Any, runner: SequenceRunner
+) -> tuple[RunResults, float]:
+    """Run ``runner`` over the dataset's sequences with a progress bar; the results and
+    the seconds taken. ``SourceError`` when no sequence could be evaluated."""
+    sequences = find_sequences(args.dataset)
+    start = time.perf_counter()
+    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
+        results = run_dataset(
+            sequences,
+            params,
+            workers=args.workers,
+            dask_address=args.dask_address,
+            progress=update,
+            runner=runner,
+        )
+    seconds = time.perf_counter() - start
+    if not results.runs:
+        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
+        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    return results, seconds
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``gripsight evaluate``."""
     if args.task != "slip" and args.detector != "s0":
@@ -166,30 +194,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
         return run_evaluate_tactile(args)
     config = load_args_config(args)
     detector = args.detector
-    sequences = find_sequences(args.dataset)
-    start = time.perf_counter()
-    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
-        if detector == "tactile":
-            results = run_dataset(
-                sequences,
-                config.tactile,
-                workers=args.workers,
-                dask_address=args.dask_address,
-                progress=update,
-                runner=run_tactile_sequence,
-            )
-        else:
-            results = run_dataset(
-                sequences,
-                config.slip,
-                workers=args.workers,
-                dask_address=args.dask_address,
-                progress=update,
-            )
-    seconds = time.perf_counter() - start
-    if not results.runs:
-        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
-        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    if detector == "tactile":
+        results, seconds = _run_task(args, config.tactile, run_tactile_sequence)
+    else:
+        results, seconds = _run_task(args, config.slip, run_sequence)
     summary = summarise(results.runs, results.skipped, config, seconds=seconds, detector=detector)
     print(
         f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
@@ -287,21 +295,7 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
         use_sequence_calibration=not given,
         require_calibration=not given and config.grasp.gripper_lab == LabRange(),
     )
-    sequences = find_sequences(args.dataset)
-    start = time.perf_counter()
-    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
-        results = run_dataset(
-            sequences,
-            task,
-            workers=args.workers,
-            dask_address=args.dask_address,
-            progress=update,
-            runner=run_grasp_task,
-        )
-    seconds = time.perf_counter() - start
-    if not results.runs:
-        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
-        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    results, seconds = _run_task(args, task, run_grasp_task)
     config = dataclasses.replace(config, grasp=task.params)
     summary = summarise_grasp(results.runs, results.skipped, config, seconds=seconds)
     o = summary["overall"]
@@ -373,21 +367,7 @@ def run_evaluate_tactile(args: argparse.Namespace) -> int:
     if args.optimize is not None:
         raise UsageError("--optimize applies to --task slip only")
     config = load_args_config(args)
-    sequences = find_sequences(args.dataset)
-    start = time.perf_counter()
-    with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
-        results = run_dataset(
-            sequences,
-            config.tactile,
-            workers=args.workers,
-            dask_address=args.dask_address,
-            progress=update,
-            runner=run_tactile_task,
-        )
-    seconds = time.perf_counter() - start
-    if not results.runs:
-        reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
-        raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
+    results, seconds = _run_task(args, config.tactile, run_tactile_task)
     summary = summarise_tactile(results.runs, results.skipped, config, seconds=seconds)
     print(
         f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "

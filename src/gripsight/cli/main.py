@@ -18,6 +18,7 @@ from gripsight.cli.common import (
 )
 from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.grasp import add_grasp_parsers
+from gripsight.cli.motion import add_motion_parser
 from gripsight.cli.tactile import add_tactile_parser
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
@@ -49,10 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gripsight",
         description=(
-            "Is the object in the gripper still held, is it slipping?\n"
+            "Is the object in the gripper still held, is it slipping, how does it move?\n"
             "Slip detection from an RGB-D camera (S0), grasp-status monitoring from a\n"
-            "camera that sees the gripper (S2), and marker tracking on an optical tactile\n"
-            "skin (S1). --paper on any command runs the published pipelines as written."
+            "camera that sees the gripper (S2), marker tracking on an optical tactile skin\n"
+            "(S1), and the object's rigid motion from slip sensors or RGB-D (S3).\n"
+            "--paper on any command runs the published pipelines as written."
         ),
         epilog=(
             "Exit status: 0 success, 1 unreadable or bad data, 2 usage or configuration "
@@ -62,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
             "  gripsight grasp recording/ --calibration gripper.toml --video held.mp4\n"
             "  gripsight watch recording/ --events state.jsonl\n"
             "  gripsight tactile gelsight_clip/ --out tracks.csv --video tracks.mp4\n"
+            "  gripsight motion readings.csv --geometry sensors.toml --out track.csv\n"
             "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
             "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
             "  gripsight config show > gripsight.toml"
@@ -115,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_grasp_parsers(commands, common)
     add_tactile_parser(commands, common)
+    add_motion_parser(commands, common)
     add_evaluate_parser(commands, common)
     add_tune_parser(commands, common)
 

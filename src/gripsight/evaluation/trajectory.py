@@ -26,7 +26,6 @@ normalisation. S1 §3: Spearman's correlation; a lag of about 2 s from hysteresi
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,6 +38,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.spatial.transform import Rotation
 from scipy.stats import spearmanr
 
+from gripsight.csvtable import Rows, cell_float, read_csv
 from gripsight.errors import InputError, SourceError
 
 __all__ = [
@@ -249,7 +249,7 @@ def read_trajectory(path: str | Path, *, unit_tolerance: float = 1e-3) -> Trajec
                 f"got {len(cells)}"
             )
         for j, column in enumerate(TRAJECTORY_COLUMNS):
-            values[i, j] = _cell_float(path, line, column, cells[columns[column]])
+            values[i, j] = cell_float(path, line, column, cells[columns[column]])
     stamps_s = values[:, 0]
     for i in range(1, len(rows)):
         previous_s, stamp_s = float(stamps_s[i - 1]), float(stamps_s[i])
@@ -308,32 +308,17 @@ def write_trajectory(path: str | Path, trajectory: Trajectory) -> None:
         raise SourceError(f"{path}: cannot write: {err.strerror or err}") from err
 
 
-def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
+def _read_rows(path: Path) -> tuple[list[str], Rows]:
     """Header cells and ``(line number, cells)`` of each non-blank row."""
     try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{path}: expected a trajectory CSV file, got no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: expected a trajectory CSV file, got a folder") from None
-    except OSError as err:
-        raise InputError(f"{path}: cannot read: {err.strerror or err}") from err
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: expected UTF-8 text, got undecodable bytes") from None
-    try:
-        rows = [
-            (line, [cell.strip() for cell in cells])
-            for line, cells in enumerate(csv.reader(text.splitlines()), start=1)
-            if any(cell.strip() for cell in cells)
-        ]
-    except csv.Error as err:
-        raise InputError(f"{path}: unreadable CSV: {err}") from err
-    if not rows:
-        raise InputError(
-            f"{path}: expected a header row naming {','.join(TRAJECTORY_COLUMNS)}, "
-            f"got an empty file"
-        )
-    return rows[0][1], rows[1:]
+        return read_csv(path, "trajectory CSV file")
+    except InputError as err:
+        if "empty file" in str(err):
+            raise InputError(
+                f"{path}: expected a header row naming {','.join(TRAJECTORY_COLUMNS)}, "
+                f"got an empty file"
+            ) from None
+        raise
 
 
 def _column_indices(path: str | Path, header: list[str]) -> dict[str, int]:
@@ -349,18 +334,6 @@ def _column_indices(path: str | Path, header: list[str]) -> dict[str, int]:
             f"{path}: expected each column once, got {','.join(repeated)} more than once"
         )
     return {column: header.index(column) for column in TRAJECTORY_COLUMNS}
-
-
-def _cell_float(path: str | Path, line: int, column: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(
-            f"{path}: line {line}: {column}: expected a number, got {text!r}"
-        ) from None
-    if not math.isfinite(value):
-        raise InputError(f"{path}: line {line}: {column}: expected a finite number, got {text!r}")
-    return value
 
 
 # --------------------------------------------------------------------------- signals

@@ -8,7 +8,6 @@ The layout is described in ``spec/sequence-format.md``: ``sequence.json``, colou
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -20,6 +19,7 @@ from typing import Any, cast
 import cv2
 import numpy as np
 
+from gripsight.csvtable import Rows, cell_float, parse_csv
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import ColourImage, DepthImage, Frame, GripperState, Intrinsics
 from gripsight.sources.base import (
@@ -183,23 +183,13 @@ def _parse_object(path: Path, value: object) -> ObjectInfo:
 # --------------------------------------------------------------------------- csv
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
+def _read_csv(path: Path) -> tuple[list[str], Rows]:
     """Header cells and ``(line number, cells)`` of each non-blank row."""
     try:
         text = read_bytes(path).decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise SourceError(f"{path}: expected UTF-8 text, got undecodable bytes") from err
-    try:
-        rows = [
-            (line, [cell.strip() for cell in cells])
-            for line, cells in enumerate(csv.reader(text.splitlines()), start=1)
-            if any(cell.strip() for cell in cells)
-        ]
-    except csv.Error as err:
-        raise SourceError(f"{path}: unreadable CSV: {err}") from err
-    if not rows:
-        raise SourceError(f"{path}: expected a header row, got an empty file")
-    return rows[0][1], rows[1:]
+    return parse_csv(path, text, error=SourceError)
 
 
 def _cell_frame(path: Path, line: int, text: str, frames: int | None) -> int:
@@ -216,15 +206,7 @@ def _cell_frame(path: Path, line: int, text: str, frames: int | None) -> int:
 
 
 def _cell_float(path: Path, line: int, column: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise SourceError(
-            f"{path}: line {line}: {column}: expected a number, got {text!r}"
-        ) from None
-    if not math.isfinite(value):
-        raise SourceError(f"{path}: line {line}: {column}: expected a finite number, got {text}")
-    return value
+    return cell_float(path, line, column, text, error=SourceError)
 
 
 def _check_row_length(path: Path, line: int, cells: list[str], header: list[str]) -> None:
