@@ -7,7 +7,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,7 @@ from gripsight.events import (
     WatchEvent,
 )
 from gripsight.frames import Frame
+from gripsight.fusion import Watcher
 from gripsight.grasp.draw import draw_grasp
 from gripsight.grasp.monitor import GraspMonitor
 from gripsight.sinks.events import CsvSink, JsonLinesSink
@@ -30,7 +31,9 @@ from gripsight.slip.detector import SlipAnalysis, SlipDetector
 from gripsight.sources.base import Source
 from gripsight.tactile.draw import draw_tactile
 from gripsight.tactile.tracker import TactileAnalysis, TactileTracker
-from gripsight.watch import Watcher
+
+if TYPE_CHECKING:
+    from gripsight.sinks.rerun import RerunSink
 
 __all__ = [
     "SlipSummary",
@@ -52,7 +55,10 @@ class _Stream:
 
     Iterating yields ``(event, analysis)`` per frame after the event has gone to every
     sink, ``on_event`` and ``progress``; ``seconds`` is the time spent in ``analyse``.
-    The sinks are closed when the iteration ends, however it ends.
+    The sinks, ``rerun`` included, are closed when the iteration ends, however it ends.
+
+    ``rerun`` gets each frame, then ``rerun_parts(analysis)`` (what the detector saw, and
+    the event to plot; by default ``analysis`` and ``analysis.event``) under ``kind``.
     """
 
     source: Source
@@ -64,6 +70,9 @@ class _Stream:
     draw: Callable[[Frame, Any], NDArray[np.uint8]] | None = None
     progress: ProgressCallback | None = None
     on_event: Callable[[Any], None] | None = None
+    rerun: RerunSink | None = None
+    kind: str = "events"
+    rerun_parts: Callable[[Any], tuple[Any, Any]] | None = None
     seconds: float = 0.0
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
@@ -86,6 +95,15 @@ class _Stream:
                         sink.write(event)
                 if video is not None and self.draw is not None:
                     video.write(self.draw(frame, analysis))
+                if self.rerun is not None:
+                    seen, record = (
+                        (analysis, event)
+                        if self.rerun_parts is None
+                        else self.rerun_parts(analysis)
+                    )
+                    self.rerun.log_frame(frame)
+                    self.rerun.log_analysis(self.kind, seen)
+                    self.rerun.log_event(record, kind=self.kind)
                 if self.on_event is not None:
                     self.on_event(event)
                 done += 1
@@ -93,7 +111,7 @@ class _Stream:
                     self.progress(done, self.source.info.frames)
                 yield event, analysis
         finally:
-            for out in (jsonl, table, video):
+            for out in (jsonl, table, video, self.rerun):
                 if out is not None:
                     out.close()
 
@@ -131,6 +149,7 @@ def run_slip(
     video_path: str | Path | None = None,
     progress: ProgressCallback | None = None,
     on_event: Callable[[SlipEvent], None] | None = None,
+    rerun: RerunSink | None = None,
 ) -> SlipSummary:
     """Run the S0 slip detector over ``source``, writing events and an annotated video.
 
@@ -146,6 +165,9 @@ def run_slip(
         Called as ``progress(frames_done, frames_total_or_None)`` after every frame.
     on_event : callable or None
         Called with every event, in order.
+    rerun : RerunSink or None
+        Gets every frame, the object mask, ellipse and flow, and the event fields as
+        time series under ``slip/``; closed when the run ends.
 
     Returns
     -------
@@ -168,6 +190,8 @@ def run_slip(
         draw,
         progress,
         on_event,
+        rerun,
+        "slip",
     )
     frames = valid = slips = 0
     reasons: Counter[str] = Counter()
@@ -224,6 +248,7 @@ def run_grasp(
     video_path: str | Path | None = None,
     progress: ProgressCallback | None = None,
     on_event: Callable[[GraspEvent], None] | None = None,
+    rerun: RerunSink | None = None,
 ) -> GraspSummary:
     """Run the S2 grasp monitor over ``source``, writing events and an annotated video.
 
@@ -239,6 +264,9 @@ def run_grasp(
         Called as ``progress(frames_done, frames_total_or_None)`` after every frame.
     on_event : callable or None
         Called with every event, in order.
+    rerun : RerunSink or None
+        Gets every frame, the gripper, arm and object masks and the contact points, and
+        the event fields as time series under ``grasp/``; closed when the run ends.
 
     Returns
     -------
@@ -255,6 +283,8 @@ def run_grasp(
         lambda frame, a: draw_grasp(frame.colour, a.status),
         progress,
         on_event,
+        rerun,
+        "grasp",
     )
     frames = valid = held = 0
     reasons: Counter[str] = Counter()
@@ -308,6 +338,7 @@ def run_watch(
     csv_path: str | Path | None = None,
     progress: ProgressCallback | None = None,
     on_event: Callable[[WatchEvent], None] | None = None,
+    rerun: RerunSink | None = None,
 ) -> WatchSummary:
     """Watch ``source`` with the grasp monitor and the slip detector joined per frame.
 
@@ -322,6 +353,10 @@ def run_watch(
         ``progress(frames_done, frames_total_or_None)`` after every frame.
     on_event : callable or None
         Called with every record, in order.
+    rerun : RerunSink or None
+        Gets every frame, what the grasp monitor and the slip detector saw, the state
+        and the record's fields as time series under ``watch/``; closed when the run
+        ends.
 
     Returns
     -------
@@ -336,6 +371,8 @@ def run_watch(
         csv_path,
         progress=progress,
         on_event=on_event,
+        rerun=rerun,
+        kind="watch",
     )
     states: Counter[str] = Counter()
     changes: list[tuple[int, str]] = []
@@ -410,6 +447,7 @@ def run_tactile(
     video_gain: float = 1.0,
     progress: ProgressCallback | None = None,
     on_event: Callable[[TactileEvent], None] | None = None,
+    rerun: RerunSink | None = None,
 ) -> TactileSummary:
     """Run the S1 tactile trackers over ``source``, writing tables and a video.
 
@@ -431,6 +469,10 @@ def run_tactile(
         MP4 with the tracks drawn (S1 Fig. 8); lines ``video_gain`` times their length.
     progress, on_event : callable or None
         As for :func:`run_slip`.
+    rerun : RerunSink or None
+        Gets every frame, the image the trackers saw, the tracked points with their
+        displacement arrows, and the event fields as time series under ``tactile/``;
+        closed when the run ends.
     """
     tracker = TactileTracker(params, methods=methods)
     methods = tracker.methods
@@ -449,6 +491,9 @@ def run_tactile(
         lambda frame, step: draw_tactile(frame.colour, step.analysis, gain=video_gain),
         progress,
         None if on_event is None else (lambda row: on_event(row.event)),
+        rerun,
+        "tactile",
+        lambda step: (step.analysis, step.analysis.event),
     )
     points = None
     if points_path is not None:

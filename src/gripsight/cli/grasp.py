@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
-from gripsight.cli.common import add_config_options, load_args_config, progress_bar
-from gripsight.config import Config, LabRange, load_config, read_toml
-from gripsight.errors import ConfigError, UsageError
+from gripsight.cli.common import (
+    add_config_options,
+    add_rerun_options,
+    load_args_config,
+    progress_bar,
+    rerun_sink_from_args,
+)
+from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
+from gripsight.config import Config
+from gripsight.errors import UsageError
 
 __all__ = ["add_grasp_parsers", "resolve_gripper_colour"]
 
@@ -51,26 +57,51 @@ def add_grasp_parsers(
         parents=[common],
         help="is the gripper holding an object (S2); `grasp calibrate` for its colour",
         usage="gripsight grasp SOURCE [options]\n"
-              "       gripsight grasp calibrate DIR -o gripper.toml",
+        "       gripsight grasp calibrate DIR -o gripper.toml",
         description=_GRASP_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    grasp.add_argument("source", metavar="SOURCE", type=Path,
-                       help="sequence folder with depth (or the word calibrate)")
-    grasp.add_argument("folder", metavar="DIR", type=Path, nargs="?",
-                       help="with calibrate: the calibration images and masks")
-    grasp.add_argument("-o", "--output", metavar="gripper.toml", type=Path,
-                       help="with calibrate: where to write the calibrated range")
+    grasp.add_argument(
+        "source",
+        metavar="SOURCE",
+        type=Path,
+        nargs="?",
+        help="RGB-D source: sequence folder, RealSense recording or ROS bag (or the word "
+        "calibrate); omit with --realsense",
+    )
+    grasp.add_argument(
+        "folder",
+        metavar="DIR",
+        type=Path,
+        nargs="?",
+        help="with calibrate: the calibration images and masks",
+    )
+    grasp.add_argument(
+        "-o",
+        "--output",
+        metavar="gripper.toml",
+        type=Path,
+        help="with calibrate: where to write the calibrated range",
+    )
     _add_calibration_option(grasp)
-    grasp.add_argument("--events", metavar="OUT.jsonl", type=Path,
-                       help="write one JSON line per frame: frame, stamp_s, held, "
-                       "contact_points, gripper_pixels, valid, reason")
-    grasp.add_argument("--csv", metavar="OUT.csv", type=Path,
-                       help="write the same records as CSV")
-    grasp.add_argument("--video", metavar="OUT.mp4", type=Path,
-                       help="write a video with the Lab mask, the arm contour and the "
-                       "contact points drawn (as S2 Fig. 10)")
+    grasp.add_argument(
+        "--events",
+        metavar="OUT.jsonl",
+        type=Path,
+        help="write one JSON line per frame: frame, stamp_s, held, "
+        "contact_points, gripper_pixels, valid, reason",
+    )
+    grasp.add_argument("--csv", metavar="OUT.csv", type=Path, help="write the same records as CSV")
+    grasp.add_argument(
+        "--video",
+        metavar="OUT.mp4",
+        type=Path,
+        help="write a video with the Lab mask, the arm contour and the "
+        "contact points drawn (as S2 Fig. 10)",
+    )
+    add_rerun_options(grasp)
     grasp.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_source_options(grasp)
     add_config_options(grasp)
     grasp.set_defaults(handler=_cmd_grasp)
 
@@ -81,32 +112,30 @@ def add_grasp_parsers(
         description=_WATCH_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    watch.add_argument("source", metavar="SOURCE", type=Path, help="sequence folder with depth")
+    watch.add_argument("source", metavar="SOURCE", type=Path, nargs="?", help=SOURCE_HELP)
     _add_calibration_option(watch)
-    watch.add_argument("--events", metavar="OUT.jsonl", type=Path,
-                       help="write one JSON line per frame: frame, stamp_s, state, held, "
-                       "slip, direction_deg, magnitude_px, contact_points, reason")
+    watch.add_argument(
+        "--events",
+        metavar="OUT.jsonl",
+        type=Path,
+        help="write one JSON line per frame: frame, stamp_s, state, held, "
+        "slip, direction_deg, magnitude_px, contact_points, reason",
+    )
     watch.add_argument("--csv", metavar="OUT.csv", type=Path, help="the same records as CSV")
+    add_rerun_options(watch)
     watch.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_source_options(watch)
     add_config_options(watch)
     watch.set_defaults(handler=_cmd_watch)
 
 
 def _add_calibration_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--calibration", metavar="gripper.toml", type=Path,
+        "--calibration",
+        metavar="gripper.toml",
+        type=Path,
         help="the gripper's Lab colour range, as written by `gripsight grasp calibrate`",
     )
-
-
-def _read_calibration(path: Path) -> LabRange:
-    data = read_toml(path, "calibration file")
-    if not isinstance(data.get("grasp"), dict) or "gripper_lab" not in data["grasp"]:
-        raise ConfigError(
-            f"{path}: no [grasp.gripper_lab] table (write one with "
-            "`gripsight grasp calibrate DIR -o gripper.toml`)"
-        )
-    return load_config(path).grasp.gripper_lab
 
 
 def resolve_gripper_colour(
@@ -114,9 +143,8 @@ def resolve_gripper_colour(
 ) -> tuple[Config, str]:
     """The configuration with the gripper colour to use, and where it came from.
 
-    Order: ``calibration`` (a file written by ``grasp calibrate``), the sequence
-    folder's ``calibration/`` images, a ``[grasp.gripper_lab]`` set in the
-    configuration.
+    :func:`gripsight.grasp.calibration.resolve_gripper_colour` with the command line's
+    words: ``calibration`` is ``--calibration``, ``source`` the sequence folder.
 
     Raises
     ------
@@ -125,26 +153,17 @@ def resolve_gripper_colour(
     ConfigError, SourceError
         The calibration file or folder cannot be used.
     """
-    if calibration is not None:
-        lab = _read_calibration(calibration)
-        where = str(calibration)
-    elif source is not None and (source / "calibration").is_dir():
-        from gripsight.grasp.calibration import calibrate_folder
+    from gripsight.grasp.calibration import NoGripperColour
+    from gripsight.grasp.calibration import resolve_gripper_colour as resolve
 
-        lab, report, images = calibrate_folder(source / "calibration",
-                                               params=config.grasp.calibration)
-        where = (f"{source / 'calibration'} ({len(images)} images, "
-                 f"IoU {report.iou:.3f} with their masks)")
-    elif config.grasp.gripper_lab != LabRange():
-        return config, "configuration"
-    else:
+    try:
+        return resolve(config, calibration=calibration, sequence=source)
+    except NoGripperColour as err:
         raise UsageError(
             "no gripper colour: give --calibration gripper.toml (from `gripsight grasp "
             "calibrate DIR -o gripper.toml`), add a calibration/ folder to the sequence, "
             "or set [grasp.gripper_lab] in --config"
-        )
-    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
-    return dataclasses.replace(config, grasp=grasp), where
+        ) from err
 
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
@@ -153,18 +172,26 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
     if args.folder is not None or args.output is not None:
         raise UsageError("grasp: DIR and -o belong to `gripsight grasp calibrate DIR -o FILE`")
     from gripsight.runner import run_grasp
-    from gripsight.sources import open_source
 
-    source = open_source(args.source)  # an unreadable source is the first thing to say
-    config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
-                                           args.source)
+    source = open_args_source(args, args.source)  # an unreadable source is said first
+    config, where = resolve_gripper_colour(load_args_config(args), args.calibration, args.source)
+    rerun = rerun_sink_from_args(args)
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
-        summary = run_grasp(source, config.grasp, events_path=args.events,
-                            csv_path=args.csv, video_path=args.video, progress=update)
-    changes = ", ".join(f"{frame}: {'held' if held else 'not held'}"
-                        for frame, held in summary.changes) or "none"
+        summary = run_grasp(
+            source,
+            config.grasp,
+            events_path=args.events,
+            csv_path=args.csv,
+            video_path=args.video,
+            progress=update,
+            rerun=rerun,
+        )
+    changes = (
+        ", ".join(f"{frame}: {'held' if held else 'not held'}" for frame, held in summary.changes)
+        or "none"
+    )
     lines = [
-        f"source            {args.source}",
+        f"source            {args.source or 'RealSense camera'}",
         f"gripper colour    {where}",
         f"frames            {summary.frames}",
         f"valid frames      {summary.valid_frames}",
@@ -177,7 +204,7 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
         f"changes           {changes}",
         f"ms per frame      {summary.ms_per_frame:.2f}",
     ]
-    for name in ("events", "csv", "video"):
+    for name in ("events", "csv", "video", "rerun"):
         path = getattr(args, name)
         if path is not None:
             lines.append(f"{name + ' written':<17} {path}")
@@ -193,42 +220,47 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     config = load_args_config(args)
     lab, report, images = calibrate_folder(args.folder, params=config.grasp.calibration)
     write_calibration(args.output, lab, report, names=images.names, source=images.folder)
-    print("\n".join([
+    tpr, fpr = 100 * report.true_positive_rate, 100 * report.false_positive_rate
+    lines = [
         f"calibration images  {len(images)} in {images.folder}",
         f"Lab range           L {lab.l_min}-{lab.l_max}, a {lab.a_min}-{lab.a_max}, "
         f"b {lab.b_min}-{lab.b_max} (OpenCV 8-bit Lab)",
-        f"gripper in range    {100 * report.true_positive_rate:.2f} % of gripper pixels",
-        f"background in range {100 * report.false_positive_rate:.2f} % of background pixels",
+        f"gripper in range    {tpr:.2f} % of gripper pixels",
+        f"background in range {fpr:.2f} % of background pixels",
         f"IoU with the masks  {report.iou:.3f}",
         f"written             {args.output}",
-    ]))
+    ]
+    print("\n".join(lines))
     if report.iou < 0.5:
-        print("warning: the range separates gripper from background poorly on these "
-              "images; check the masks, or add images", file=sys.stderr)
+        print(
+            "warning: the range separates gripper from background poorly on these "
+            "images; check the masks, or add images",
+            file=sys.stderr,
+        )
     return 0
 
 
 def _cmd_watch(args: argparse.Namespace) -> int:
     from gripsight.runner import run_watch
-    from gripsight.sources import open_source
 
-    source = open_source(args.source)  # an unreadable source is the first thing to say
-    config, where = resolve_gripper_colour(load_args_config(args), args.calibration,
-                                           args.source)
+    source = open_args_source(args, args.source)  # an unreadable source is said first
+    config, where = resolve_gripper_colour(load_args_config(args), args.calibration, args.source)
+    rerun = rerun_sink_from_args(args)
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
-        summary = run_watch(source, config, events_path=args.events, csv_path=args.csv,
-                            progress=update)
+        summary = run_watch(
+            source, config, events_path=args.events, csv_path=args.csv, progress=update, rerun=rerun
+        )
     states = ", ".join(f"{state} {n}" for state, n in summary.states.items())
     changes = ", ".join(f"{frame}: {state}" for frame, state in summary.changes) or "none"
     lines = [
-        f"source            {args.source}",
+        f"source            {args.source or 'RealSense camera'}",
         f"gripper colour    {where}",
         f"frames            {summary.frames}",
         f"states            {states}",
         f"changes           {changes}",
         f"ms per frame      {summary.ms_per_frame:.2f}",
     ]
-    for name in ("events", "csv"):
+    for name in ("events", "csv", "rerun"):
         path = getattr(args, name)
         if path is not None:
             lines.append(f"{name + ' written':<17} {path}")

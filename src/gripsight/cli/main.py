@@ -11,14 +11,18 @@ from pathlib import Path
 from gripsight import __version__
 from gripsight.cli.common import (
     add_config_options,
+    add_rerun_options,
     debug_parent,
     load_args_config,
     progress_bar,
+    rerun_sink_from_args,
     run_handler,
 )
 from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.grasp import add_grasp_parsers
+from gripsight.cli.info import add_info_parsers
 from gripsight.cli.motion import add_motion_parser
+from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
 from gripsight.cli.tactile import add_tactile_parser
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
@@ -43,6 +47,7 @@ def _add_output_options(parser: argparse.ArgumentParser) -> None:
         help="write an annotated video: object ellipse, slip arrow and HSV flow panel",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    add_rerun_options(parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
             "  gripsight motion readings.csv --geometry sensors.toml --out track.csv\n"
             "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
             "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
+            "  gripsight info recording.bag\n"
+            "  gripsight convert recording.bag sequence/ --rgb-topic /camera/color/image_raw\n"
             "  gripsight config show > gripsight.toml"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -85,14 +92,15 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Stream SOURCE through the S0 slip detector and print a summary. SOURCE is a "
             "sequence folder (with sequence.json, see docs/sequence-format.md), a video "
-            "file or a folder of images. Without depth the whole image is judged "
-            "(no background removal)."
+            "file, a folder of images, a RealSense recording or a ROS bag (pick its topics "
+            "with --rgb-topic/--depth-topic; `gripsight info BAG` lists them); --realsense "
+            "reads a live camera. Without depth the whole image is judged (no background "
+            "removal)."
         ),
     )
-    slip.add_argument(
-        "source", metavar="SOURCE", type=Path, help="sequence folder, video or image folder"
-    )
+    slip.add_argument("source", metavar="SOURCE", type=Path, nargs="?", help=SOURCE_HELP)
     _add_output_options(slip)
+    add_source_options(slip)
     add_config_options(slip)
     slip.set_defaults(handler=_cmd_slip)
 
@@ -119,6 +127,25 @@ def build_parser() -> argparse.ArgumentParser:
     add_grasp_parsers(commands, common)
     add_tactile_parser(commands, common)
     add_motion_parser(commands, common)
+    add_info_parsers(commands, common)
+
+    from gripsight.ros2.node import add_ros2_arguments
+
+    ros2 = commands.add_parser(
+        "ros2",
+        parents=[common],
+        help="a ROS 2 node: subscribes to image topics, publishes slip and held events",
+        description=(
+            "Run gripsight as a ROS 2 node (needs a sourced ROS 2 installation; see "
+            "docs/ros2.md): it subscribes to --rgb-topic and --depth-topic, runs the grasp "
+            "monitor and the slip detector on each pair, and publishes ~/events "
+            "(std_msgs/String, JSON), ~/slip and ~/held (std_msgs/Bool). Arguments from "
+            "--ros-args on go to rclpy."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_ros2_arguments(ros2)
+    ros2.set_defaults(handler=_cmd_ros2)
     add_evaluate_parser(commands, common)
     add_tune_parser(commands, common)
 
@@ -164,7 +191,7 @@ def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
         f"first slip frame  {first}",
         f"detector fps      {summary.fps:.1f}",
     ]
-    for name in ("events", "csv", "video"):
+    for name in ("events", "csv", "video", "rerun"):
         path = getattr(args, name, None)
         if path is not None:
             lines.append(f"{name + ' written':<17} {path}")
@@ -180,16 +207,16 @@ def _run(source: Source, config: Config, args: argparse.Namespace) -> SlipSummar
             csv_path=args.csv,
             video_path=args.video,
             progress=update,
+            rerun=rerun_sink_from_args(args),
         )
 
 
 def _cmd_slip(args: argparse.Namespace) -> int:
-    from gripsight.sources import open_source
 
     config = load_args_config(args)
-    source = open_source(args.source)
+    source = open_args_source(args, args.source)
     summary = _run(source, config, args)
-    print(f"source            {args.source}")
+    print(f"source            {args.source or 'RealSense camera'}")
     _print_summary(summary, args)
     return 0
 
@@ -242,10 +269,22 @@ def _cmd_config_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_ros2(args: argparse.Namespace) -> int:
+    from gripsight.ros2.node import run
+
+    return run(args, getattr(args, "ros_args", ()))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gripsight`` command; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    items = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if items[:1] == ["ros2"] and "--ros-args" in items:  # everything after it is rclpy's
+        at = items.index("--ros-args")
+        items, ros_args = items[:at], items[at:]
+    args = parser.parse_args(items)
+    args.ros_args = ros_args
     if not hasattr(args, "handler"):
         parser.print_help(sys.stderr)
         return 2

@@ -6,7 +6,14 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from gripsight.cli.common import add_config_options, load_args_config, progress_bar
+from gripsight.cli.common import (
+    add_config_options,
+    add_rerun_options,
+    load_args_config,
+    progress_bar,
+    rerun_sink_from_args,
+)
+from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
 from gripsight.events import TACTILE_METHODS, TactileMethod
 
 __all__ = ["add_tactile_parser"]
@@ -29,7 +36,8 @@ down.
 Output: --out writes one CSV row per frame, frame,stamp_s and the method's columns
 (dx_px,dy_px,[median_dx_px,median_dy_px,]points or brightness; with several methods
 prefixed lk_ and blob_). --points writes every Lucas-Kanade track, --video draws them
-(S1 Fig. 8).
+(S1 Fig. 8). --rerun writes a Rerun recording of the frames, the tracked points with
+their displacement arrows, and every column as a time series.
 
 Examples:
   gripsight tactile clip/ --method lk --out tracks.csv --video tracks.mp4
@@ -50,9 +58,7 @@ def add_tactile_parser(
         description=_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument(
-        "source", metavar="SOURCE", type=Path, help="sequence folder, video file or image folder"
-    )
+    parser.add_argument("source", metavar="SOURCE", type=Path, nargs="?", help=SOURCE_HELP)
     parser.add_argument(
         "--method",
         choices=[*TACTILE_METHODS, "all"],
@@ -96,7 +102,9 @@ def add_tactile_parser(
         default=1.0,
         help="draw displacement lines G times their length (default 1)",
     )
+    add_rerun_options(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_source_options(parser)
     add_config_options(parser)
     parser.set_defaults(handler=_cmd_tactile)
 
@@ -104,9 +112,8 @@ def add_tactile_parser(
 def _cmd_tactile(args: argparse.Namespace) -> int:
     from gripsight.errors import UsageError
     from gripsight.runner import run_tactile
-    from gripsight.sources import open_source
 
-    source = open_source(args.source)
+    source = open_args_source(args, args.source)
     config = load_args_config(args)
     params = config.tactile
     if args.reference_frame is not None:
@@ -126,6 +133,7 @@ def _cmd_tactile(args: argparse.Namespace) -> int:
             f"got {params.reference_frame}"
         )
     methods: tuple[TactileMethod, ...] = TACTILE_METHODS if args.method == "all" else (args.method,)
+    rerun = rerun_sink_from_args(args)
     with progress_bar(frames, "frames", enabled=not args.quiet) as update:
         summary = run_tactile(
             source,
@@ -137,9 +145,10 @@ def _cmd_tactile(args: argparse.Namespace) -> int:
             video_path=args.video,
             video_gain=args.video_gain,
             progress=update,
+            rerun=rerun,
         )
     lines = [
-        f"source            {args.source}",
+        f"source            {args.source or 'RealSense camera'}",
         f"methods           {', '.join(methods)}",
         f"frames            {summary.frames}",
         f"reference frame   {summary.reference_frame}",
@@ -167,6 +176,7 @@ def _cmd_tactile(args: argparse.Namespace) -> int:
         ("events", args.events),
         ("points", args.points),
         ("video", args.video),
+        ("rerun", args.rerun),
     ):
         if path is not None:
             lines.append(f"{name + ' written':<17} {path}")

@@ -8,6 +8,7 @@ lighting.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Sequence
@@ -19,8 +20,8 @@ import numpy as np
 import tomli_w
 from numpy.typing import NDArray
 
-from gripsight.config import LabCalibrationParams, LabRange
-from gripsight.errors import SourceError
+from gripsight.config import Config, LabCalibrationParams, LabRange, load_config, read_toml
+from gripsight.errors import ConfigError, SourceError
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range
 
 __all__ = [
@@ -29,6 +30,9 @@ __all__ = [
     "calibrate_folder",
     "calibration_toml",
     "write_calibration",
+    "read_calibration",
+    "NoGripperColour",
+    "resolve_gripper_colour",
 ]
 
 _IMAGE = re.compile(r"^(\d+)\.png$", re.IGNORECASE)
@@ -87,9 +91,7 @@ def _read_mask(path: Path, image_path: Path, shape: tuple[int, ...]) -> NDArray[
     odd = values[(values != 0) & (values != 255)]
     if len(odd):
         shown = ", ".join(str(int(v)) for v in odd[:5]) + (", ..." if len(odd) > 5 else "")
-        raise SourceError(
-            f"{path}: expected only 0 and 255 (255 = gripper), got also {shown}"
-        )
+        raise SourceError(f"{path}: expected only 0 and 255 (255 = gripper), got also {shown}")
     return np.asarray(mask, dtype=np.uint8)
 
 
@@ -269,3 +271,86 @@ def write_calibration(
         target.write_text(text, encoding="utf-8")
     except OSError as err:
         raise SourceError(f"{target}: cannot write: {err.strerror}") from err
+
+
+def read_calibration(path: str | Path) -> LabRange:
+    """The gripper's Lab range from a file written by :func:`write_calibration`.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, is not TOML, has no ``[grasp.gripper_lab]`` table, or
+        the table has a wrong key or value.
+    """
+    data = read_toml(path, "calibration file")
+    if not isinstance(data.get("grasp"), dict) or "gripper_lab" not in data["grasp"]:
+        raise ConfigError(
+            f"{path}: no [grasp.gripper_lab] table (write one with "
+            "`gripsight grasp calibrate DIR -o gripper.toml`)"
+        )
+    return load_config(path).grasp.gripper_lab
+
+
+class NoGripperColour(ConfigError):
+    """Neither a calibration file, a ``calibration/`` folder nor the configuration gives
+    the gripper's colour."""
+
+
+def resolve_gripper_colour(
+    config: Config,
+    *,
+    calibration: str | Path | None = None,
+    sequence: str | Path | None = None,
+) -> tuple[Config, str]:
+    """The configuration with the gripper colour to use, and where that colour came from.
+
+    A Lab range is specific to one gripper under one lighting, so it is taken from, in
+    this order: ``calibration`` (a file written by :func:`write_calibration`), the
+    ``calibration/`` folder of the sequence folder ``sequence`` (calibrated with
+    ``config.grasp.calibration``), a ``[grasp.gripper_lab]`` set in ``config`` (any
+    range other than the built-in default).
+
+    Parameters
+    ----------
+    config : Config
+    calibration : str or Path or None
+        A calibration file.
+    sequence : str or Path or None
+        A sequence folder, which may hold ``calibration/``; a path that is not a folder
+        (a video file) is ignored.
+
+    Returns
+    -------
+    config : Config
+        ``config`` with ``grasp.gripper_lab`` replaced.
+    where : str
+        The file, the folder (with its image count and IoU) or ``"configuration"``.
+
+    Raises
+    ------
+    NoGripperColour
+        None of the three gives a colour.
+    ConfigError, SourceError
+        The calibration file or folder cannot be used.
+
+    References
+    ----------
+    S2 §2: five calibration images of the gripper under different lighting.
+    """
+    if calibration is not None:
+        lab = read_calibration(calibration)
+        where = str(calibration)
+    elif sequence is not None and (Path(sequence) / "calibration").is_dir():
+        folder = Path(sequence) / "calibration"
+        lab, report, images = calibrate_folder(folder, params=config.grasp.calibration)
+        where = f"{folder} ({len(images)} images, IoU {report.iou:.3f} with their masks)"
+    elif config.grasp.gripper_lab != LabRange():
+        return config, "configuration"
+    else:
+        raise NoGripperColour(
+            "no gripper colour: give a calibration file (from `gripsight grasp calibrate "
+            "DIR -o gripper.toml`), a sequence folder holding calibration/, or a "
+            "configuration with [grasp.gripper_lab]"
+        )
+    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
+    return dataclasses.replace(config, grasp=grasp), where

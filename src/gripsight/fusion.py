@@ -73,9 +73,7 @@ class Watcher:
         Passed to the slip detector (an external camera is stabilised on the gripper).
     """
 
-    def __init__(
-        self, config: Config = Config(), *, camera: CameraPlacement = "external"
-    ) -> None:
+    def __init__(self, config: Config = Config(), *, camera: CameraPlacement = "external") -> None:
         self.config = config
         self._monitor = GraspMonitor(config.grasp)
         self._detector = SlipDetector(config.slip, camera=camera)

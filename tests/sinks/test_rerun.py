@@ -1,0 +1,303 @@
+"""RerunSink: runs recorded to ``.rrd`` files and read back with Rerun's own reader.
+
+The tests that write recordings need the Rerun SDK (``pip install 'gripsight[rerun]'``)
+and are skipped without it; the argument and missing-SDK errors are checked either way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from gripsight.cli.main import main
+from gripsight.errors import InputError
+from gripsight.events import SlipEvent, TactileEvent
+from gripsight.frames import Frame
+from gripsight.runner import run_slip
+from gripsight.sinks.rerun import RerunSink, RerunUnavailable
+from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
+from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+from gripsight.sources.synthetic_head import (
+    HeadScene,
+    SyntheticHeadSource,
+    render_calibration_images,
+)
+from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+
+FRAMES = 12
+#: The built-in sample, made small: grasped at 2, lifted at 4, slipping from 6 to 11.
+SCENE = dataclasses.replace(
+    demo_scene(),
+    width=320,
+    height=240,
+    frames=FRAMES,
+    grasp_close_frame=2,
+    lift_start_frame=4,
+    slip_onset_frame=6,
+    slip_frames=5,
+)
+#: The slip event's fields logged as series (``frame`` and ``stamp_s`` are the timelines).
+SERIES = ("slip", "magnitude_px", "direction_deg", "layer", "valid")
+
+
+@pytest.fixture
+def rerun_sdk() -> Any:
+    """The Rerun SDK, with the ``.rrd`` reader the tests read recordings back with."""
+    rerun = pytest.importorskip("rerun")
+    pytest.importorskip("rerun.chunk", reason="this Rerun SDK has no .rrd reader")
+    return rerun
+
+
+class Recording:
+    """The rows of an ``.rrd`` file, by entity path, as Rerun's chunk reader gives them."""
+
+    def __init__(self, path: Path) -> None:
+        from rerun.chunk import RrdReader
+
+        reader = RrdReader(path)
+        self.stores = reader.recordings()
+        self.rows: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        self.static: dict[str, list[str]] = defaultdict(list)
+        for chunk in reader.stream():
+            batch = chunk.to_record_batch()
+            data = [n for n in batch.schema.names if ":" in n]
+            if chunk.is_static:
+                self.static[chunk.entity_path] += data
+                continue
+            frames = batch.column("frame").to_pylist()
+            times = batch.column("time").cast("int64").to_pylist()
+            columns = {n: batch.column(n).to_pylist() for n in data}
+            for i, frame in enumerate(frames):
+                row = {"frame": frame, "time_ns": times[i]}
+                row.update({n: v[i] for n, v in columns.items() if v[i] is not None})
+                self.rows[chunk.entity_path].append(row)
+        for rows in self.rows.values():
+            rows.sort(key=lambda r: r["frame"])
+
+    def frames(self, entity: str) -> list[int]:
+        return [r["frame"] for r in self.rows[entity]]
+
+    def values(self, entity: str, component: str) -> list[tuple[int, Any]]:
+        """``(frame, value)`` of a one-instance component, where it was logged."""
+        return [(r["frame"], r[component][0]) for r in self.rows[entity] if component in r]
+
+
+def slip_run(tmp_path: Path, **sink: Any) -> tuple[Recording, list[dict[str, Any]]]:
+    """Run the slip detector on the small sample into a recording and a JSONL file."""
+    rrd, jsonl = tmp_path / "slip.rrd", tmp_path / "slip.jsonl"
+    run_slip(SyntheticGraspSource(SCENE), rerun=RerunSink(rrd, **sink), events_path=jsonl)
+    events = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    return Recording(rrd), events
+
+
+def test_a_slip_run_reads_back_as_logged(rerun_sdk: Any, tmp_path: Path) -> None:
+    recording, events = slip_run(tmp_path)
+    assert len(events) == FRAMES
+    assert (tmp_path / "slip.rrd").read_bytes()[:3] == b"RRF"  # Rerun's file header
+    [store] = recording.stores
+    assert store.application_id == "gripsight"
+    slipping = [e["frame"] for e in events if e["slip"]]
+    judged = [e["frame"] for e in events if e["valid"]]
+    assert slipping and judged == list(range(1, FRAMES))  # the sample slips; frame 0 is first
+    expected = {
+        "/camera/colour",
+        "/camera/depth",
+        "/camera/slip/object",
+        "/camera/slip/ellipse",
+        "/camera/slip/flow",
+        "/camera/slip/direction",
+        "/slip/flow_colour",
+        "/slip/reason",
+        *(f"/slip/{name}" for name in SERIES),
+    }
+    assert set(recording.rows) == expected
+    # One colour and one depth image per frame, at the frame's index and stamp.
+    source = SyntheticGraspSource(SCENE)
+    frames: list[Frame] = list(source)
+    for entity in ("/camera/colour", "/camera/depth"):
+        assert recording.frames(entity) == list(range(FRAMES))
+    stamps_ns = [r["time_ns"] for r in recording.rows["/camera/colour"]]
+    assert stamps_ns == [round(f.stamp_s * 1e9) for f in frames]
+    # The pixels are those of the frames (depth in metres, no reading = 0).
+    colour = recording.rows["/camera/colour"][5]["Image:buffer"][0]
+    np.testing.assert_array_equal(np.asarray(colour, np.uint8), frames[5].colour.ravel())
+    depth = recording.rows["/camera/depth"][5]["DepthImage:buffer"][0]
+    depth_m = np.frombuffer(bytes(depth), dtype=np.float32)
+    assert frames[5].depth is not None
+    np.testing.assert_array_equal(depth_m, np.nan_to_num(frames[5].depth, nan=0.0).ravel())
+    assert recording.values("/camera/depth", "DepthImage:meter")[0] == (0, 1.0)
+    # Every numeric field is a series with one row per frame where it was not None;
+    # booleans as 0 and 1.
+    for name in SERIES:
+        logged = recording.values(f"/slip/{name}", "Scalars:scalars")
+        assert logged == [(e["frame"], float(e[name])) for e in events if e[name] is not None]
+    assert recording.values("/slip/reason", "TextLog:text") == [(0, "first frame")]
+    # The slip arrow on the slipping frames only, the flow from the second frame on; the
+    # object (found on every frame) has a named class.
+    assert recording.frames("/camera/slip/direction") == slipping
+    assert recording.frames("/slip/flow_colour") == judged
+    assert recording.static["/camera/slip/object"] == ["AnnotationContext:context"]
+    objects = recording.values("/camera/slip/object", "SegmentationImage:buffer")
+    assert [frame for frame, _ in objects] == list(range(FRAMES))
+    assert all(len(mask) == SCENE.width * SCENE.height for _, mask in objects)
+
+
+def test_jpeg_frames_are_smaller(rerun_sdk: Any, tmp_path: Path) -> None:
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    slip_run(plain)
+    recording, _ = slip_run(tmp_path, jpeg_quality=80)
+    assert recording.frames("/camera/colour") == list(range(FRAMES))
+    assert "EncodedImage:blob" in recording.rows["/camera/colour"][0]
+    assert (tmp_path / "slip.rrd").stat().st_size < (plain / "slip.rrd").stat().st_size
+
+
+def test_two_sinks_write_two_recordings(rerun_sdk: Any, tmp_path: Path) -> None:
+    copy = RerunSink(tmp_path / "copy.rrd", application_id="copy")
+    seen: list[SlipEvent] = []
+
+    def on_event(event: SlipEvent) -> None:
+        seen.append(event)
+        copy.log_event(event, kind="copy")
+
+    source = SyntheticGraspSource(SCENE)
+    run_slip(source, rerun=RerunSink(tmp_path / "run.rrd"), on_event=on_event)
+    copy.close()
+    copy.close()  # closing twice is harmless
+    run, copied = Recording(tmp_path / "run.rrd"), Recording(tmp_path / "copy.rrd")
+    assert run.stores[0].recording_id != copied.stores[0].recording_id
+    assert not any(path.startswith("/copy") for path in run.rows)
+    assert {path.split("/")[1] for path in copied.rows} == {"copy"}
+    assert copied.frames("/copy/slip") == [e.frame for e in seen] == list(range(FRAMES))
+
+
+def test_spawn_streams_to_a_viewer(
+    rerun_sdk: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spawned: list[dict[str, Any]] = []
+    monkeypatch.setattr(rerun_sdk.RecordingStream, "spawn", lambda self, **kw: spawned.append(kw))
+    sink = RerunSink(spawn=True)
+    sink.log_event(SlipEvent.invalid(0, 0.0, "first frame"))
+    sink.close()
+    assert spawned == [{}] and repr(sink) == "RerunSink(viewer)"
+
+
+def test_log_analysis_refuses_what_it_does_not_know(rerun_sdk: Any, tmp_path: Path) -> None:
+    with (
+        RerunSink(tmp_path / "x.rrd") as sink,
+        pytest.raises(InputError, match="expected a SlipAnalysis.*got str"),
+    ):
+        sink.log_analysis("slip", "not an analysis")
+
+
+@pytest.mark.parametrize(
+    ("path", "spawn", "message"),
+    [
+        (None, False, "expected a path to an .rrd file or spawn=True"),
+        ("a.rrd", True, "got both"),
+        ("a.mp4", False, "a.mp4: expected a file name ending in .rrd"),
+    ],
+)
+def test_bad_arguments(path: str | None, spawn: bool, message: str, tmp_path: Path) -> None:
+    target = None if path is None else tmp_path / path
+    with pytest.raises(InputError, match=message):
+        RerunSink(target, spawn=spawn)
+
+
+def test_without_the_sdk_the_message_names_the_extra(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun now fails
+    with pytest.raises(RerunUnavailable, match=r"pip install 'gripsight\[rerun\]'"):
+        RerunSink(tmp_path / "a.rrd")
+
+
+def write_tactile_sequence(folder: Path, frames: int = 6) -> Path:
+    source = SyntheticTactileSource(TactileScene(frames=frames, size_px=(120, 160), pitch_px=16))
+    with SequenceWriter(folder, fps=source.info.fps) as writer:
+        for frame in source:
+            writer.write(frame)
+    return folder
+
+
+def test_cli_refuses_both_options_and_a_missing_sdk(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sequence = write_tactile_sequence(tmp_path / "seq", frames=2)
+    both = ["tactile", str(sequence), "--rerun", str(tmp_path / "a.rrd"), "--rerun-spawn"]
+    assert main([*both, "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        "gripsight: error: --rerun and --rerun-spawn: give one of them, not both\n"
+    )
+    monkeypatch.setitem(sys.modules, "rerun", None)
+    assert main(both[:-1] + ["--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        "gripsight: error: --rerun needs the Rerun SDK: pip install 'gripsight[rerun]'\n"
+    )
+    assert not (tmp_path / "a.rrd").exists()
+
+
+def test_tactile_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> None:
+    sequence = write_tactile_sequence(tmp_path / "seq")
+    rrd = tmp_path / "out" / "tactile.rrd"
+    out = subprocess.run(
+        [sys.executable, "-m", "gripsight", "tactile", str(sequence), "--method", "lk",
+         "--rerun", str(rrd), "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert f"rerun written     {rrd}" in out.stdout
+    recording = Recording(rrd)
+    assert recording.frames("/camera/colour") == list(range(6))
+    assert recording.frames("/camera/tactile/lk/displacement") == list(range(6))
+    series = {p for p in recording.rows if p.startswith("/tactile/")}
+    lk = [f for f in TactileEvent.FIELDS if f.startswith("lk_")]
+    assert series == {f"/tactile/{name}" for name in ("valid", *lk)}
+    points = recording.values("/tactile/lk_points", "Scalars:scalars")
+    tracked = recording.rows["/camera/tactile/lk/points"]
+    assert [(r["frame"], float(len(r["Points2D:positions"]))) for r in tracked] == points
+
+
+def test_watch_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> None:
+    # Held from frame 2, lost at 6: the slip layers are cleared once the box is lost.
+    scene = HeadScene(width=320, height=240, frames=8, seed=3, grasp_frame=2, drop_frame=6)
+    source = SyntheticHeadSource(scene)
+    info = source.info
+    sequence = tmp_path / "seq"
+    with SequenceWriter(sequence, fps=info.fps, camera=info.camera) as writer:
+        for frame in source:
+            writer.write(frame)
+    write_calibration_images(sequence, render_calibration_images(seed=3))
+    rrd, jsonl = tmp_path / "watch.rrd", tmp_path / "watch.jsonl"
+    out = subprocess.run(
+        [sys.executable, "-m", "gripsight", "watch", str(sequence), "--rerun", str(rrd),
+         "--events", str(jsonl), "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert f"rerun written     {rrd}" in out.stdout
+    events = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    states = [e["state"] for e in events]
+    assert states == ["empty"] * 2 + ["holding"] * 4 + ["lost"] * 2
+    recording = Recording(rrd)
+    assert recording.frames("/camera/colour") == list(range(8))
+    # The state as state changes, the held verdict as a 0/1 series.
+    assert recording.values("/watch/state", "StateChange:state") == [
+        (0, "empty"), (2, "holding"), (6, "lost")
+    ]  # fmt: skip
+    assert recording.values("/watch/held", "Scalars:scalars") == [
+        (e["frame"], float(e["held"])) for e in events
+    ]
+    # The grasp masks on every frame; the slip object while held, then one clear.
+    assert recording.frames("/camera/watch/grasp/masks") == list(range(8))
+    object_rows = recording.rows["/camera/watch/slip/object"]
+    assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" in r] == [2, 3, 4, 5]
+    assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" not in r] == [6]
