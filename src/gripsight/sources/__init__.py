@@ -79,14 +79,20 @@ def _is_realsense_recording(path: Path) -> bool:
     """True for a recording made by librealsense (its topics start with ``/device_``)."""
     if path.is_file() and path.suffix.lower() == ".db3":
         return any(name.startswith("/device_") for name in _db3_topics(path))
-    try:
-        from gripsight.sources.rosbag import list_topics
-    except ImportError:  # rosbags missing: only pyrealsense2 can say
-        return path.suffix.lower() == ".bag"
-    try:
-        return any(t.name.startswith("/device_") for t in list_topics(path))
-    except SourceError:
-        return path.suffix.lower() == ".bag"
+    import importlib.util
+
+    if importlib.util.find_spec("rosbags") is None:
+        if path.suffix.lower() == ".bag" and importlib.util.find_spec("pyrealsense2") is None:
+            raise SourceError(
+                f"{path}: reading .bag files needs rosbags (ROS bags) or pyrealsense2 "
+                "(RealSense recordings): pip install 'gripsight[rosbag]' or "
+                "'gripsight[realsense]'"
+            )
+        return path.suffix.lower() == ".bag"  # only pyrealsense2 can say
+    from gripsight.sources.rosbag import list_topics
+
+    # a RealSense .bag is a ROS 1 bag too: what rosbags cannot read, neither reader can
+    return any(t.name.startswith("/device_") for t in list_topics(path))
 
 
 def _open_bag(path: Path, kwargs: dict[str, Any]) -> Source:
