@@ -66,7 +66,8 @@ def add_evaluate_parser(
     parser = commands.add_parser(
         "evaluate",
         parents=[common],
-        help="score the slip detector (or, --task grasp, the grasp monitor) on a labelled dataset",
+        help="score the slip detector, the grasp monitor (--task grasp) or the tactile "
+        "trackers (--task tactile) on a labelled dataset",
         description=_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
