@@ -6,10 +6,16 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gripsight.cli.common import add_config_options, load_args_config, progress_bar
 from gripsight.errors import SourceError, UsageError
+
+if TYPE_CHECKING:
+    from gripsight.config import MotionParams
+    from gripsight.motion.track import TrackRow
 
 __all__ = ["add_motion_parser"]
 
@@ -105,7 +111,7 @@ def add_motion_parser(
     parser.set_defaults(handler=_cmd_motion)
 
 
-def _write_track(path: Path, rows: list) -> None:  # type: ignore[type-arg]
+def _write_track(path: Path, rows: Sequence[TrackRow]) -> None:
     from gripsight.motion.track import TRACK_COLUMNS
 
     try:
@@ -210,7 +216,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_rgbd(args: argparse.Namespace, params: object) -> int:
+def _cmd_rgbd(args: argparse.Namespace, params: MotionParams) -> int:
     from gripsight.motion.track import track_rows
     from gripsight.motion.vision import VisionMotionTracker
     from gripsight.sources import open_source
@@ -223,7 +229,7 @@ def _cmd_rgbd(args: argparse.Namespace, params: object) -> int:
         )
     if not source.info.has_depth:
         raise SourceError(f"{args.rgbd}: the vision path needs depth")
-    tracker = VisionMotionTracker(intrinsics, params.vision)  # type: ignore[attr-defined]
+    tracker = VisionMotionTracker(intrinsics, params.vision)
     steps = []
     invalid = 0
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
@@ -240,7 +246,7 @@ def _cmd_rgbd(args: argparse.Namespace, params: object) -> int:
         s.motion if s.valid and s.motion is not None else RigidMotion.identity() for s in steps
     ]
     poses = compose_track(motions)
-    rows = track_rows(poses, motions, euler_sequence=params.euler_sequence)  # type: ignore[attr-defined]
+    rows = track_rows(poses, motions, euler_sequence=params.euler_sequence)
     last = rows[-1]
     lines = [
         f"sequence          {args.rgbd}: {len(poses)} frames",

@@ -50,16 +50,6 @@ TRACK_COLUMNS = ("state", "rx_deg", "ry_deg", "rz_deg", "tx_m", "ty_m", "tz_m", 
 _DAMPING = 1e-6
 
 
-def _projected_residual(
-    sensors: Sequence[SlipSensor], readings: NDArray[np.float64], motion: RigidMotion
-) -> float:
-    """RMS over sensors of |projected contact motion - reading|, metres."""
-    p = np.stack([s.position_m for s in sensors])
-    moved = motion.apply(p) - p
-    predicted = np.stack([s.axes @ m for s, m in zip(sensors, moved, strict=True)])
-    return float(np.sqrt(np.mean(np.sum((predicted - readings) ** 2, axis=1))))
-
-
 def _refine(
     sensors: Sequence[SlipSensor], readings: NDArray[np.float64], start: RigidMotion
 ) -> RigidMotion:
@@ -77,10 +67,9 @@ def _refine(
     x0 = np.concatenate([Rotation.from_matrix(start.rotation).as_rotvec(), start.translation_m])
     result = least_squares(residuals, x0, method="lm")
     rotation = Rotation.from_rotvec(result.x[:3]).as_matrix()
-    motion = RigidMotion(rotation, np.asarray(result.x[3:], dtype=np.float64), 0.0, len(sensors))
-    return RigidMotion(
-        rotation, motion.translation_m, _projected_residual(sensors, readings, motion), len(sensors)
-    )
+    projected = result.fun[: 2 * len(sensors)].reshape(len(sensors), 2)
+    residual = float(np.sqrt(np.mean(np.sum(projected**2, axis=1))))
+    return RigidMotion(rotation, np.asarray(result.x[3:], dtype=np.float64), residual, len(sensors))
 
 
 def state_motion(

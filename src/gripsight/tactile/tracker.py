@@ -114,8 +114,10 @@ class TactileTracker:
 
     def _prepare(self, shape: tuple[int, int]) -> None:
         self._shape = shape
-        self._mask = region_mask(shape, self.params.preprocess.region)
-        mask = None if self.params.preprocess.region.shape == "none" else self._mask
+        # the whole image: no mask, so that no frame is masked or copied for nothing
+        region = self.params.preprocess.region
+        self._mask = None if region.shape == "none" else region_mask(shape, region)
+        mask = self._mask
         self._lk = LKTracker(self.params.lk, mask=mask) if "lk" in self.methods else None
         self._blob = BlobTracker(self.params.blob, mask=mask) if "blob" in self.methods else None
 
@@ -129,7 +131,6 @@ class TactileTracker:
                 f"frame {frame.index}: expected size {self._shape[1]}x{self._shape[0]}, "
                 f"got {shape[1]}x{shape[0]}"
             )
-        assert self._mask is not None
         preprocess = self.params.preprocess
         image = preprocess_tactile(frame.colour, params=preprocess, mask=self._mask)
         brightness = mean_brightness(image, self._mask) if "brightness" in self.methods else None
