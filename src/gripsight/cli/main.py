@@ -22,6 +22,7 @@ from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.grasp import add_grasp_parsers
 from gripsight.cli.info import add_info_parsers
 from gripsight.cli.motion import add_motion_parser
+from gripsight.cli.simulate import add_simulate_parser
 from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
 from gripsight.cli.tactile import add_tactile_parser
 from gripsight.cli.tune import add_tune_parser
@@ -72,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
             "  gripsight motion readings.csv --geometry sensors.toml --out track.csv\n"
             "  gripsight evaluate dataset/ --optimize recall2 --report report/\n"
             "  gripsight tune dataset/ --trials 100 > tuned.toml\n"
+            "  gripsight simulate sim/ --trials 50 --workers 2\n"
             "  gripsight info recording.bag\n"
             "  gripsight convert recording.bag sequence/ --rgb-topic /camera/color/image_raw\n"
             "  gripsight config show > gripsight.toml"
@@ -128,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_tactile_parser(commands, common)
     add_motion_parser(commands, common)
     add_info_parsers(commands, common)
+    add_simulate_parser(commands, common)
 
     from gripsight.ros2.node import add_ros2_arguments
 

@@ -1,0 +1,169 @@
+"""``gripsight simulate``: labelled, physically simulated grasps written as a dataset."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from pathlib import Path
+
+from gripsight.cli.common import progress_bar
+from gripsight.errors import UsageError
+
+__all__ = ["add_simulate_parser"]
+
+_DESCRIPTION = """\
+Write OUT, a labelled dataset of simulated grasps, in gripsight's sequence format, to
+test and tune on before recording (PyBullet, on the CPU: pip install 'gripsight[simulate]').
+
+Each trial: a parallel two-finger gripper with compliant pads closes on an object with a
+force-limited squeeze and lifts it. The objects vary in shape (box, cylinder, a bar
+lying down), size, mass, friction and look (generated textures, or a plain colour).
+Whether the object slips is the physics' answer to the load: friction at the pads
+against the weight and the lift's acceleration. Trials are set up as
+
+  stable     a firm grip; some are shaken gently
+  slow-slip  holds the weight but not the lift's acceleration: slides while it speeds up
+  drop       too weak a squeeze: falls as the lift starts
+  rotate     a bar gripped off its centre: gravity turns it between the pads
+  shake      holds when still, slips at the peaks of a hard shake (stick-slip)
+  regrasp    the squeeze loosens for a moment, the object slides, and is caught again
+
+with distractors in some: boxes moving behind the grasp, a bar passing in front of the
+cameras, the light dimming. The depth images pass through a sensor model: noise growing
+with the square of the distance, holes at depth edges, nothing nearer than 0.105 m.
+
+Labels come from the physics: the object's pose in the palm at every frame
+(object_pose.csv); slip once it has moved more than 2 mm or turned more than 2 degrees
+in the palm after the lift started, with that frame as the onset; held = both fingers
+touch it. Trial i is drawn from (--seed, i): the same data on any run, with any
+--workers.
+
+Layout: OUT/wrist/trial-NNNN/ (eye-in-hand, S0's view) and OUT/head/trial-NNNN/
+(external, S2's view, with calibration/ gripper images and masks); OUT/gripper.toml,
+the wrist camera's finger calibration; OUT/trials.csv, one row per trial.
+
+Examples:
+  gripsight simulate sim/ --trials 50 --seed 1 --workers 2
+  gripsight evaluate sim/wrist --config sim/gripper.toml --optimize accuracy
+  gripsight simulate sim_head/ --trials 20 --camera head --size 320x240
+  gripsight evaluate sim_head/head --task grasp
+"""
+
+
+def add_simulate_parser(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
+    common: argparse.ArgumentParser,
+) -> None:
+    """Declare ``gripsight simulate`` on the main parser's sub-commands."""
+    from gripsight.simulate.scenario import TRIAL_KINDS
+
+    parser = commands.add_parser(
+        "simulate",
+        parents=[common],
+        help="write a labelled dataset of physically simulated grasps (PyBullet)",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("out", metavar="OUT", type=Path, help="the dataset folder to write")
+    parser.add_argument("--trials", type=int, default=10, help="number of trials (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    parser.add_argument(
+        "--size",
+        default="640x480",
+        metavar="WxH",
+        help="image size of both cameras (default 640x480)",
+    )
+    parser.add_argument(
+        "--camera",
+        choices=("wrist", "head", "both"),
+        default="wrist",
+        help="cameras to record (default wrist)",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes to simulate in (default 1)"
+    )
+    parser.add_argument(
+        "--duration-s", type=float, default=3.0, help="length of a trial in seconds (default 3.0)"
+    )
+    parser.add_argument("--fps", type=float, default=30.0, help="camera frame rate (default 30)")
+    parser.add_argument(
+        "--kind",
+        choices=list(TRIAL_KINDS),
+        help="make every trial this kind (default: drawn, about half held)",
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into a folder that has files, replacing its trials",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    parser.set_defaults(handler=_cmd_simulate)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size: expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    return width, height
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from gripsight.simulate.generate import SimulationParams, TrialResult, simulate_dataset
+
+    width, height = _parse_size(args.size)
+    cameras = ("wrist", "head") if args.camera == "both" else (args.camera,)
+    params = SimulationParams(
+        width=width,
+        height=height,
+        cameras=cameras,  # type: ignore[arg-type]
+        duration_s=args.duration_s,
+        fps=args.fps,
+    )
+    started = time.perf_counter()
+    done: list[TrialResult] = []
+    with progress_bar(args.trials, "trials", enabled=not args.quiet) as update:
+
+        def on_trial(result: TrialResult) -> None:
+            done.append(result)
+            update(len(done), args.trials)
+
+        results = simulate_dataset(
+            args.out,
+            args.trials,
+            seed=args.seed,
+            params=params,
+            kind=args.kind,
+            workers=args.workers,
+            overwrite=args.overwrite,
+            on_trial=on_trial,
+        )
+    elapsed = time.perf_counter() - started
+    slips = sum(r.slip for r in results)
+    held = sum(r.held_at_end for r in results)
+    per_trial = sum(r.seconds for r in results) / len(results)
+    lines = [
+        f"dataset           {args.out}",
+        f"trials            {len(results)} (seed {args.seed}), {params.width}x{params.height} "
+        f"at {params.fps:g} fps, {results[0].frames} frames each, camera {args.camera}",
+        f"labels            {slips} slip, {len(results) - slips} no slip; "
+        f"{held} held at the end, {len(results) - held} dropped",
+        f"time              {elapsed:.1f} s in all, {per_trial:.1f} s per trial in one process"
+        f" ({args.workers} worker{'s' if args.workers > 1 else ''})",
+        "by kind           kind: trials, slip",
+    ]
+    kinds = Counter(r.kind for r in results)
+    for kind, count in sorted(kinds.items()):
+        slipped = sum(r.slip for r in results if r.kind == kind)
+        lines.append(f"  {kind:<15} {count:>3}, {slipped:>3}")
+    lines.append(f"per trial         {args.out / 'trials.csv'}")
+    if "wrist" in cameras:
+        lines.append(
+            f"try               gripsight evaluate {args.out / 'wrist'} "
+            f"--config {args.out / 'gripper.toml'}"
+        )
+    if "head" in cameras:
+        lines.append(f"try               gripsight evaluate {args.out / 'head'} --task grasp")
+    print("\n".join(lines))
+    return 0
