@@ -1,4 +1,4 @@
-"""Regenerate the figures of docs/slip.md, grasp.md, tactile.md and motion.md from built-in scenes.
+"""Regenerate the figures of docs/slip.md, grasp.md, tactile.md, motion.md and simulate.md.
 
     python docs/figures/make_figures.py
 """
@@ -77,7 +77,66 @@ def motion_figure() -> None:
     )
 
 
+def simulate_figure() -> None:
+    """One simulated trial of each kind: wrist and head frames, and the labels' motion."""
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from gripsight.simulate.generate import (
+        SimulationParams,
+        _labels,
+        _run_physics,
+        simulate_trial,
+    )
+    from gripsight.simulate.scenario import TRIAL_KINDS, draw_trial
+
+    params = SimulationParams(width=320, height=240, cameras=("wrist", "head"))
+    kinds = list(TRIAL_KINDS)
+    fig, axes = plt.subplots(3, len(kinds), figsize=(3.0 * len(kinds), 7.2),
+                             gridspec_kw={"height_ratios": [1, 1, 1.1]})
+    with tempfile.TemporaryDirectory() as tmp:
+        for column, kind in enumerate(kinds):
+            spec = draw_trial(0, column, kind=kind)
+            result = simulate_trial(spec, tmp, params)
+            labels = _labels(spec, _run_physics(spec), params.labels)
+            shown = labels.onset_frame + 8 if labels.onset_frame is not None else 60
+            shown = min(shown, spec.frames - 1)
+            for row, folder in enumerate(result.sequences):
+                image = cv2.imread(str(folder / "rgb" / f"{shown:06d}.png"))[:, :, ::-1]
+                axes[row, column].imshow(image)
+                axes[row, column].set_axis_off()
+            axes[0, column].set_title(f"{kind}: frame {shown}", fontsize=10)
+            t = np.arange(spec.frames) / spec.fps
+            ax = axes[2, column]
+            ax.plot(t, labels.displacement_m * 1000, label="moved in palm (mm)")
+            ax.plot(t, labels.rotation_deg, label="turned in palm (deg)")
+            ax.axhline(2.0, color="grey", lw=0.8, ls="--")
+            ax.axvline(spec.lift_start_s, color="green", lw=0.8)
+            if labels.onset_frame is not None:
+                ax.axvline(labels.onset_frame / spec.fps, color="red", lw=0.8)
+            top = max(labels.displacement_m.max() * 1000, labels.rotation_deg.max())
+            if top > 30:
+                ax.text(0.05, 0.92, f"up to {top:.0f}", transform=ax.transAxes, fontsize=8)
+            ax.set_ylim(0, 30 if top > 30 else max(5.0, top * 1.2))
+            ax.set_xlabel("s")
+            ax.set_title(f"slip={int(labels.slip)} held at end={int(labels.held_at_end)}",
+                         fontsize=9)
+        axes[2, 0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("gripsight simulate: wrist camera (top), head camera (middle); the object's "
+                 "motion in the palm, 2 mm / 2 deg threshold, lift start (green), onset (red)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(HERE / "simulate_trials.png", dpi=80)
+    plt.close(fig)
+
+
 def main() -> None:
+    simulate_figure()
     motion_figure()
     tactile_figure()
     grasp_figure()
