@@ -44,6 +44,7 @@ from gripsight.simulate.world import (
     GraspWorld,
     WorldState,
     finger_calibration,
+    import_pybullet,
     intrinsics_for,
 )
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
@@ -507,6 +508,7 @@ def simulate_dataset(
         raise InputError(f"workers: expected >= 1, got {workers}")
     if kind is not None and kind not in TRIAL_KINDS:
         raise InputError(f"kind: expected one of {list(TRIAL_KINDS)}, got {kind!r}")
+    import_pybullet()  # before anything is written: say which extra is missing
     root = Path(out)
     if root.exists() and not root.is_dir():
         raise InputError(f"{root}: expected a folder for the dataset, got a file")
