@@ -199,6 +199,20 @@ def test_two_workers_write_what_one_does(tmp_path: Path) -> None:
     assert len(config.slip.fingers.left_closure_to_x_px) == 6
 
 
+def test_progress_is_reported_per_frame_and_per_trial(tmp_path: Path) -> None:
+    frames: list[int] = []
+    trials: list[str] = []
+    simulate_dataset(
+        tmp_path,
+        2,
+        params=SimulationParams(width=64, height=48, duration_s=2.0),
+        on_frame=frames.append,
+        on_trial=lambda r: trials.append(r.name),
+    )
+    assert frames == list(range(60)) * 2
+    assert trials == ["trial-0000", "trial-0001"]
+
+
 def test_a_folder_with_files_is_refused(tmp_path: Path) -> None:
     (tmp_path / "note.txt").write_text("mine")
     with pytest.raises(InputError, match="--overwrite"):

@@ -127,11 +127,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     )
     started = time.perf_counter()
     done: list[TrialResult] = []
-    with progress_bar(args.trials, "trials", enabled=not args.quiet) as update:
+    frames_per_trial = round(params.duration_s * params.fps)
+    total = args.trials * frames_per_trial
+    # One step a frame in one process; a trial's frames at once from worker processes.
+    with progress_bar(total, "frames", enabled=not args.quiet) as update:
+        progressed = [0]
+
+        def on_frame(_: int) -> None:
+            progressed[0] += 1
+            update(progressed[0], total)
 
         def on_trial(result: TrialResult) -> None:
             done.append(result)
-            update(len(done), args.trials)
+            progressed[0] = len(done) * frames_per_trial
+            update(progressed[0], total)
 
         results = simulate_dataset(
             args.out,
@@ -142,6 +151,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             workers=args.workers,
             overwrite=args.overwrite,
             on_trial=on_trial,
+            on_frame=on_frame,
         )
     elapsed = time.perf_counter() - started
     slips = sum(r.slip for r in results)

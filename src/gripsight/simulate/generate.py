@@ -274,6 +274,7 @@ def simulate_trial(
     params: SimulationParams | None = None,
     *,
     overwrite: bool = False,
+    on_frame: Callable[[int], None] | None = None,
 ) -> TrialResult:
     """Simulate one trial and write one sequence per camera under ``out``.
 
@@ -286,6 +287,8 @@ def simulate_trial(
     params : SimulationParams, optional
     overwrite : bool
         Replace sequences that exist already.
+    on_frame : callable, optional
+        Called with the frame number after each frame is written (for progress).
 
     Returns
     -------
@@ -388,6 +391,8 @@ def simulate_trial(
                             },
                         )
                     )
+                if on_frame is not None:
+                    on_frame(i)
     finally:
         for writer in writers.values():
             writer.close()
@@ -457,10 +462,13 @@ def write_dataset_files(
     _write_text(root / "trials.csv", text.getvalue())
 
 
-def _simulate_one(args: tuple[int, int, str | None, str, SimulationParams, bool]) -> TrialResult:
+def _simulate_one(
+    args: tuple[int, int, str | None, str, SimulationParams, bool],
+    on_frame: Callable[[int], None] | None = None,
+) -> TrialResult:
     seed, index, kind, out, params, overwrite = args
     spec = draw_trial(seed, index, kind=kind, duration_s=params.duration_s, fps=params.fps)
-    return simulate_trial(spec, out, params, overwrite=overwrite)
+    return simulate_trial(spec, out, params, overwrite=overwrite, on_frame=on_frame)
 
 
 def simulate_dataset(
@@ -473,6 +481,7 @@ def simulate_dataset(
     workers: int = 1,
     overwrite: bool = False,
     on_trial: Callable[[TrialResult], None] | None = None,
+    on_frame: Callable[[int], None] | None = None,
 ) -> list[TrialResult]:
     """Simulate trials ``0 .. trials - 1`` of ``seed`` into the dataset folder ``out``.
 
@@ -493,6 +502,9 @@ def simulate_dataset(
         Write into a folder that has files, replacing trials that exist.
     on_trial : callable, optional
         Called with each :class:`TrialResult` as it finishes (for progress).
+    on_frame : callable, optional
+        With ``workers == 1`` only: called with the frame number after each frame of
+        the trial being made is written.
 
     Returns
     -------
@@ -525,7 +537,7 @@ def simulate_dataset(
     results: list[TrialResult] = []
     if workers == 1:
         for job in jobs:
-            result = _simulate_one(job)
+            result = _simulate_one(job, on_frame)
             results.append(result)
             if on_trial is not None:
                 on_trial(result)
