@@ -464,7 +464,7 @@ class GraspWorld:
     def _build_gripper(self) -> None:
         p = self._p
         spec = self.spec
-        hx, hy, hz = spec.object.half_extents_m
+        hz = spec.object.half_extents_m[2]
         # The object is at the origin. The pads grip at its centre, moved along its long
         # axis by the grasp offset; the palm sits behind it.
         if spec.object.lying:
@@ -476,11 +476,8 @@ class GraspWorld:
         )
         pad_in_palm_x = _PALM_HALF_M[0] + _FINGER_LENGTH_M - _PAD_LENGTH_M / 2
         palm_x = grip_x - pad_in_palm_x
-        self._open_half_gap_m = OPEN_HALF_GAP_M
         self.max_travel_m = OPEN_HALF_GAP_M
         self.palm_start_m = np.array([palm_x, 0.0, grip_z])
-        # The grip point in the palm's frame (where the finger calibration is measured).
-        self._grip_in_palm_m = np.array([pad_in_palm_x, 0.0, 0.0])
         finger_half = (_FINGER_LENGTH_M / 2, _FINGER_THICKNESS_M / 2, _FINGER_HALF_HEIGHT_M)
         pad_half = (_PAD_LENGTH_M / 2, _FINGER_THICKNESS_M / 2, _FINGER_HALF_HEIGHT_M)
         finger_centre_x = _PALM_HALF_M[0] + _FINGER_LENGTH_M / 2
@@ -517,7 +514,6 @@ class GraspWorld:
                 ),
             ),
         }
-        dx = finger_centre_x
         # The arm leaves the palm backwards and upwards, towards the robot (and its head).
         arm_pitch = math.radians(-30.0)
         arm_centre = (
@@ -553,8 +549,8 @@ class GraspWorld:
                     (0, 0, 0),
                     (0, 0, 0),
                     arm_centre,
-                    (dx, finger_y, 0),
-                    (dx, -finger_y, 0),
+                    (finger_centre_x, finger_y, 0),
+                    (finger_centre_x, -finger_y, 0),
                 ],
                 linkOrientations=[identity, identity, arm_quat, identity, identity],
                 linkInertialFramePositions=[(0, 0, 0)] * 5,
