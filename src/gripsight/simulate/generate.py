@@ -149,13 +149,11 @@ class TrialResult:
 
     Attributes
     ----------
-    name, kind : str
     slip : bool
     onset_frame : int or None
     held_at_end : bool
     max_displacement_m, max_rotation_deg : float
         Largest motion of the object in the palm after the lift started.
-    frames : int
     seconds : float
         Wall time to simulate, render and write the trial.
     sequences : tuple of Path
@@ -163,17 +161,29 @@ class TrialResult:
     spec : TrialSpec
     """
 
-    name: str
-    kind: str
     slip: bool
     onset_frame: int | None
     held_at_end: bool
     max_displacement_m: float
     max_rotation_deg: float
-    frames: int
     seconds: float
     sequences: tuple[Path, ...]
     spec: TrialSpec
+
+    @property
+    def name(self) -> str:
+        """The trial's folder name (``spec.name``)."""
+        return self.spec.name
+
+    @property
+    def kind(self) -> str:
+        """What the physics was set up for (``spec.kind``)."""
+        return self.spec.kind
+
+    @property
+    def frames(self) -> int:
+        """Frames per camera (``spec.frames``)."""
+        return self.spec.frames
 
     def row(self) -> dict[str, str]:
         """This trial as a row of ``trials.csv``."""
@@ -398,14 +408,11 @@ def simulate_trial(
             writer.close()
     seconds = time.perf_counter() - started
     result = TrialResult(
-        name=spec.name,
-        kind=spec.kind,
         slip=labels.slip,
         onset_frame=labels.onset_frame,
         held_at_end=labels.held_at_end,
         max_displacement_m=float(labels.displacement_m.max()),
         max_rotation_deg=float(labels.rotation_deg.max()),
-        frames=spec.frames,
         seconds=seconds,
         sequences=tuple(folders.values()),
         spec=spec,

@@ -154,8 +154,6 @@ class WorldState:
         Travel at which a finger reaches the middle (closure 1).
     left_contact, right_contact : bool
         Each finger touches the object.
-    table_contact : bool
-        The object touches the table.
     """
 
     time_s: float
@@ -166,7 +164,6 @@ class WorldState:
     max_travel_m: float
     left_contact: bool
     right_contact: bool
-    table_contact: bool
 
     @property
     def closures(self) -> tuple[float, float]:
@@ -663,7 +660,7 @@ class GraspWorld:
             )
 
     def state(self) -> WorldState:
-        """The poses, finger travel and contacts now."""
+        """The poses, finger travel and finger contacts now."""
         palm = self._call("getLinkState", self.gripper, _PALM, computeForwardKinematics=1)
         obj = self._call("getBasePositionAndOrientation", self.object)
         left = self._call("getJointState", self.gripper, _LEFT)[0]
@@ -672,7 +669,6 @@ class GraspWorld:
         def touching(link: int) -> bool:
             return len(self._call("getContactPoints", self.gripper, self.object, link, -1)) > 0
 
-        table = len(self._call("getContactPoints", self.object, self.table)) > 0
         return WorldState(
             time_s=self._time_s,
             palm2world=_pose_matrix(palm[4], palm[5]),
@@ -682,7 +678,6 @@ class GraspWorld:
             max_travel_m=float(self.max_travel_m),
             left_contact=touching(_LEFT),
             right_contact=touching(_RIGHT),
-            table_contact=table,
         )
 
     # -- cameras --------------------------------------------------------------------
