@@ -43,7 +43,7 @@ Layout: OUT/wrist/trial-NNNN/ (eye-in-hand, S0's view) and OUT/head/trial-NNNN/
 (external, S2's view, with calibration/ gripper images and masks); OUT/gripper.toml,
 the wrist camera's finger calibration; OUT/trials.csv, one row per trial.
 
-Cost, on 2 cores: about 11 s a trial at 640x480 with the wrist camera (3.5 s at 320x240;
+Cost, on 2 cores: 10 to 11 s a trial at 640x480 with the wrist camera (3.2 s at 320x240;
 twice that with --camera both; --workers 2 halves the wall time), and about 55 MB a
 640x480 sequence on disk (15 MB at 320x240).
 
