@@ -3,7 +3,7 @@
 :func:`write_recording` builds a ``rs.software_device`` with a colour and a depth sensor,
 wraps it in ``rs.recorder`` and injects known frames, so that what librealsense writes
 can be read back and compared with what went in. Only import this module after
-``pytest.importorskip("pyrealsense2")``.
+``tests.optional.require("pyrealsense2")``.
 """
 
 from __future__ import annotations

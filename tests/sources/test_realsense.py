@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-rs = pytest.importorskip("pyrealsense2")
+from tests.optional import require
+
+rs = require("pyrealsense2")
 
 from gripsight.errors import InputError, SourceError  # noqa: E402
 from gripsight.frames import Frame, Intrinsics  # noqa: E402

@@ -132,11 +132,26 @@ _MAX_WAITING_FRAMES = 30
 def _import_rs() -> Any:
     try:
         import pyrealsense2 as rs
-    except ImportError as err:
+    except ModuleNotFoundError as err:
         raise SourceError(
             f"RealSense cameras and recordings need pyrealsense2: {_INSTALL_HINT}"
         ) from err
+    except ImportError as err:  # installed, but a shared library it links is missing
+        raise SourceError(
+            f"pyrealsense2 is installed but cannot load ({_one_line(err)}): "
+            f"{_libusb_hint(err)}"
+        ) from err
     return rs
+
+
+def _libusb_hint(err: ImportError) -> str:
+    """What to install when pyrealsense2's native library fails to load."""
+    if "libusb" in str(err):
+        return (
+            "it needs the libusb 1.0 runtime (Debian/Ubuntu: sudo apt-get install "
+            "libusb-1.0-0; Fedora: sudo dnf install libusb1; macOS: brew install libusb)"
+        )
+    return "reinstall it with pip install --force-reinstall pyrealsense2"
 
 
 def _one_line(err: BaseException) -> str:
