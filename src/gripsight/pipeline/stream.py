@@ -1,0 +1,240 @@
+"""One streaming loop: a source through a detector into sinks, with a typed summary."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+from gripsight.frames import Frame
+from gripsight.pipeline.protocols import Analysis, Detector, Event, EventSink, FrameSink
+
+__all__ = ["ProgressCallback", "Step", "Stream", "StreamSummary", "Tally", "run", "stream"]
+
+#: Called as ``progress(frames_done, frames_total_or_None)`` after every frame.
+ProgressCallback = Callable[[int, int | None], None]
+
+A = TypeVar("A", bound=Analysis[Any])
+E = TypeVar("E", bound=Event)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Step(Generic[A, E]):
+    """One frame through the detector: the frame, what the detector saw, its event."""
+
+    frame: Frame
+    analysis: A
+    event: E
+
+
+@dataclass(frozen=True, kw_only=True)
+class StreamSummary:
+    """What one pass over a source counted.
+
+    ``detector_seconds`` is the wall time spent in ``analyse`` (reading and writing
+    excluded); ``seconds`` the whole pass.
+    """
+
+    frames: int
+    valid_frames: int
+    #: How many frames could not be judged, by reason, most frequent first.
+    invalid_reasons: dict[str, int] = field(default_factory=dict)
+    detector_seconds: float
+    seconds: float
+
+    @property
+    def fps(self) -> float:
+        """Frames per second through the detector."""
+        return self.frames / self.detector_seconds if self.detector_seconds > 0 else 0.0
+
+    @property
+    def ms_per_frame(self) -> float:
+        """Milliseconds per frame in the detector."""
+        return 1000.0 * self.detector_seconds / self.frames if self.frames else 0.0
+
+
+class Tally:
+    """Counts frames, valid frames and the reasons of the others, event by event."""
+
+    def __init__(self) -> None:
+        self.frames = 0
+        self.valid_frames = 0
+        self.reasons: Counter[str] = Counter()
+
+    def add(self, event: Event) -> None:
+        """Count one event."""
+        self.frames += 1
+        if event.valid:
+            self.valid_frames += 1
+        else:
+            self.reasons[event.reason or "unknown"] += 1
+
+    def summary(self, *, detector_seconds: float, seconds: float) -> StreamSummary:
+        """The counts so far as a :class:`StreamSummary`."""
+        return StreamSummary(
+            frames=self.frames,
+            valid_frames=self.valid_frames,
+            invalid_reasons=dict(self.reasons.most_common()),
+            detector_seconds=detector_seconds,
+            seconds=seconds,
+        )
+
+
+class Stream(Generic[A, E]):
+    """One pass of a detector over frames; iterate it for the :class:`Step` of each frame.
+
+    Each event has gone to every event sink, each frame to every frame sink, then to
+    ``on_event`` and ``progress``, before its step is yielded. Every sink is closed when
+    the iteration ends, however it ends (the end of the source, an error, a ``break``).
+    """
+
+    def __init__(
+        self,
+        frames: Iterable[Frame],
+        detector: Detector[A, E],
+        *,
+        event_sinks: Sequence[EventSink[E]] = (),
+        frame_sinks: Sequence[FrameSink[A]] = (),
+        total: int | None = None,
+        progress: ProgressCallback | None = None,
+        on_event: Callable[[E], None] | None = None,
+    ) -> None:
+        self.frames = frames
+        self.detector = detector
+        self.event_sinks = tuple(event_sinks)
+        self.frame_sinks = tuple(frame_sinks)
+        self.total = total
+        self.progress = progress
+        self.on_event = on_event
+        #: Wall time spent in ``detector.analyse`` so far, in seconds.
+        self.detector_seconds = 0.0
+
+    def __iter__(self) -> Iterator[Step[A, E]]:
+        done = 0
+        try:
+            for frame in self.frames:
+                t0 = time.perf_counter()
+                analysis = self.detector.analyse(frame)
+                self.detector_seconds += time.perf_counter() - t0
+                event: E = analysis.event
+                for sink in self.event_sinks:
+                    sink.write(event)
+                for frame_sink in self.frame_sinks:
+                    frame_sink.write_frame(frame, analysis)
+                if self.on_event is not None:
+                    self.on_event(event)
+                done += 1
+                if self.progress is not None:
+                    self.progress(done, self.total)
+                yield Step(frame=frame, analysis=analysis, event=event)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Close every sink (each one, even when closing another fails)."""
+        first: BaseException | None = None
+        sinks: list[EventSink[E] | FrameSink[A]] = [*self.event_sinks, *self.frame_sinks]
+        for sink in sinks:
+            try:
+                sink.close()
+            except Exception as err:  # closes the others, then raises the first
+                first = first or err
+        self.event_sinks = ()
+        self.frame_sinks = ()
+        if first is not None:
+            raise first
+
+
+def stream(
+    frames: Iterable[Frame],
+    detector: Detector[A, E],
+    *,
+    event_sinks: Sequence[EventSink[E]] = (),
+    frame_sinks: Sequence[FrameSink[A]] = (),
+    total: int | None = None,
+    progress: ProgressCallback | None = None,
+    on_event: Callable[[E], None] | None = None,
+) -> Stream[A, E]:
+    """Stream ``frames`` through ``detector`` into the sinks; iterate for each step.
+
+    Parameters
+    ----------
+    frames : iterable of Frame
+        A :class:`~gripsight.sources.base.Source` or any iterable of frames, in order.
+    detector : Detector
+        Its ``analyse`` is called once per frame.
+    event_sinks : sequence of EventSink
+        Each gets every event.
+    frame_sinks : sequence of FrameSink
+        Each gets every frame with its analysis.
+    total : int or None
+        The number of frames when known, passed on to ``progress``.
+    progress : callable or None
+        ``progress(frames_done, total)`` after every frame.
+    on_event : callable or None
+        Called with every event, in order.
+
+    Returns
+    -------
+    Stream
+        Iterate it for one :class:`Step` per frame; ``detector_seconds`` adds up the
+        time in the detector.
+
+    Examples
+    --------
+    >>> from gripsight.synthetic import SyntheticGraspSource, demo_scene  # doctest: +SKIP
+    >>> from gripsight.slip import SlipDetector  # doctest: +SKIP
+    >>> for step in stream(SyntheticGraspSource(demo_scene()), SlipDetector()):  # doctest: +SKIP
+    ...     print(step.event.frame, step.event.slip)
+    """
+    return Stream(
+        frames,
+        detector,
+        event_sinks=event_sinks,
+        frame_sinks=frame_sinks,
+        total=total,
+        progress=progress,
+        on_event=on_event,
+    )
+
+
+def run(
+    frames: Iterable[Frame],
+    detector: Detector[A, E],
+    *,
+    event_sinks: Sequence[EventSink[E]] = (),
+    frame_sinks: Sequence[FrameSink[A]] = (),
+    total: int | None = None,
+    progress: ProgressCallback | None = None,
+    on_event: Callable[[E], None] | None = None,
+    on_step: Callable[[Step[A, E]], None] | None = None,
+) -> StreamSummary:
+    """Run :func:`stream` to the end of ``frames`` and count what it saw.
+
+    ``on_step`` is called with every :class:`Step` (for tallies of a detector's own, such
+    as slip frames or state changes); the other parameters are those of :func:`stream`.
+
+    Returns
+    -------
+    StreamSummary
+    """
+    tally = Tally()
+    start = time.perf_counter()
+    passing = stream(
+        frames,
+        detector,
+        event_sinks=event_sinks,
+        frame_sinks=frame_sinks,
+        total=total,
+        progress=progress,
+        on_event=on_event,
+    )
+    for step in passing:
+        tally.add(step.event)
+        if on_step is not None:
+            on_step(step)
+    return tally.summary(
+        detector_seconds=passing.detector_seconds, seconds=time.perf_counter() - start
+    )
