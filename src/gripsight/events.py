@@ -178,6 +178,11 @@ class WatchEvent:
     contact_points: int
     reason: str | None = None
 
+    @property
+    def valid(self) -> bool:
+        """False when the frame could not be judged (the state is ``unknown``)."""
+        return self.state != "unknown"
+
     def to_dict(self) -> dict[str, Any]:
         """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""
         return asdict(self)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import time
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,9 +21,19 @@ from gripsight.events import (
     WatchEvent,
 )
 from gripsight.frames import Frame
-from gripsight.fusion import Watcher
+from gripsight.fusion import WatchAnalysis, Watcher
 from gripsight.grasp.draw import draw_grasp
-from gripsight.grasp.monitor import GraspMonitor
+from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
+from gripsight.pipeline import (
+    Analysis,
+    Detector,
+    EventSink,
+    FrameSink,
+    ProgressCallback,
+    Step,
+    StreamSummary,
+    run,
+)
 from gripsight.sinks.events import CsvSink, JsonLinesSink
 from gripsight.sinks.video import VideoSink
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
@@ -36,6 +45,7 @@ if TYPE_CHECKING:
     from gripsight.sinks.rerun import RerunSink
 
 __all__ = [
+    "ProgressCallback",
     "SlipSummary",
     "run_slip",
     "GraspSummary",
@@ -46,74 +56,115 @@ __all__ = [
     "run_tactile",
 ]
 
-ProgressCallback = Callable[[int, int | None], None]
+Image = NDArray[np.uint8]
+A = TypeVar("A", bound=Analysis[Any])
 
 
-@dataclass
-class _Stream:
-    """One pass of a detector over a source: its events, written to the sinks as they come.
+def _run(
+    source: Source,
+    detector: Detector[A, Any],
+    *,
+    event_sinks: Callable[[], list[EventSink[Any]]],
+    frame_sinks: Callable[[], list[FrameSink[A]]],
+    progress: ProgressCallback | None,
+    on_event: Callable[[Any], None] | None,
+    on_step: Callable[[Step[A, Any]], None],
+) -> StreamSummary:
+    """:func:`gripsight.pipeline.run` with sinks opened here: when one cannot be opened,
+    those already open are closed before the error goes on."""
+    events = event_sinks()
+    try:
+        frames = frame_sinks()
+    except BaseException:
+        for sink in events:
+            sink.close()
+        raise
+    return run(
+        source,
+        detector,
+        event_sinks=events,
+        frame_sinks=frames,
+        total=source.info.frames,
+        progress=progress,
+        on_event=on_event,
+        on_step=on_step,
+    )
 
-    Iterating yields ``(event, analysis)`` per frame after the event has gone to every
-    sink, ``on_event`` and ``progress``; ``seconds`` is the time spent in ``analyse``.
-    The sinks, ``rerun`` included, are closed when the iteration ends, however it ends.
 
-    ``rerun`` gets each frame, then ``rerun_parts(analysis)`` (what the detector saw, and
-    the event to plot; by default ``analysis`` and ``analysis.event``) under ``kind``.
-    """
+# -------------------------------------------------------------------------------------
+# Sinks of frames with their analysis, and the sinks a run asks for
 
-    source: Source
-    analyse: Callable[[Frame], Any]
-    fields: tuple[str, ...]
-    events_path: str | Path | None = None
-    csv_path: str | Path | None = None
-    video_path: str | Path | None = None
-    draw: Callable[[Frame, Any], NDArray[np.uint8]] | None = None
-    progress: ProgressCallback | None = None
-    on_event: Callable[[Any], None] | None = None
-    rerun: RerunSink | None = None
-    kind: str = "events"
-    rerun_parts: Callable[[Any], tuple[Any, Any]] | None = None
-    seconds: float = 0.0
 
-    def __iter__(self) -> Iterator[tuple[Any, Any]]:
-        jsonl = JsonLinesSink(self.events_path) if self.events_path is not None else None
-        table = CsvSink(self.csv_path, self.fields) if self.csv_path is not None else None
-        video = (
-            VideoSink(self.video_path, self.source.info.fps)
-            if self.video_path is not None and self.draw is not None
-            else None
+class _VideoFrames(Generic[A]):
+    """Frames drawn with their analysis into an annotated video."""
+
+    def __init__(self, path: str | Path, fps: float, draw: Callable[[Frame, A], Image]) -> None:
+        self._video = VideoSink(path, fps)
+        self._draw = draw
+
+    def write_frame(self, frame: Frame, analysis: A) -> None:
+        self._video.write(self._draw(frame, analysis))
+
+    def close(self) -> None:
+        self._video.close()
+
+
+class _RerunFrames(Generic[A]):
+    """Frames, what the detector saw and the event's fields, to a Rerun recording."""
+
+    def __init__(
+        self,
+        rerun: RerunSink,
+        kind: str,
+        parts: Callable[[A], tuple[object, Any]] | None = None,
+    ) -> None:
+        self._rerun = rerun
+        self._kind = kind
+        self._parts = parts
+
+    def write_frame(self, frame: Frame, analysis: A) -> None:
+        seen, record = (
+            (analysis, analysis.event) if self._parts is None else self._parts(analysis)
         )
-        done = 0
+        self._rerun.log_frame(frame)
+        self._rerun.log_analysis(self._kind, seen)
+        self._rerun.log_event(record, kind=self._kind)
+
+    def close(self) -> None:
+        self._rerun.close()
+
+
+def _event_sinks(
+    events_path: str | Path | None, csv_path: str | Path | None, fields: tuple[str, ...]
+) -> list[EventSink[Any]]:
+    sinks: list[EventSink[Any]] = []
+    if events_path is not None:
+        sinks.append(JsonLinesSink(events_path))
+    if csv_path is not None:
         try:
-            for frame in self.source:
-                t0 = time.perf_counter()
-                analysis = self.analyse(frame)
-                self.seconds += time.perf_counter() - t0
-                event = analysis.event
-                for sink in (jsonl, table):
-                    if sink is not None:
-                        sink.write(event)
-                if video is not None and self.draw is not None:
-                    video.write(self.draw(frame, analysis))
-                if self.rerun is not None:
-                    seen, record = (
-                        (analysis, event)
-                        if self.rerun_parts is None
-                        else self.rerun_parts(analysis)
-                    )
-                    self.rerun.log_frame(frame)
-                    self.rerun.log_analysis(self.kind, seen)
-                    self.rerun.log_event(record, kind=self.kind)
-                if self.on_event is not None:
-                    self.on_event(event)
-                done += 1
-                if self.progress is not None:
-                    self.progress(done, self.source.info.frames)
-                yield event, analysis
-        finally:
-            for out in (jsonl, table, video, self.rerun):
-                if out is not None:
-                    out.close()
+            sinks.append(CsvSink(csv_path, fields))
+        except BaseException:
+            for sink in sinks:
+                sink.close()
+            raise
+    return sinks
+
+
+def _frame_sinks(
+    source: Source,
+    *,
+    video_path: str | Path | None,
+    draw: Callable[[Frame, A], Image] | None,
+    rerun: RerunSink | None,
+    kind: str,
+    parts: Callable[[A], tuple[object, Any]] | None = None,
+) -> list[FrameSink[A]]:
+    sinks: list[FrameSink[A]] = []
+    if video_path is not None and draw is not None:
+        sinks.append(_VideoFrames(video_path, source.info.fps, draw))
+    if rerun is not None:
+        sinks.append(_RerunFrames(rerun, kind, parts))
+    return sinks
 
 
 @dataclass(frozen=True)
@@ -180,40 +231,33 @@ def run_slip(
 
         return draw_slip(frame, analysis, threshold_px=params.threshold_px)
 
-    stream = _Stream(
+    slips: list[SlipEvent] = []
+
+    def tally(step: Step[SlipAnalysis, SlipEvent]) -> None:
+        if step.event.slip:
+            slips.append(step.event)
+
+    summary = _run(
         source,
-        detector.analyse,
-        SlipEvent.FIELDS,
-        events_path,
-        csv_path,
-        video_path,
-        draw,
-        progress,
-        on_event,
-        rerun,
-        "slip",
+        detector,
+        event_sinks=lambda: _event_sinks(events_path, csv_path, SlipEvent.FIELDS),
+        frame_sinks=lambda: _frame_sinks(
+            source, video_path=video_path, draw=draw, rerun=rerun, kind="slip"
+        ),
+        progress=progress,
+        on_event=on_event,
+        on_step=tally,
     )
-    frames = valid = slips = 0
-    reasons: Counter[str] = Counter()
-    first: SlipEvent | None = None
-    start = time.perf_counter()
-    for event, _ in stream:
-        frames += 1
-        valid += event.valid
-        if not event.valid:
-            reasons[event.reason or "unknown"] += 1
-        slips += event.slip
-        if event.slip and first is None:
-            first = event
+    first = slips[0] if slips else None
     return SlipSummary(
-        frames=frames,
-        valid_frames=valid,
-        slip_frames=slips,
+        frames=summary.frames,
+        valid_frames=summary.valid_frames,
+        slip_frames=len(slips),
         first_slip_frame=None if first is None else first.frame,
         first_slip_stamp_s=None if first is None else first.stamp_s,
-        detector_seconds=stream.seconds,
-        seconds=time.perf_counter() - start,
-        invalid_reasons=dict(reasons.most_common()),
+        detector_seconds=summary.detector_seconds,
+        seconds=summary.seconds,
+        invalid_reasons=summary.invalid_reasons,
     )
 
 
@@ -273,42 +317,42 @@ def run_grasp(
     GraspSummary
     """
     monitor = GraspMonitor(params)
-    stream = _Stream(
-        source,
-        monitor.analyse,
-        GraspEvent.FIELDS,
-        events_path,
-        csv_path,
-        video_path,
-        lambda frame, a: draw_grasp(frame.colour, a.status),
-        progress,
-        on_event,
-        rerun,
-        "grasp",
-    )
-    frames = valid = held = 0
-    reasons: Counter[str] = Counter()
+    held = 0
     changes: list[tuple[int, bool]] = []
     last: bool | None = None
-    start = time.perf_counter()
-    for event, _ in stream:
-        frames += 1
-        valid += event.valid
+
+    def tally(step: Step[GraspAnalysis, GraspEvent]) -> None:
+        nonlocal held, last
+        event = step.event
         held += event.held
-        if not event.valid:
-            reasons[event.reason or "unknown"] += 1
-        elif last is not None and event.held != last:
-            changes.append((event.frame, event.held))
         if event.valid:
+            if last is not None and event.held != last:
+                changes.append((event.frame, event.held))
             last = event.held
+
+    summary = _run(
+        source,
+        monitor,
+        event_sinks=lambda: _event_sinks(events_path, csv_path, GraspEvent.FIELDS),
+        frame_sinks=lambda: _frame_sinks(
+            source,
+            video_path=video_path,
+            draw=lambda frame, a: draw_grasp(frame.colour, a.status),
+            rerun=rerun,
+            kind="grasp",
+        ),
+        progress=progress,
+        on_event=on_event,
+        on_step=tally,
+    )
     return GraspSummary(
-        frames=frames,
-        valid_frames=valid,
+        frames=summary.frames,
+        valid_frames=summary.valid_frames,
         held_frames=held,
         changes=tuple(changes),
-        monitor_seconds=stream.seconds,
-        seconds=time.perf_counter() - start,
-        invalid_reasons=dict(reasons.most_common()),
+        monitor_seconds=summary.detector_seconds,
+        seconds=summary.seconds,
+        invalid_reasons=summary.invalid_reasons,
     )
 
 
@@ -363,30 +407,32 @@ def run_watch(
     WatchSummary
     """
     watcher = Watcher(config, camera=source.info.camera)
-    stream = _Stream(
-        source,
-        watcher.analyse,
-        WatchEvent.FIELDS,
-        events_path,
-        csv_path,
-        progress=progress,
-        on_event=on_event,
-        rerun=rerun,
-        kind="watch",
-    )
     states: Counter[str] = Counter()
     changes: list[tuple[int, str]] = []
-    start = time.perf_counter()
-    for event, _ in stream:
-        states[event.state] += 1
-        if not changes or changes[-1][1] != event.state:
-            changes.append((event.frame, event.state))
+
+    def tally(step: Step[WatchAnalysis, WatchEvent]) -> None:
+        state = step.event.state
+        states[state] += 1
+        if not changes or changes[-1][1] != state:
+            changes.append((step.event.frame, state))
+
+    summary = _run(
+        source,
+        watcher,
+        event_sinks=lambda: _event_sinks(events_path, csv_path, WatchEvent.FIELDS),
+        frame_sinks=lambda: _frame_sinks(
+            source, video_path=None, draw=None, rerun=rerun, kind="watch"
+        ),
+        progress=progress,
+        on_event=on_event,
+        on_step=tally,
+    )
     return WatchSummary(
-        sum(states.values()),
-        dict(states.most_common()),
-        tuple(changes),
-        stream.seconds,
-        time.perf_counter() - start,
+        frames=summary.frames,
+        states=dict(states.most_common()),
+        changes=tuple(changes),
+        watch_seconds=summary.detector_seconds,
+        seconds=summary.seconds,
     )
 
 
@@ -419,20 +465,27 @@ class TactileSummary:
 
 
 @dataclass(frozen=True)
-class _TactileRow:
-    """A tactile event as the table row of the methods run."""
+class _Row:
+    """A tactile event as the table row of the methods run (its columns)."""
 
-    event: TactileEvent
-    methods: tuple[TactileMethod, ...]
+    data: dict[str, Any]
 
     def to_dict(self) -> dict[str, Any]:
-        return self.event.row(self.methods)
+        return self.data
 
 
-@dataclass(frozen=True)
-class _TactileStep:
-    event: _TactileRow
-    analysis: TactileAnalysis
+class _TactileRows:
+    """Writes tactile events to an event sink as rows of the methods run."""
+
+    def __init__(self, sink: EventSink[Any], methods: tuple[TactileMethod, ...]) -> None:
+        self._sink = sink
+        self._methods = methods
+
+    def write(self, event: TactileEvent) -> None:
+        self._sink.write(_Row(event.row(self._methods)))
+
+    def close(self) -> None:
+        self._sink.close()
 
 
 def run_tactile(
@@ -476,64 +529,61 @@ def run_tactile(
     """
     tracker = TactileTracker(params, methods=methods)
     methods = tracker.methods
-
-    def analyse(frame: Frame) -> _TactileStep:
-        analysis = tracker.analyse(frame)
-        return _TactileStep(_TactileRow(analysis.event, methods), analysis)
-
-    stream = _Stream(
-        source,
-        analyse,
-        TactileEvent.columns(methods),
-        events_path,
-        csv_path,
-        video_path,
-        lambda frame, step: draw_tactile(frame.colour, step.analysis, gain=video_gain),
-        progress,
-        None if on_event is None else (lambda row: on_event(row.event)),
-        rerun,
-        "tactile",
-        lambda step: (step.analysis, step.analysis.event),
-    )
+    columns = TactileEvent.columns(methods)
     points = None
+    lost = added = 0
+    initial = final = markers = markers_final = None
+
+    def tally(step: Step[TactileAnalysis, TactileEvent]) -> None:
+        nonlocal lost, added, initial, final, markers, markers_final
+        event, analysis = step.event, step.analysis
+        if analysis.lk is not None:
+            lk = analysis.lk
+            lost += lk.lost
+            added += lk.added
+            final = len(lk)
+            if event.frame == tracker.reference_index:
+                initial = final
+            if points is not None:
+                for i, r, c in zip(lk.ids, lk.reference_xy, lk.current_xy, strict=True):
+                    points.write(
+                        f"{event.frame},{event.stamp_s:.6g},{i},"
+                        f"{r[0]:.3f},{r[1]:.3f},{c[0]:.3f},{c[1]:.3f}\n"
+                    )
+        if analysis.blob is not None:
+            markers = analysis.blob.markers
+            markers_final = len(analysis.blob)
+
     if points_path is not None:
         from gripsight.sinks.events import open_for_writing
 
         points = open_for_writing(points_path)
         points.write("frame,stamp_s,id,ref_x_px,ref_y_px,x_px,y_px\n")
-    frames = valid = lost = added = 0
-    initial = final = markers = markers_final = None
-    reasons: Counter[str] = Counter()
-    start = time.perf_counter()
     try:
-        for row, step in stream:
-            event, analysis = row.event, step.analysis
-            frames += 1
-            valid += event.valid
-            if not event.valid:
-                reasons[event.reason or "unknown"] += 1
-            if analysis.lk is not None:
-                lost += analysis.lk.lost
-                added += analysis.lk.added
-                final = len(analysis.lk)
-                if event.frame == tracker.reference_index:
-                    initial = final
-                if points is not None:
-                    lk = analysis.lk
-                    for i, r, c in zip(lk.ids, lk.reference_xy, lk.current_xy, strict=True):
-                        points.write(
-                            f"{event.frame},{event.stamp_s:.6g},{i},"
-                            f"{r[0]:.3f},{r[1]:.3f},{c[0]:.3f},{c[1]:.3f}\n"
-                        )
-            if analysis.blob is not None:
-                markers = analysis.blob.markers
-                markers_final = len(analysis.blob)
+        summary = _run(
+            source,
+            tracker,
+            event_sinks=lambda: [
+                _TactileRows(sink, methods)
+                for sink in _event_sinks(events_path, csv_path, columns)
+            ],
+            frame_sinks=lambda: _frame_sinks(
+                source,
+                video_path=video_path,
+                draw=lambda frame, a: draw_tactile(frame.colour, a, gain=video_gain),
+                rerun=rerun,
+                kind="tactile",
+            ),
+            progress=progress,
+            on_event=on_event,
+            on_step=tally,
+        )
     finally:
         if points is not None:
             points.close()
     return TactileSummary(
-        frames=frames,
-        valid_frames=valid,
+        frames=summary.frames,
+        valid_frames=summary.valid_frames,
         reference_frame=tracker.reference_index,
         lk_points_initial=initial,
         lk_points_final=final,
@@ -541,7 +591,7 @@ def run_tactile(
         lk_points_added=added,
         blob_markers=markers,
         blob_markers_final=markers_final,
-        tracker_seconds=stream.seconds,
-        seconds=time.perf_counter() - start,
-        invalid_reasons=dict(reasons.most_common()),
+        tracker_seconds=summary.detector_seconds,
+        seconds=summary.seconds,
+        invalid_reasons=summary.invalid_reasons,
     )
