@@ -97,3 +97,15 @@ def test_sinks_are_closed_when_the_source_fails() -> None:
     with pytest.raises(OSError, match="disk gone"):
         run(broken(), SlipDetector(), frame_sinks=[recorder])
     assert len(recorder.seen) == 3 and recorder.closed == 1
+
+
+def test_frames_pushed_one_at_a_time_give_the_streamed_events(tmp_path: Path) -> None:
+    from gripsight.pipeline import Pipe
+
+    pipe = Pipe(SlipDetector(), event_sinks=[JsonLinesSink(tmp_path / "e.jsonl")])
+    pushed = [pipe.push(frame).event for frame in frames()]
+    pipe.close()
+    pipe.close()  # safe to repeat
+    streamed = [step.event for step in stream(frames(), SlipDetector())]
+    assert pushed == streamed and pipe.frames == 6
+    assert len((tmp_path / "e.jsonl").read_text().splitlines()) == 6

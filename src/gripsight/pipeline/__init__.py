@@ -8,12 +8,14 @@ once, here, and the command line, :func:`gripsight.watch` and the ROS 2 node bui
   cannot judge gives an event with ``valid=False`` and a ``reason``;
 - an :class:`EventSink` takes every event (``write``) and is closed once (``close``);
 - a :class:`FrameSink` takes every frame with its analysis (annotated video, Rerun);
-- :func:`stream` runs a source through a detector into sinks, yielding each
-  :class:`Step`, and :func:`run` runs it to the end, tallying a :class:`StreamSummary`.
+- :class:`Pipe` takes frames pushed one at a time (from callbacks); :func:`stream` runs
+  a source through a detector into sinks, yielding each :class:`Step`, and :func:`run`
+  runs it to the end, tallying a :class:`StreamSummary`.
 """
 
 from gripsight.pipeline.protocols import Analysis, Detector, Event, EventSink, FrameSink
 from gripsight.pipeline.stream import (
+    Pipe,
     ProgressCallback,
     Step,
     StreamSummary,
@@ -28,6 +30,7 @@ __all__ = [
     "Event",
     "EventSink",
     "FrameSink",
+    "Pipe",
     "ProgressCallback",
     "Step",
     "StreamSummary",

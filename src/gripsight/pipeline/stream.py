@@ -11,7 +11,7 @@ from typing import Any, Generic, TypeVar
 from gripsight.frames import Frame
 from gripsight.pipeline.protocols import Analysis, Detector, Event, EventSink, FrameSink
 
-__all__ = ["ProgressCallback", "Step", "Stream", "StreamSummary", "Tally", "run", "stream"]
+__all__ = ["Pipe", "ProgressCallback", "Step", "Stream", "StreamSummary", "Tally", "run", "stream"]
 
 #: Called as ``progress(frames_done, frames_total_or_None)`` after every frame.
 ProgressCallback = Callable[[int, int | None], None]
@@ -82,12 +82,68 @@ class Tally:
         )
 
 
+class Pipe(Generic[A, E]):
+    """The push side of the seam: frames handed in one at a time, as a callback gets them.
+
+    ``push(frame)`` runs the detector on it and hands the event to every event sink, the
+    frame to every frame sink, then to ``on_event``; :class:`Stream` is this, driven by an
+    iterable. Used where frames arrive by callback (the ROS 2 node).
+    """
+
+    def __init__(
+        self,
+        detector: Detector[A, E],
+        *,
+        event_sinks: Sequence[EventSink[E]] = (),
+        frame_sinks: Sequence[FrameSink[A]] = (),
+        on_event: Callable[[E], None] | None = None,
+    ) -> None:
+        self.detector = detector
+        self.event_sinks = tuple(event_sinks)
+        self.frame_sinks = tuple(frame_sinks)
+        self.on_event = on_event
+        #: Wall time spent in ``detector.analyse`` so far, in seconds.
+        self.detector_seconds = 0.0
+        #: Frames pushed so far.
+        self.frames = 0
+
+    def push(self, frame: Frame) -> Step[A, E]:
+        """Run the detector on ``frame`` and hand the result to the sinks."""
+        t0 = time.perf_counter()
+        analysis = self.detector.analyse(frame)
+        self.detector_seconds += time.perf_counter() - t0
+        event: E = analysis.event
+        for sink in self.event_sinks:
+            sink.write(event)
+        for frame_sink in self.frame_sinks:
+            frame_sink.write_frame(frame, analysis)
+        if self.on_event is not None:
+            self.on_event(event)
+        self.frames += 1
+        return Step(frame=frame, analysis=analysis, event=event)
+
+    def close(self) -> None:
+        """Close every sink (each one, even when closing another fails); safe to repeat."""
+        first: BaseException | None = None
+        sinks: list[EventSink[E] | FrameSink[A]] = [*self.event_sinks, *self.frame_sinks]
+        for sink in sinks:
+            try:
+                sink.close()
+            except Exception as err:  # closes the others, then raises the first
+                first = first or err
+        self.event_sinks = ()
+        self.frame_sinks = ()
+        if first is not None:
+            raise first
+
+
 class Stream(Generic[A, E]):
     """One pass of a detector over frames; iterate it for the :class:`Step` of each frame.
 
     Each event has gone to every event sink, each frame to every frame sink, then to
-    ``on_event`` and ``progress``, before its step is yielded. Every sink is closed when
-    the iteration ends, however it ends (the end of the source, an error, a ``break``).
+    ``on_event`` and ``progress``, before its step is yielded (a :class:`Pipe` fed from
+    ``frames``). Every sink is closed when the iteration ends, however it ends (the end of
+    the source, an error, a ``break``).
     """
 
     def __init__(
@@ -102,49 +158,30 @@ class Stream(Generic[A, E]):
         on_event: Callable[[E], None] | None = None,
     ) -> None:
         self.frames = frames
-        self.detector = detector
-        self.event_sinks = tuple(event_sinks)
-        self.frame_sinks = tuple(frame_sinks)
+        self.pipe = Pipe(
+            detector, event_sinks=event_sinks, frame_sinks=frame_sinks, on_event=on_event
+        )
         self.total = total
         self.progress = progress
-        self.on_event = on_event
-        #: Wall time spent in ``detector.analyse`` so far, in seconds.
-        self.detector_seconds = 0.0
+
+    @property
+    def detector_seconds(self) -> float:
+        """Wall time spent in the detector's ``analyse`` so far, in seconds."""
+        return self.pipe.detector_seconds
 
     def __iter__(self) -> Iterator[Step[A, E]]:
-        done = 0
         try:
             for frame in self.frames:
-                t0 = time.perf_counter()
-                analysis = self.detector.analyse(frame)
-                self.detector_seconds += time.perf_counter() - t0
-                event: E = analysis.event
-                for sink in self.event_sinks:
-                    sink.write(event)
-                for frame_sink in self.frame_sinks:
-                    frame_sink.write_frame(frame, analysis)
-                if self.on_event is not None:
-                    self.on_event(event)
-                done += 1
+                step = self.pipe.push(frame)
                 if self.progress is not None:
-                    self.progress(done, self.total)
-                yield Step(frame=frame, analysis=analysis, event=event)
+                    self.progress(self.pipe.frames, self.total)
+                yield step
         finally:
-            self.close()
+            self.pipe.close()
 
     def close(self) -> None:
-        """Close every sink (each one, even when closing another fails)."""
-        first: BaseException | None = None
-        sinks: list[EventSink[E] | FrameSink[A]] = [*self.event_sinks, *self.frame_sinks]
-        for sink in sinks:
-            try:
-                sink.close()
-            except Exception as err:  # closes the others, then raises the first
-                first = first or err
-        self.event_sinks = ()
-        self.frame_sinks = ()
-        if first is not None:
-            raise first
+        """Close every sink now (each one, even when closing another fails)."""
+        self.pipe.close()
 
 
 def stream(
