@@ -10,14 +10,14 @@ import pytest
 
 import gripsight
 from gripsight import Config, ConfigError, SourceError, WatchEvent
-from gripsight.grasp.calibration import (
+from gripsight.runner import WatchSummary
+from gripsight.sinks.calibration import write_calibration
+from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
+from gripsight.sources.calibration import (
     NoGripperColour,
     read_calibration,
     resolve_gripper_colour,
-    write_calibration,
 )
-from gripsight.runner import WatchSummary
-from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.sources.synthetic_head import (
     HeadScene,
     SyntheticHeadSource,
@@ -73,11 +73,13 @@ def test_watch_all_calls_back_for_every_frame(sequence: Path) -> None:
 
 
 def test_a_calibration_file_gives_the_colour(sequence: Path, tmp_path: Path) -> None:
-    config, where = resolve_gripper_colour(Config(), sequence=sequence)
+    lab, where = resolve_gripper_colour(Config().grasp, sequence=sequence)
     assert where.startswith(f"{sequence / 'calibration'} (5 images, IoU")
     toml = tmp_path / "gripper.toml"
-    write_calibration(toml, config.grasp.gripper_lab)
-    assert read_calibration(toml) == config.grasp.gripper_lab
+    write_calibration(toml, lab)
+    assert read_calibration(toml) == lab
+    config = dataclasses.replace(Config(), grasp=dataclasses.replace(Config().grasp,
+                                                                      gripper_lab=lab))
     # A generated source has no folder: the file, or the configuration, gives the colour.
     source = SyntheticHeadSource(SCENE)
     from_file = [e.state for e in gripsight.watch(source, calibration=toml)]
@@ -95,8 +97,8 @@ def test_without_a_colour_watch_says_so_at_once(sequence: Path) -> None:
     config = dataclasses.replace(
         Config(), grasp=dataclasses.replace(Config().grasp, gripper_lab=odd)
     )
-    assert resolve_gripper_colour(config, sequence=sequence)[0].grasp.gripper_lab != odd
-    assert resolve_gripper_colour(config)[1] == "configuration"
+    assert resolve_gripper_colour(config.grasp, sequence=sequence)[0] != odd
+    assert resolve_gripper_colour(config.grasp) == (odd, "configuration")
 
 
 def test_a_missing_path_fails_before_the_first_frame(tmp_path: Path) -> None:

@@ -55,16 +55,20 @@ def _prepare_watch(
     source: Source | PathLike, config: Config | None, calibration: PathLike | None
 ) -> tuple[Source, Config]:
     """The opened source and the configuration with the gripper colour resolved."""
-    from gripsight.grasp.calibration import resolve_gripper_colour
+    import dataclasses
+
+    from gripsight.sources.calibration import resolve_gripper_colour
 
     if not isinstance(source, Source):
         source = open_source(source)
-    config, _ = resolve_gripper_colour(
-        Config() if config is None else config,
+    config = Config() if config is None else config
+    lab, _ = resolve_gripper_colour(
+        config.grasp,
         calibration=None if calibration is None else os.fspath(calibration),
         sequence=source.info.path,
     )
-    return source, config
+    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
+    return source, dataclasses.replace(config, grasp=grasp)
 
 
 def watch(
@@ -104,7 +108,7 @@ def watch(
     ConfigError
         No gripper colour: ``calibration``, then the sequence folder's ``calibration/``,
         then ``config.grasp.gripper_lab`` are tried, as ``gripsight watch`` does
-        (see :func:`gripsight.grasp.calibration.resolve_gripper_colour`).
+        (see :func:`gripsight.sources.calibration.resolve_gripper_colour`).
 
     See Also
     --------

@@ -10,13 +10,9 @@ import pytest
 
 from gripsight.config import LabRange, load_config
 from gripsight.errors import ConfigError, SourceError
-from gripsight.grasp import (
-    assess_grasp,
-    calibrate_folder,
-    calibration_toml,
-    load_calibration_folder,
-    write_calibration,
-)
+from gripsight.grasp import assess_grasp
+from gripsight.sinks.calibration import calibration_toml, write_calibration
+from gripsight.sources.calibration import calibrate_folder, load_calibration_folder
 from gripsight.sources.synthetic_head import HeadScene, render_calibration_images, render_head_view
 
 

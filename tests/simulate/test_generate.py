@@ -15,7 +15,6 @@ pytest.importorskip("pybullet")
 from gripsight.cli.main import main  # noqa: E402
 from gripsight.config import load_config  # noqa: E402
 from gripsight.errors import InputError  # noqa: E402
-from gripsight.grasp.calibration import calibrate_folder  # noqa: E402
 from gripsight.simulate.generate import (  # noqa: E402
     SimulationParams,
     simulate_dataset,
@@ -28,6 +27,7 @@ from gripsight.simulate.world import (  # noqa: E402
     intrinsics_for,
 )
 from gripsight.slip.background import FingerModel  # noqa: E402
+from gripsight.sources.calibration import calibrate_folder  # noqa: E402
 from gripsight.sources.sequence import SequenceSource  # noqa: E402
 
 SMALL = SimulationParams(width=160, height=120, duration_s=2.0, cameras=("wrist", "head"))

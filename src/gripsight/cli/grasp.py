@@ -143,7 +143,7 @@ def resolve_gripper_colour(
 ) -> tuple[Config, str]:
     """The configuration with the gripper colour to use, and where it came from.
 
-    :func:`gripsight.grasp.calibration.resolve_gripper_colour` with the command line's
+    :func:`gripsight.sources.calibration.resolve_gripper_colour` with the command line's
     words: ``calibration`` is ``--calibration``, ``source`` the sequence folder.
 
     Raises
@@ -153,17 +153,21 @@ def resolve_gripper_colour(
     ConfigError, SourceError
         The calibration file or folder cannot be used.
     """
-    from gripsight.grasp.calibration import NoGripperColour
-    from gripsight.grasp.calibration import resolve_gripper_colour as resolve
+    import dataclasses
+
+    from gripsight.sources.calibration import NoGripperColour
+    from gripsight.sources.calibration import resolve_gripper_colour as resolve
 
     try:
-        return resolve(config, calibration=calibration, sequence=source)
+        lab, where = resolve(config.grasp, calibration=calibration, sequence=source)
     except NoGripperColour as err:
         raise UsageError(
             "no gripper colour: give --calibration gripper.toml (from `gripsight grasp "
             "calibrate DIR -o gripper.toml`), add a calibration/ folder to the sequence, "
             "or set [grasp.gripper_lab] in --config"
         ) from err
+    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
+    return dataclasses.replace(config, grasp=grasp), where
 
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
@@ -213,7 +217,8 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from gripsight.grasp.calibration import calibrate_folder, write_calibration
+    from gripsight.sinks.calibration import write_calibration
+    from gripsight.sources.calibration import calibrate_folder
 
     if args.folder is None or args.output is None:
         raise UsageError("grasp calibrate: expected `gripsight grasp calibrate DIR -o FILE`")

@@ -56,7 +56,7 @@ class GraspRun:
 
 def sequence_lab_range(folder: str | Path, params: GraspParams) -> LabRange | None:
     """The gripper colour calibrated from ``folder/calibration/``, or None without one."""
-    from gripsight.grasp.calibration import calibrate_folder
+    from gripsight.sources.calibration import calibrate_folder
 
     calibration = Path(folder) / "calibration"
     if not calibration.is_dir():

@@ -5,37 +5,26 @@ colour range and its calibration), :mod:`~gripsight.grasp.edges` (depth edges wi
 missing-depth borders, raw contact points), :mod:`~gripsight.grasp.contacts` (contours
 from the image bottom, the isolated gripper, objects between the fingers, contact points)
 and :mod:`~gripsight.grasp.monitor`, which joins them (:func:`assess_grasp`,
-:class:`GraspMonitor`). :mod:`~gripsight.grasp.calibration` reads calibration folders
-and writes the calibrated range as TOML; :mod:`~gripsight.grasp.draw` makes pictures.
+:class:`GraspMonitor`); :mod:`~gripsight.grasp.draw` makes pictures. Calibration folders
+and files are read by :mod:`gripsight.sources.calibration` and written by
+:mod:`gripsight.sinks.calibration`.
 """
 
 from __future__ import annotations
 
 from gripsight.events import GraspEvent
-from gripsight.grasp.calibration import (
-    CalibrationSet,
-    calibrate_folder,
-    calibration_toml,
-    load_calibration_folder,
-    write_calibration,
-)
 from gripsight.grasp.draw import draw_grasp
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor, GraspStatus, assess_grasp
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range, separation_report
 
 __all__ = [
-    "CalibrationSet",
     "GraspAnalysis",
     "GraspEvent",
     "GraspMonitor",
     "GraspStatus",
     "SeparationReport",
     "assess_grasp",
-    "calibrate_folder",
     "calibrate_lab_range",
-    "calibration_toml",
     "draw_grasp",
-    "load_calibration_folder",
     "separation_report",
-    "write_calibration",
 ]

@@ -1,26 +1,29 @@
-"""Reading a calibration folder and writing the calibrated Lab range as TOML (S2 §2).
+"""Reading gripper-colour calibrations: calibration folders and calibration files (S2 §2).
 
 A calibration folder holds images of the gripper and their masks, as the sequence
 format's ``calibration/`` folder: ``NNN.png`` (colour) and ``NNN_mask.png`` (8-bit,
 single channel, 255 = gripper, 0 = background). S2 §2 uses five images under different
-lighting.
+lighting. A calibration file is the ``[grasp.gripper_lab]`` TOML table that
+:func:`gripsight.sinks.calibration.write_calibration` writes.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import re
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
-import tomli_w
 from numpy.typing import NDArray
 
-from gripsight.config import Config, LabCalibrationParams, LabRange, load_config, read_toml
+from gripsight.config import (
+    GraspParams,
+    LabCalibrationParams,
+    LabRange,
+    load_config,
+    read_toml,
+)
 from gripsight.errors import ConfigError, SourceError
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range
 
@@ -28,8 +31,6 @@ __all__ = [
     "CalibrationSet",
     "load_calibration_folder",
     "calibrate_folder",
-    "calibration_toml",
-    "write_calibration",
     "read_calibration",
     "NoGripperColour",
     "resolve_gripper_colour",
@@ -188,93 +189,9 @@ def calibrate_folder(
     return lab_range, report, found
 
 
-def _percent(value: float) -> str:
-    return "n/a" if math.isnan(value) else f"{100.0 * value:.2f} %"
-
-
-def calibration_toml(
-    lab_range: LabRange,
-    report: SeparationReport | None = None,
-    *,
-    names: Sequence[str] = (),
-    source: str | Path | None = None,
-) -> str:
-    """The Lab range as a ``[grasp.gripper_lab]`` TOML table that ``load_config`` reads.
-
-    Parameters
-    ----------
-    lab_range : LabRange
-    report : SeparationReport or None
-        Written as comments above the table.
-    names : sequence of str
-        Calibration image names, for the comment.
-    source : str or Path or None
-        Where the images came from, for the comment.
-
-    Returns
-    -------
-    str
-        TOML text.
-
-    Examples
-    --------
-    >>> print(calibration_toml(LabRange(10, 20, 130, 140, 150, 160)), end="")
-    # Gripper colour for grasp monitoring (S2 §3): OpenCV 8-bit Lab, bounds included.
-    [grasp.gripper_lab]
-    l_min = 10
-    l_max = 20
-    a_min = 130
-    a_max = 140
-    b_min = 150
-    b_max = 160
-    """
-    lines = ["# Gripper colour for grasp monitoring (S2 §3): OpenCV 8-bit Lab, bounds included."]
-    if source is not None:
-        count = f"{len(names)} images" if names else "images"
-        lines.append(f"# Calibrated from {count} in {source}.")
-    if report is not None:
-        lines += [
-            "# On those images:",
-            f"#   gripper pixels in range (true-positive rate): "
-            f"{_percent(report.true_positive_rate)}",
-            f"#   background pixels in range (false-positive rate): "
-            f"{_percent(report.false_positive_rate)}",
-            f"#   intersection over union with the masks: {report.iou:.3f}",
-        ]
-        if names and len(names) == len(report.per_image_iou):
-            per_image = ", ".join(
-                f"{name} {iou:.3f}" for name, iou in zip(names, report.per_image_iou, strict=True)
-            )
-            lines.append(f"#   per image: {per_image}")
-    table = tomli_w.dumps({"grasp": {"gripper_lab": asdict(lab_range)}})
-    return "\n".join(lines) + "\n" + table
-
-
-def write_calibration(
-    path: str | Path,
-    lab_range: LabRange,
-    report: SeparationReport | None = None,
-    *,
-    names: Sequence[str] = (),
-    source: str | Path | None = None,
-) -> None:
-    """Write :func:`calibration_toml` to ``path`` (replacing it).
-
-    Raises
-    ------
-    SourceError
-        The file cannot be written.
-    """
-    target = Path(path)
-    text = calibration_toml(lab_range, report, names=names, source=source)
-    try:
-        target.write_text(text, encoding="utf-8")
-    except OSError as err:
-        raise SourceError(f"{target}: cannot write: {err.strerror}") from err
-
-
 def read_calibration(path: str | Path) -> LabRange:
-    """The gripper's Lab range from a file written by :func:`write_calibration`.
+    """The gripper's Lab range from a file written by
+    :func:`gripsight.sinks.calibration.write_calibration`.
 
     Raises
     ------
@@ -297,22 +214,22 @@ class NoGripperColour(ConfigError):
 
 
 def resolve_gripper_colour(
-    config: Config,
+    params: GraspParams,
     *,
     calibration: str | Path | None = None,
     sequence: str | Path | None = None,
-) -> tuple[Config, str]:
-    """The configuration with the gripper colour to use, and where that colour came from.
+) -> tuple[LabRange, str]:
+    """The gripper colour to use, and where it came from.
 
     A Lab range is specific to one gripper under one lighting, so it is taken from, in
-    this order: ``calibration`` (a file written by :func:`write_calibration`), the
-    ``calibration/`` folder of the sequence folder ``sequence`` (calibrated with
-    ``config.grasp.calibration``), a ``[grasp.gripper_lab]`` set in ``config`` (any
-    range other than the built-in default).
+    this order: ``calibration`` (a file written by
+    :func:`gripsight.sinks.calibration.write_calibration`), the ``calibration/`` folder of
+    the sequence folder ``sequence`` (calibrated with ``params.calibration``), a
+    ``gripper_lab`` set in ``params`` (any range other than the built-in default).
 
     Parameters
     ----------
-    config : Config
+    params : GraspParams
     calibration : str or Path or None
         A calibration file.
     sequence : str or Path or None
@@ -321,8 +238,8 @@ def resolve_gripper_colour(
 
     Returns
     -------
-    config : Config
-        ``config`` with ``grasp.gripper_lab`` replaced.
+    lab_range : LabRange
+        The gripper colour (``params.gripper_lab`` when it came from the configuration).
     where : str
         The file, the folder (with its image count and IoU) or ``"configuration"``.
 
@@ -338,19 +255,15 @@ def resolve_gripper_colour(
     S2 §2: five calibration images of the gripper under different lighting.
     """
     if calibration is not None:
-        lab = read_calibration(calibration)
-        where = str(calibration)
-    elif sequence is not None and (Path(sequence) / "calibration").is_dir():
+        return read_calibration(calibration), str(calibration)
+    if sequence is not None and (Path(sequence) / "calibration").is_dir():
         folder = Path(sequence) / "calibration"
-        lab, report, images = calibrate_folder(folder, params=config.grasp.calibration)
-        where = f"{folder} ({len(images)} images, IoU {report.iou:.3f} with their masks)"
-    elif config.grasp.gripper_lab != LabRange():
-        return config, "configuration"
-    else:
-        raise NoGripperColour(
-            "no gripper colour: give a calibration file (from `gripsight grasp calibrate "
-            "DIR -o gripper.toml`), a sequence folder holding calibration/, or a "
-            "configuration with [grasp.gripper_lab]"
-        )
-    grasp = dataclasses.replace(config.grasp, gripper_lab=lab)
-    return dataclasses.replace(config, grasp=grasp), where
+        lab, report, images = calibrate_folder(folder, params=params.calibration)
+        return lab, f"{folder} ({len(images)} images, IoU {report.iou:.3f} with their masks)"
+    if params.gripper_lab != LabRange():
+        return params.gripper_lab, "configuration"
+    raise NoGripperColour(
+        "no gripper colour: give a calibration file (from `gripsight grasp calibrate "
+        "DIR -o gripper.toml`), a sequence folder holding calibration/, or a "
+        "configuration with [grasp.gripper_lab]"
+    )
