@@ -15,16 +15,28 @@ Conventions used everywhere in the package:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError
 
-__all__ = ["Intrinsics", "GripperState", "Frame", "ColourImage", "DepthImage"]
+__all__ = [
+    "CameraPlacement",
+    "Intrinsics",
+    "GripperState",
+    "Frame",
+    "ColourImage",
+    "DepthImage",
+]
 
 ColourImage = NDArray[np.uint8]
 DepthImage = NDArray[np.float32]
+
+#: ``eye-in-hand``: camera fixed to the gripper (a wrist camera); ``external``: camera fixed
+#: to the robot's head or the room, so the gripper moves in the image.
+CameraPlacement = Literal["eye-in-hand", "external"]
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,9 @@ from numpy.typing import NDArray
 
 from gripsight.config import Config
 from gripsight.events import GraspState, WatchEvent
-from gripsight.frames import Frame
+from gripsight.frames import CameraPlacement, Frame
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
-from gripsight.sources.base import CameraPlacement
 
 __all__ = ["WatchAnalysis", "Watcher", "grasp_state"]
 

@@ -22,6 +22,7 @@ from gripsight.cli.evaluate import add_evaluate_parser
 from gripsight.cli.grasp import add_grasp_parsers
 from gripsight.cli.info import add_info_parsers
 from gripsight.cli.motion import add_motion_parser
+from gripsight.cli.ros2 import add_ros2_parser, split_ros_args
 from gripsight.cli.simulate import add_simulate_parser
 from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
 from gripsight.cli.tactile import add_tactile_parser
@@ -132,23 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_info_parsers(commands, common)
     add_simulate_parser(commands, common)
 
-    from gripsight.ros2.node import add_ros2_arguments
-
-    ros2 = commands.add_parser(
-        "ros2",
-        parents=[common],
-        help="a ROS 2 node: subscribes to image topics, publishes slip and held events",
-        description=(
-            "Run gripsight as a ROS 2 node (needs a sourced ROS 2 installation; see "
-            "docs/ros2.md): it subscribes to --rgb-topic and --depth-topic, runs the grasp "
-            "monitor and the slip detector on each pair, and publishes ~/events "
-            "(std_msgs/String, JSON), ~/slip and ~/held (std_msgs/Bool). Arguments from "
-            "--ros-args on go to rclpy."
-        ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_ros2_arguments(ros2)
-    ros2.set_defaults(handler=_cmd_ros2)
+    add_ros2_parser(commands, common)
     add_evaluate_parser(commands, common)
     add_tune_parser(commands, common)
 
@@ -272,20 +257,13 @@ def _cmd_config_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_ros2(args: argparse.Namespace) -> int:
-    from gripsight.ros2.node import run
-
-    return run(args, getattr(args, "ros_args", ()))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gripsight`` command; returns the exit status."""
     parser = build_parser()
     items = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
-    if items[:1] == ["ros2"] and "--ros-args" in items:  # everything after it is rclpy's
-        at = items.index("--ros-args")
-        items, ros_args = items[:at], items[at:]
+    if items[:1] == ["ros2"]:  # everything from --ros-args on is rclpy's
+        items, ros_args = split_ros_args(items)
     args = parser.parse_args(items)
     args.ros_args = ros_args
     if not hasattr(args, "handler"):

@@ -12,100 +12,55 @@ rclpy is imported only when the node starts; it comes with a ROS 2 installation
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections import deque
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-from gripsight.errors import SourceError, UsageError
+from gripsight.errors import InputError, SourceError, UsageError
+from gripsight.frames import CameraPlacement
+
+if TYPE_CHECKING:
+    from gripsight.config import Config
+    from gripsight.events import WatchEvent
 
 __all__ = [
     "ROS_HINT",
+    "NodeOptions",
     "StampPairer",
-    "add_ros2_arguments",
-    "build_parser",
     "import_rclpy",
-    "main",
-    "run",
+    "run_node",
 ]
 
 #: Where rclpy comes from.
 ROS_HINT = "a ROS 2 installation (source /opt/ros/<distro>/setup.bash)"
 
-_DESCRIPTION = """\
-Run the grasp watcher (S2 grasp monitor and S0 slip detector, as `gripsight watch`) on a
-live colour and depth stream and publish, per frame pair:
-  ~/events  std_msgs/String  JSON: frame, stamp_s, state, held, slip, direction_deg,
-                             magnitude_px, contact_points, reason
-  ~/slip    std_msgs/Bool    slipping
-  ~/held    std_msgs/Bool    held (not published while the monitor cannot judge)
-The depth topic must be aligned to the colour one (same size). ROS arguments follow
---ros-args, e.g. `--ros-args -r __ns:=/left_arm`."""
+@dataclass(frozen=True, kw_only=True)
+class NodeOptions:
+    """What the node subscribes to, how it pairs the topics, and its name.
 
+    Parameters
+    ----------
+    rgb_topic : str
+        Colour ``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8, mono8).
+    depth_topic : str
+        Depth ``sensor_msgs/Image`` aligned to colour (16UC1 mm or 32FC1 m).
+    camera : {"external", "eye-in-hand"}
+        Where the camera is mounted.
+    slop_s : float
+        Colour and depth pair when their stamps are this close, seconds.
+    queue_size : int
+        Messages kept per topic while pairing.
+    node_name : str
+        The node's name, and so its topics' namespace.
+    """
 
-def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``gripsight ros2`` (on top of a parser's own ``--debug``)."""
-    from gripsight.cli.common import add_config_options
-
-    parser.add_argument(
-        "--rgb-topic",
-        metavar="TOPIC",
-        default="/camera/color/image_raw",
-        help="colour sensor_msgs/Image (rgb8, bgr8, rgba8, bgra8, mono8; default %(default)s)",
-    )
-    parser.add_argument(
-        "--depth-topic",
-        metavar="TOPIC",
-        default="/camera/aligned_depth_to_color/image_raw",
-        help="depth sensor_msgs/Image aligned to colour (16UC1 mm or 32FC1 m; default %(default)s)",
-    )
-    parser.add_argument(
-        "--calibration",
-        metavar="gripper.toml",
-        type=Path,
-        help="the gripper's Lab colour range, as written by `gripsight grasp calibrate` "
-        "(or set [grasp.gripper_lab] in --config)",
-    )
-    parser.add_argument(
-        "--camera",
-        choices=("external", "eye-in-hand"),
-        default="external",
-        help="where the camera is mounted (default %(default)s: it sees the gripper)",
-    )
-    parser.add_argument(
-        "--slop-s",
-        metavar="S",
-        type=float,
-        default=0.02,
-        help="colour and depth pair when their stamps are this close (default %(default)s)",
-    )
-    parser.add_argument(
-        "--queue-size",
-        metavar="N",
-        type=int,
-        default=10,
-        help="messages kept per topic while pairing (default %(default)s)",
-    )
-    parser.add_argument(
-        "--node-name", metavar="NAME", default="gripsight", help="default %(default)s"
-    )
-    add_config_options(parser)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``gripsight ros2``."""
-    from gripsight.cli.common import debug_parent
-
-    parser = argparse.ArgumentParser(
-        prog="gripsight ros2",
-        description=_DESCRIPTION,
-        parents=[debug_parent()],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_ros2_arguments(parser)
-    return parser
+    rgb_topic: str = "/camera/color/image_raw"
+    depth_topic: str = "/camera/aligned_depth_to_color/image_raw"
+    camera: CameraPlacement = "external"
+    slop_s: float = 0.02
+    queue_size: int = 10
+    node_name: str = "gripsight"
 
 
 def import_rclpy() -> Any:
@@ -145,9 +100,9 @@ class StampPairer:
 
     def __init__(self, *, slop_s: float, queue_size: int) -> None:
         if not slop_s > 0:
-            raise UsageError(f"--slop-s: expected a positive number, got {slop_s}")
+            raise InputError(f"slop_s: expected a positive number of seconds, got {slop_s}")
         if queue_size < 1:
-            raise UsageError(f"--queue-size: expected >= 1, got {queue_size}")
+            raise InputError(f"queue_size: expected >= 1, got {queue_size}")
         self.slop_s = slop_s
         self._rgb: deque[tuple[float, Any]] = deque(maxlen=queue_size)
         self._depth: deque[tuple[float, Any]] = deque(maxlen=queue_size)
@@ -179,65 +134,93 @@ class StampPairer:
         return [] if rgb is None else [(rgb, msg)]
 
 
-def _split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """gripsight's arguments, and ``--ros-args ...`` (with everything after it)."""
-    items = list(argv)
-    if "--ros-args" in items:
-        at = items.index("--ros-args")
-        return items[:at], items[at:]
-    return items, []
+class _Publishers:
+    """The event sink of the node: each record to ``~/events``, ``~/slip`` and ``~/held``."""
+
+    def __init__(self, events: Any, slip: Any, held: Any) -> None:
+        from std_msgs.msg import Bool, String
+
+        self._bool, self._string = Bool, String
+        self._events, self._slip, self._held = events, slip, held
+
+    def write(self, event: WatchEvent) -> None:
+        from gripsight.ros2.messages import held_message, slip_message, string_message
+
+        self._events.publish(self._string(data=string_message(event).data))
+        self._slip.publish(self._bool(data=slip_message(event).data))
+        held = held_message(event)
+        if held is not None:
+            self._held.publish(self._bool(data=held.data))
+
+    def close(self) -> None:
+        """Nothing to flush: the node destroys its publishers."""
 
 
-def run(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> int:
-    """Start the node and spin until shutdown; the exit status."""
+def run_node(
+    config: Config,
+    options: NodeOptions = NodeOptions(),
+    *,
+    ros_args: Sequence[str] = (),
+    colour_from: str = "configuration",
+) -> int:
+    """Start the node and spin until shutdown; the exit status.
+
+    Each colour and depth pair becomes a frame that the grasp watcher
+    (:class:`~gripsight.fusion.Watcher`) judges through the pipeline's push side
+    (:class:`gripsight.pipeline.Pipe`), whose event sink publishes the record.
+
+    Parameters
+    ----------
+    config : Config
+        ``grasp`` (with the gripper colour resolved) and ``slip`` parameters.
+    options : NodeOptions
+    ros_args : sequence of str
+        ``--ros-args ...`` for rclpy.
+    colour_from : str
+        Where the gripper colour came from, for the start-up log line.
+
+    Raises
+    ------
+    UsageError
+        rclpy cannot be imported.
+    """
     rclpy = import_rclpy()
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
     from std_msgs.msg import Bool, String
 
-    from gripsight.cli.common import load_args_config
-    from gripsight.cli.grasp import resolve_gripper_colour
     from gripsight.fusion import Watcher
-    from gripsight.ros2.messages import (
-        frame_from_ros2_images,
-        held_message,
-        slip_message,
-        stamp_s_of,
-        string_message,
-    )
+    from gripsight.pipeline import Pipe
+    from gripsight.ros2.messages import frame_from_ros2_images, stamp_s_of
 
-    pairer = StampPairer(slop_s=args.slop_s, queue_size=args.queue_size)  # checks both
-    config, colour_from = resolve_gripper_colour(load_args_config(args), args.calibration, None)
-    watcher = Watcher(config, camera=args.camera)
-
+    pairer = StampPairer(slop_s=options.slop_s, queue_size=options.queue_size)
     rclpy.init(args=["gripsight", *ros_args])
-    node = rclpy.create_node(args.node_name)
+    node = rclpy.create_node(options.node_name)
     logger = node.get_logger()
-    events = node.create_publisher(String, "~/events", 10)
-    slip = node.create_publisher(Bool, "~/slip", 10)
-    held = node.create_publisher(Bool, "~/held", 10)
+    publishers = _Publishers(
+        node.create_publisher(String, "~/events", 10),
+        node.create_publisher(Bool, "~/slip", 10),
+        node.create_publisher(Bool, "~/held", 10),
+    )
+    pipe = Pipe(Watcher(config, camera=options.camera), event_sinks=[publishers])
     reported: set[str] = set()
-    index = 0
 
     def on_pair(rgb: Any, depth: Any) -> None:
-        nonlocal index
         try:
             frame = frame_from_ros2_images(
-                rgb, depth, index=index, rgb_topic=args.rgb_topic, depth_topic=args.depth_topic
+                rgb,
+                depth,
+                index=pipe.frames,
+                rgb_topic=options.rgb_topic,
+                depth_topic=options.depth_topic,
             )
         except SourceError as err:
             if str(err) not in reported:  # say each problem once, not at frame rate
                 reported.add(str(err))
                 logger.error(f"skipping frames: {err}")
             return
-        event = watcher.update(frame)
-        index += 1
-        events.publish(String(data=string_message(event).data))
-        slip.publish(Bool(data=slip_message(event).data))
-        held_msg = held_message(event)
-        if held_msg is not None:
-            held.publish(Bool(data=held_msg.data))
+        pipe.push(frame)
 
     keep: list[Any] = []  # subscriptions and synchronizer live as long as the node
     try:
@@ -252,53 +235,33 @@ def run(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> int:
             return node.create_subscription(Image, topic, callback, qos_profile_sensor_data)
 
         keep += [
-            subscribe(args.rgb_topic, pairer.add_rgb),
-            subscribe(args.depth_topic, pairer.add_depth),
+            subscribe(options.rgb_topic, pairer.add_rgb),
+            subscribe(options.depth_topic, pairer.add_depth),
         ]
-        pairing = f"own stamp pairing, slop {args.slop_s} s"
+        pairing = f"own stamp pairing, slop {options.slop_s} s"
     else:
         subscribers = [
             message_filters.Subscriber(node, Image, topic, qos_profile=qos_profile_sensor_data)
-            for topic in (args.rgb_topic, args.depth_topic)
+            for topic in (options.rgb_topic, options.depth_topic)
         ]
         sync = message_filters.ApproximateTimeSynchronizer(
-            subscribers, args.queue_size, args.slop_s
+            subscribers, options.queue_size, options.slop_s
         )
         sync.registerCallback(on_pair)
         keep += [*subscribers, sync]
-        pairing = f"message_filters ApproximateTimeSynchronizer, slop {args.slop_s} s"
+        pairing = f"message_filters ApproximateTimeSynchronizer, slop {options.slop_s} s"
     logger.info(
-        f"watching {args.rgb_topic} + {args.depth_topic} ({pairing}); gripper colour from "
-        f"{colour_from}; publishing ~/events, ~/slip, ~/held"
+        f"watching {options.rgb_topic} + {options.depth_topic} ({pairing}); gripper colour "
+        f"from {colour_from}; publishing ~/events, ~/slip, ~/held"
     )
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, or ros2 shutdown
         pass
     finally:
+        pipe.close()
         keep.clear()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``gripsight ros2``; returns the exit status.
-
-    Parameters
-    ----------
-    argv : sequence of str, optional
-        The arguments after ``gripsight ros2`` (default ``sys.argv[1:]``); everything
-        from ``--ros-args`` on goes to rclpy.
-    """
-    from gripsight.cli.common import run_handler
-
-    ours, ros_args = _split_ros_args(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(ours)
-    args.handler = lambda parsed: run(parsed, ros_args)
-    return run_handler(args)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -20,9 +20,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
-from gripsight.frames import DepthImage, Frame, Intrinsics
+from gripsight.frames import CameraPlacement, DepthImage, Frame, Intrinsics
 from gripsight.sinks.base import Sink
-from gripsight.sources.base import CameraPlacement, ObjectInfo, SequenceLabel
+from gripsight.sources.base import ObjectInfo, SequenceLabel
 from gripsight.sources.sequence import (
     DEFAULT_DEPTH_SCALE_M,
     GRIPPER_COLUMNS,

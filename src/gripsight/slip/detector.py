@@ -12,14 +12,13 @@ from numpy.typing import NDArray
 from gripsight.config import FlowParams, SlipParams
 from gripsight.errors import InputError
 from gripsight.events import SlipEvent
-from gripsight.frames import Frame
+from gripsight.frames import CameraPlacement, Frame
 from gripsight.slip.background import FingerModel, mask_outside_fingers, remove_background
 from gripsight.slip.flow import compute_flow, to_grey
 from gripsight.slip.masks import Ellipse, clean_mask, ellipse_mask, fit_object_ellipse
 from gripsight.slip.stabilise import Stabiliser
 from gripsight.slip.temporal import StreamingLowpass
 from gripsight.slip.voting import Direction, Vote, is_horizontal, vote_and_direction
-from gripsight.sources.base import CameraPlacement
 
 __all__ = [
     "ObjectMask",

@@ -6,15 +6,12 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
-from gripsight.frames import Frame, Intrinsics
+from gripsight.frames import CameraPlacement, Frame, Intrinsics
 
 __all__ = ["CameraPlacement", "SequenceLabel", "ObjectInfo", "SourceInfo", "Source"]
 
-#: ``eye-in-hand``: camera fixed to the gripper (a wrist camera); ``external``: camera fixed
-#: to the robot's head or the room, so the gripper moves in the image.
-CameraPlacement = Literal["eye-in-hand", "external"]
 
 
 @dataclass(frozen=True)
