@@ -638,16 +638,35 @@ class VisionMotionParams:
     """Corners, tracking, depth checks and RANSAC of the camera's object-motion estimate.
 
     The corner settings are OpenCV's sample values (as :class:`~gripsight.config.LKParams`)
-    with more corners; the rest are *gripsight*'s.
+    with more corners; the depth-noise model is from the literature (below); the rest are
+    *gripsight*'s.
+
+    The depth thresholds follow the depth: a stereo or structured-light camera's depth
+    noise grows with the square of the distance, ``sigma_z(z) = depth_noise_floor_m +
+    depth_noise_per_m * z**2`` (z in metres), so one setting serves a camera at 0.2 m and
+    at 3 m.
     """
 
-    #: Shi-Tomasi corners detected on the object in the previous frame.
+    #: Shi-Tomasi corners detected on the object in the reference frame.
     max_corners: int = 400
     quality_level: float = 0.01
     min_distance_px: float = 7.0
-    #: RANSAC inlier distance between a point's predicted and measured 3D position, metres
-    #: (a few times a 0.3 m depth camera's noise; the synthetic plate needs far less).
-    ransac_threshold_m: float = 0.004
+    #: Depth noise (standard deviation) at zero distance, metres: the 1.2 mm floor of
+    #: Nguyen, Izadi and Lovell 2012 ("Modeling Kinect sensor noise for improved 3D
+    #: reconstruction and tracking", 3DIMPVT, axial noise ``0.0012 + 0.0019 (z - 0.4)^2``
+    #: m); also above the 0.29 mm of 1 mm depth units.
+    depth_noise_floor_m: float = 0.0012
+    #: Growth of the depth noise with the square of the distance, 1/m (``sigma_z``
+    #: gains this times ``z^2``): 0.0019 from the same paper, 0.19 % of the distance at
+    #: 1 m, within the 0.1-0.2 % at 1 m of Intel RealSense D4xx stereo cameras (Intel,
+    #: "Tuning depth cameras for best performance": RMS error = z^2 x subpixel /
+    #: (focal length x baseline)).
+    depth_noise_per_m: float = 0.0019
+    #: RANSAC inlier distance between a point's predicted and measured 3-D position, in
+    #: standard deviations of their difference, ``sqrt(sigma_z(z_from)^2 +
+    #: sigma_z(z_to)^2)`` (5 mm at 0.3 m, 13 mm at 1 m, 57 mm at 2.5 m).
+    ransac_threshold_sigmas: float = 3.0
+    #: RANSAC samples per estimate.
     ransac_iterations: int = 300
     #: Fewest inliers a motion needs; fewer tracked points give ``valid=False``.
     min_inliers: int = 8
@@ -655,23 +674,38 @@ class VisionMotionParams:
     method: Literal["svd", "horn"] = "svd"
     #: Seed of RANSAC's samples.
     seed: int = 0
-    #: Drop a point when the depth over the 3 x 3 pixels around it spans more than this, or
-    #: any of them has no reading, in either frame: it sits on a depth edge (an object
-    #: border or a hole) and its depth mixes two surfaces.
-    max_depth_jump_m: float = 0.01
+    #: A depth edge (an object border or a hole, whose depth mixes two surfaces): the
+    #: depth over a point's window spans more than this many ``sigma_z`` of the window's
+    #: nearest depth, or a pixel of it has no reading (10 mm at 0.3 m, 25 mm at 1 m,
+    #: 105 mm at 2.5 m). Points on edges in either frame are dropped.
+    depth_jump_sigmas: float = 8.0
+    #: Side of the square window whose mean depth a point is back-projected with,
+    #: pixels (odd; 1: the depth at the point alone). The mean of a plane is the plane's
+    #: depth at the centre, and independent noise shrinks by the side.
+    depth_window_px: int = 5
     #: Corners are looked for only this far inside the mask and from depth edges and
-    #: missing depth in the previous frame, pixels, so that LK's window (``lk.win_size_px``,
-    #: 21 px) sees one surface moving one way (half the window, *gripsight*: nearer ones
-    #: follow the background partly and were off by pixels on the synthetic plate).
+    #: missing depth in the reference frame, pixels, so that LK's window
+    #: (``lk.win_size_px``, 21 px) sees one surface moving one way (half the window,
+    #: *gripsight*: nearer ones follow the background partly and were off by pixels on
+    #: the synthetic plate).
     edge_margin_px: int = 10
-    #: Where to look for corners: ``"depth"``, the near object (pixels with depth below
-    #: ``max_depth_m``, S0 §2.2's depth background removal; corners must stay near in the
-    #: current frame too); ``"none"``: every pixel with a depth reading (a textured
-    #: background with depth then gives corners too, and RANSAC follows whichever surface
-    #: has the most of them).
-    mask: Literal["depth", "none"] = "depth"
+    #: Where to look for corners: ``"nearest"``, the nearest surface (the depth image cut
+    #: at its depth edges into connected pieces; the nearest by median depth of those
+    #: that give at least ``min_inliers`` corners: the held object in front of the table,
+    #: background and clutter; untextured fingers give none); ``"depth"``: pixels with
+    #: depth below ``max_depth_m`` (S0 §2.2's depth background removal; corners must stay
+    #: near in the current frame too); ``"none"``: every pixel with a depth reading
+    #: (RANSAC follows whichever surface has the most corners).
+    mask: Literal["nearest", "depth", "none"] = "nearest"
     #: Nearest-object depth limit of ``mask="depth"``, metres.
     max_depth_m: float = 0.5
+    #: What each frame is measured against: ``"keyframe"``, a reference frame kept while
+    #: it still tracks (so a held object's pose does not drift with the depth noise of
+    #: every frame pair), replaced by the previous frame when fewer than
+    #: ``keyframe_min_inlier_fraction`` of its corners remain inliers; ``"previous"``: the
+    #: previous frame (S3's adjacent states).
+    reference: Literal["keyframe", "previous"] = "keyframe"
+    keyframe_min_inlier_fraction: float = 0.5
     #: Window, pyramid, stopping criteria and forward-backward check of the tracking; its
     #: corner settings are replaced by the ones above.
     lk: LKParams = field(default_factory=LKParams)
@@ -687,12 +721,16 @@ class VisionMotionParams:
         _check(
             self.min_distance_px >= 0, "motion.vision.min_distance_px", ">= 0", self.min_distance_px
         )
+        for name in ("depth_noise_floor_m", "depth_noise_per_m"):
+            _check(getattr(self, name) >= 0, f"motion.vision.{name}", ">= 0", getattr(self, name))
         _check(
-            self.ransac_threshold_m > 0,
-            "motion.vision.ransac_threshold_m",
-            "> 0",
-            self.ransac_threshold_m,
+            self.depth_noise_floor_m + self.depth_noise_per_m > 0,
+            "motion.vision.depth_noise_floor_m",
+            "> 0 where depth_noise_per_m is 0",
+            self.depth_noise_floor_m,
         )
+        for name in ("ransac_threshold_sigmas", "depth_jump_sigmas"):
+            _check(getattr(self, name) > 0, f"motion.vision.{name}", "> 0", getattr(self, name))
         _check(
             self.ransac_iterations >= 1,
             "motion.vision.ransac_iterations",
@@ -704,18 +742,33 @@ class VisionMotionParams:
             self.method in ("svd", "horn"), "motion.vision.method", "'svd' or 'horn'", self.method
         )
         _check(
-            self.max_depth_jump_m > 0,
-            "motion.vision.max_depth_jump_m",
-            "> 0",
-            self.max_depth_jump_m,
+            self.depth_window_px >= 1 and self.depth_window_px % 2 == 1,
+            "motion.vision.depth_window_px",
+            "an odd number >= 1",
+            self.depth_window_px,
         )
         _check(
             self.edge_margin_px >= 0, "motion.vision.edge_margin_px", ">= 0", self.edge_margin_px
         )
         _check(
-            self.mask in ("depth", "none"), "motion.vision.mask", "'depth' or 'none'", self.mask
+            self.mask in ("nearest", "depth", "none"),
+            "motion.vision.mask",
+            "'nearest', 'depth' or 'none'",
+            self.mask,
         )
         _check(self.max_depth_m > 0, "motion.vision.max_depth_m", "> 0", self.max_depth_m)
+        _check(
+            self.reference in ("keyframe", "previous"),
+            "motion.vision.reference",
+            "'keyframe' or 'previous'",
+            self.reference,
+        )
+        _check(
+            0 <= self.keyframe_min_inlier_fraction <= 1,
+            "motion.vision.keyframe_min_inlier_fraction",
+            "in [0, 1]",
+            self.keyframe_min_inlier_fraction,
+        )
 
     @property
     def corner_params(self) -> LKParams:

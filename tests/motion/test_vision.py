@@ -190,7 +190,7 @@ def test_rigid_motion_poses_pivots() -> None:
 
 def test_recovers_each_step_and_the_composed_pose() -> None:
     poses = _moving_poses(15)
-    tracker = VisionMotionTracker(K)
+    tracker = VisionMotionTracker(K, VisionMotionParams(reference="previous"))
     rotation_errors, translation_errors = [], []
     for k, frame in enumerate(SyntheticRigidSource(SCENE, poses)):
         step = tracker.update(frame)
@@ -198,7 +198,7 @@ def test_recovers_each_step_and_the_composed_pose() -> None:
             assert not step.valid and step.reason == "first frame"
             continue
         assert step.valid, step.reason
-        assert step.inliers >= 100 and step.inliers <= step.tracked <= step.corners
+        assert step.inliers >= 80 and step.inliers <= step.tracked <= step.corners
         rotation_error, translation_error = _errors(
             step.motion, poses[k] @ np.linalg.inv(poses[k - 1])
         )
@@ -215,6 +215,25 @@ def test_recovers_each_step_and_the_composed_pose() -> None:
     assert end_rotation < 0.3
     assert end_translation < 0.3e-3
     assert tracker.steps == 14
+
+
+def test_keyframe_tracking_recovers_the_composed_pose() -> None:
+    poses = _moving_poses(15)
+    tracker = VisionMotionTracker(K)
+    steps = [tracker.update(frame) for frame in SyntheticRigidSource(SCENE, poses)]
+    assert all(step.valid for step in steps[1:])
+    # Measured against a few keyframes, not against every previous frame.
+    assert 1 < tracker.keyframes < 14
+    end_rotation, end_translation = _errors(
+        tracker.object_pose, poses[-1] @ np.linalg.inv(poses[0])
+    )
+    assert end_rotation < 0.3
+    assert end_translation < 0.3e-3
+    # The steps are the changes of the pose: composed, they give it.
+    composed = RigidMotion.identity()
+    for step in steps[1:]:
+        composed = step.motion @ composed
+    np.testing.assert_allclose(composed.as_matrix(), tracker.object_pose.as_matrix(), atol=1e-9)
 
 
 def test_static_frames_give_the_identity() -> None:
@@ -276,8 +295,12 @@ def test_masks_select_the_object() -> None:
     views = [render_rigid_view(SCENE, pose) for pose in poses]
     a, b = (view.to_frame(k, 0.0) for k, view in enumerate(views))
     truth = poses[1] @ np.linalg.inv(poses[0])
-    near = object_mask_from_depth(views[0].depth)
+    near = object_mask_from_depth(views[0].depth, params=VisionMotionParams(mask="depth"))
     assert np.array_equal(near, views[0].object_mask)  # the background is at 0.8 m
+    # The nearest surface piece is the plate less its depth edges.
+    nearest = object_mask_from_depth(views[0].depth)
+    assert not (nearest & ~views[0].object_mask).any()
+    assert nearest.sum() > 0.8 * views[0].object_mask.sum()
     every = VisionMotionParams(mask="none")
     assert object_mask_from_depth(views[0].depth, params=every).all()
     # An object mask from another stage replaces the depth mask.
@@ -297,7 +320,8 @@ def test_masks_select_the_object() -> None:
 
 def test_failures_are_values() -> None:
     far = render_rigid_view(SCENE, object2camera_from((0.0, 0.0, 0.7))).to_frame(0, 0.0)
-    assert estimate_frame_motion(far, far, intrinsics=K).reason == "no object pixels"
+    below = VisionMotionParams(mask="depth")
+    assert estimate_frame_motion(far, far, intrinsics=K, params=below).reason == "no object pixels"
     flat = Frame(
         colour=np.full((480, 640, 3), 128, dtype=np.uint8),
         depth=np.full((480, 640), 0.3, dtype=np.float32),

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from gripsight.config import VisionMotionParams
 from gripsight.errors import InputError
 
 __all__ = ["RigidMotion", "estimate_rigid_motion", "ransac_rigid_motion"]
@@ -50,6 +51,7 @@ _RANK_ATOL_M = 1e-12
 _ORTHONORMAL_ATOL = 1e-6
 # RANSAC: rounds of refitting on the inliers of the refitted motion, at most.
 _REFINE_ROUNDS = 10
+_DEFAULTS = VisionMotionParams()  # the one place RANSAC's defaults are set
 
 
 @dataclass(frozen=True, eq=False)
@@ -360,17 +362,18 @@ def ransac_rigid_motion(
     points_from: ArrayLike,
     points_to: ArrayLike,
     *,
-    threshold_m: float,
-    iterations: int = 200,
+    threshold_m: float | ArrayLike,
+    iterations: int = _DEFAULTS.ransac_iterations,
     min_inliers: int = 3,
     method: Method = "svd",
-    seed: int = 0,
+    seed: int = _DEFAULTS.seed,
 ) -> tuple[RigidMotion, NDArray[np.bool_]]:
     """Rigid motion that most correspondences agree with, and which ones do.
 
     Each iteration draws 3 correspondences (a draw that is collinear or coincident in
     either state is skipped), fits them exactly and counts the inliers, the points with
-    ``|R p + t - q| <= threshold_m``. The hypothesis with the most inliers (then the lowest
+    ``|R p + t - q| <= threshold_m`` (each point's own threshold when ``threshold_m`` is an
+    array, e.g. one that grows with a depth camera's noise). The hypothesis with the most inliers (then the lowest
     RMS distance over them) is refitted on its inliers by least squares; the refit is
     repeated on the inliers of the refitted motion until they no longer change (at most
     10 rounds).
@@ -381,16 +384,19 @@ def ransac_rigid_motion(
         Points in the earlier state, metres.
     points_to : array_like, shape (N, 3)
         The same points in the later state, metres, row for row.
-    threshold_m : float
-        Largest distance of an inlier from its predicted position, metres; > 0.
+    threshold_m : float or array_like, shape (N,)
+        Largest distance of an inlier from its predicted position, metres, for every
+        point or for each; finite and > 0.
     iterations : int
-        Number of samples drawn, skipped ones included; >= 1.
+        Number of samples drawn, skipped ones included; >= 1. The default is
+        :class:`~gripsight.config.VisionMotionParams`' ``ransac_iterations``.
     min_inliers : int
         Fewest inliers a motion needs; from 3 to N.
     method : {"svd", "horn"}
         Solver for the samples and the refit, as in :func:`estimate_rigid_motion`.
     seed : int
-        Seed of :func:`numpy.random.default_rng` drawing the samples.
+        Seed of :func:`numpy.random.default_rng` drawing the samples (default
+        :class:`~gripsight.config.VisionMotionParams`' ``seed``).
 
     Returns
     -------
@@ -414,9 +420,18 @@ def ransac_rigid_motion(
     n = source.shape[0]
     if n < 3:
         raise InputError(f"points_from: expected at least 3 points, got {n}")
-    threshold = float(threshold_m)
-    if not (np.isfinite(threshold) and threshold > 0.0):
+    threshold = _as_float_array(threshold_m, "threshold_m")
+    if threshold.ndim not in (0, 1) or (threshold.ndim == 1 and threshold.shape != (n,)):
+        raise InputError(
+            f"threshold_m: expected a number or shape ({n},) like points_from, "
+            f"got shape {threshold.shape}"
+        )
+    bad_threshold = np.flatnonzero(~(np.isfinite(threshold) & (threshold > 0.0)).reshape(-1))
+    if bad_threshold.size and threshold.ndim == 0:
         raise InputError(f"threshold_m: expected a finite value > 0, got {threshold_m}")
+    if bad_threshold.size:
+        i = int(bad_threshold[0])
+        raise InputError(f"threshold_m: expected finite values > 0, got {threshold[i]} at index {i}")
     if isinstance(iterations, bool) or not isinstance(iterations, int | np.integer):
         raise InputError(f"iterations: expected an integer >= 1, got {iterations!r}")
     if iterations < 1:
@@ -449,9 +464,14 @@ def ransac_rigid_motion(
             best_mask, best_count, best_rms = mask, count, rms
     if best_mask is None:
         detail = f"; {skipped} of {iterations} samples were collinear" if skipped else ""
+        within = (
+            f"{float(threshold):g} m"
+            if threshold.ndim == 0
+            else f"{threshold.min():g}-{threshold.max():g} m"
+        )
         raise InputError(
             f"points_from: no rigid motion agrees with at least {min_inliers} of {n} points "
-            f"within {threshold:g} m{detail}"
+            f"within {within}{detail}"
         )
 
     mask = best_mask

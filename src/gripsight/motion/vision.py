@@ -2,32 +2,40 @@
 
 S3 recovers the in-hand object's rigid motion from points the slip sensors follow. With
 an eye-in-hand RGB-D camera the same registration works on points the camera follows:
-Shi-Tomasi corners on the object in the previous frame are tracked into the current frame
+Shi-Tomasi corners on the object in a reference frame are tracked into the current frame
 by pyramidal Lucas-Kanade with a forward-backward check (:mod:`gripsight.tactile.lk`),
-both ends are back-projected with their depth, and the rigid motion most of them agree
-with is found by RANSAC (:func:`~gripsight.motion.registration.ransac_rigid_motion`).
-Points at depth edges (object borders, holes) are dropped: their depth mixes two
-surfaces.
+both ends are back-projected with their (window-averaged) depth, and the rigid motion most
+of them agree with is found by RANSAC
+(:func:`~gripsight.motion.registration.ransac_rigid_motion`). Points at depth edges
+(object borders, holes) are dropped: their depth mixes two surfaces.
 
-All motions are in the camera frame and map the previous frame's points to the current
-frame's: ``q = R p + t``. :class:`VisionMotionTracker` composes them into the object's
-pose relative to the first frame, ``pose_k = step_k @ pose_{k-1}``.
+The depth thresholds follow a depth camera's noise, which grows with the square of the
+distance (:func:`depth_noise_std_m`): the RANSAC inlier distance and the depth-edge jump
+are multiples of it at each point's depth, so one setting serves 0.2 m and 3 m.
+
+All motions are in the camera frame and map the earlier frame's points to the later
+frame's: ``q = R p + t``. :class:`VisionMotionTracker` measures each frame against a
+keyframe and keeps the object's pose relative to the first frame.
 
 References
 ----------
 S3, "Calculating of R and T" and "Detection of object's continuous track"; S0 §2.2 for
 the depth mask of the near object; J. Shi and C. Tomasi, "Good features to track", 1994;
-J.-Y. Bouguet, "Pyramidal implementation of the Lucas Kanade feature tracker", 2000.
+J.-Y. Bouguet, "Pyramidal implementation of the Lucas Kanade feature tracker", 2000;
+C. V. Nguyen, S. Izadi and D. Lovell, "Modeling Kinect sensor noise for improved 3D
+reconstruction and tracking", 3DIMPVT 2012 (depth noise ``a + b z^2``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from gripsight.config import BackgroundParams, VisionMotionParams
 from gripsight.errors import InputError
@@ -40,6 +48,8 @@ __all__ = [
     "VisionMotionParams",
     "VisionStep",
     "back_project",
+    "depth_noise_std_m",
+    "depth_edges",
     "object_mask_from_depth",
     "estimate_frame_motion",
     "VisionMotionTracker",
@@ -49,7 +59,6 @@ BoolImage = NDArray[np.bool_]
 DepthImage = NDArray[np.float32]
 PixelPoints = NDArray[np.float32]
 
-_NEIGHBOURHOOD_OFFSETS_PX = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,8 +68,10 @@ class VisionStep:
     Parameters
     ----------
     motion : RigidMotion
-        Previous frame's camera-frame points to the current frame's (``q = R p + t``),
-        fitted to the inliers; the identity when not valid.
+        Previous frame's camera-frame points to the current frame's (``q = R p + t``);
+        the identity when not valid. From :func:`estimate_frame_motion` it is fitted to
+        the inliers; from :class:`VisionMotionTracker` it is the change of the pose
+        (measured against the keyframe).
     valid : bool
         False when no motion could be measured; ``reason`` says why.
     reason : str or None
@@ -69,14 +80,14 @@ class VisionStep:
         ``"first frame"`` (:class:`VisionMotionTracker` has nothing to compare with yet);
         None when valid.
     corners : int
-        Corners detected in the previous frame.
+        Corners detected in the reference frame (the previous frame or the keyframe).
     tracked : int
         Of those, the ones tracked into the current frame with usable depth at both ends:
         the correspondences RANSAC saw.
     inliers : int
         Correspondences the motion agrees with.
     previous_xy, current_xy : ndarray, shape (tracked, 2), float32
-        The tracked points in the previous and current frame, pixels.
+        The tracked points in the reference and the current frame, pixels.
     inlier_mask : ndarray, shape (tracked,), bool
         Which of them are inliers.
     """
@@ -186,21 +197,166 @@ def back_project(
     return points
 
 
+def depth_noise_std_m(
+    depth_m: ArrayLike, *, params: VisionMotionParams = VisionMotionParams()
+) -> NDArray[np.float64]:
+    """A depth camera's depth noise at a depth: ``floor + k z^2``.
+
+    Stereo and structured-light cameras triangulate, so their depth error grows with the
+    square of the distance (a disparity error of a fraction of a pixel, ``z^2 / (f b)``);
+    the floor covers what does not shrink near the camera (matching, depth units).
+
+    Parameters
+    ----------
+    depth_m : array_like
+        Depths in metres.
+    params : VisionMotionParams
+        ``depth_noise_floor_m`` and ``depth_noise_per_m``.
+
+    Returns
+    -------
+    ndarray, float64, shape of ``depth_m``
+        Standard deviation of the depth, metres (NaN where the depth is NaN).
+
+    References
+    ----------
+    Nguyen, Izadi and Lovell 2012 (3DIMPVT), axial noise ``0.0012 + 0.0019 (z - 0.4)^2``
+    m; Intel, "Tuning depth cameras for best performance" (RealSense D4xx: RMS error
+    ``z^2 x subpixel / (focal length x baseline)``, 0.1-0.2 % at 1 m).
+
+    Examples
+    --------
+    >>> depth_noise_std_m([0.3, 1.0, 2.5]).round(5).tolist()
+    [0.00137, 0.0031, 0.01308]
+    """
+    z = np.asarray(depth_m, dtype=np.float64)
+    return params.depth_noise_floor_m + params.depth_noise_per_m * z * z
+
+
+def _edge_window_px(params: VisionMotionParams) -> int:
+    """Side of the window a point's depth is read from: its averaging window and the
+    bilinear neighbours around it (3 for a single pixel)."""
+    return params.depth_window_px + 2
+
+
+def depth_edges(
+    depth: DepthImage, *, params: VisionMotionParams = VisionMotionParams()
+) -> BoolImage:
+    """Pixels whose depth window mixes surfaces: a jump beyond the noise, or no reading.
+
+    A point's depth is the mean over its ``depth_window_px`` square, read bilinearly, so
+    it draws on the ``depth_window_px + 2`` square around its pixel. That pixel is an
+    edge when any pixel of this square has no reading, or when the window-mean depth
+    varies over the square by more than ``depth_jump_sigmas`` times
+    :func:`depth_noise_std_m` of its nearest value. The mean keeps a step between two
+    surfaces (as a ramp) and averages the noise away, so noisy depth does not read as
+    edges.
+
+    Parameters
+    ----------
+    depth : ndarray, shape (H, W), float32
+        Depth in metres, NaN (or <= 0) for no reading.
+    params : VisionMotionParams
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d = np.full((16, 16), 2.0, dtype=np.float32)
+    >>> d[:, 8:] = 2.05  # 5 cm: within the noise at 2 m
+    >>> bool(depth_edges(d).any())
+    False
+    >>> d[:, 8:] = 2.5
+    >>> np.flatnonzero(depth_edges(d)[8]).tolist()
+    [3, 4, 5, 6, 7, 8, 9, 10, 11, 12]
+    """
+    _check_depth("depth", depth)
+    values = np.asarray(depth, dtype=np.float32)
+    with np.errstate(invalid="ignore"):
+        missing = ~(values > 0)
+    mean = _window_mean_depth(values, params)
+    size = _edge_window_px(params)
+    square = np.ones((size, size), dtype=np.uint8)
+    with np.errstate(invalid="ignore"):
+        unusable = ~(mean > 0)
+    highest = cv2.dilate(np.where(unusable, np.float32(0.0), mean), square)
+    lowest = cv2.erode(np.where(unusable, np.float32(np.inf), mean), square)
+    near_missing = cv2.dilate(missing.astype(np.uint8), square).astype(bool)
+    with np.errstate(invalid="ignore"):
+        allowed = params.depth_jump_sigmas * depth_noise_std_m(lowest, params=params)
+        jump = (highest - lowest) > allowed
+    edges: BoolImage = near_missing | jump
+    return edges
+
+
+def _window_mean_depth(depth: DepthImage, params: VisionMotionParams) -> DepthImage:
+    """Each pixel's mean depth over ``depth_window_px``; NaN where any of it is missing."""
+    values = np.asarray(depth, dtype=np.float32)
+    if params.depth_window_px == 1:
+        return values
+    with np.errstate(invalid="ignore"):
+        measured = values > 0
+    size = (params.depth_window_px, params.depth_window_px)
+    total = cv2.blur(np.where(measured, values, np.float32(0.0)), size)
+    count = cv2.blur(measured.astype(np.float32), size)
+    full = count > np.float32(1.0 - 1e-3)
+    mean: DepthImage = np.where(full, total / np.maximum(count, np.float32(1e-6)), np.nan).astype(
+        np.float32
+    )
+    return mean
+
+
+def _surfaces(
+    depth: DepthImage, edges: BoolImage, params: VisionMotionParams
+) -> list[BoolImage]:
+    """The depth image cut at its edges into connected pieces, nearest (median) first.
+
+    Only pieces with pixels at least ``edge_margin_px`` from their border are kept.
+    """
+    pieces = (~edges).astype(np.uint8)
+    count, labels = cv2.connectedComponents(pieces, connectivity=8)
+    if count <= 1:
+        return []
+    inner = _erode(pieces.astype(bool), params.edge_margin_px)
+    kept = np.unique(labels[inner & (labels > 0)])
+    if kept.size == 0:
+        return []
+    medians = np.asarray(ndimage.median(depth, labels, kept), dtype=np.float64).reshape(-1)
+    order = kept[np.argsort(medians, kind="stable")]
+    return [labels == label for label in order]
+
+
+def _erode(mask: BoolImage, margin_px: int) -> BoolImage:
+    if margin_px <= 0:
+        return mask
+    size = 2 * margin_px + 1
+    kernel = np.ones((size, size), dtype=np.uint8)
+    out: BoolImage = np.asarray(cv2.erode(mask.astype(np.uint8), kernel), dtype=bool)
+    return out
+
+
 def object_mask_from_depth(
     depth: DepthImage, *, params: VisionMotionParams = VisionMotionParams()
 ) -> BoolImage:
-    """Pixels where corners are looked for: with a depth reading, and near with ``"depth"``.
+    """Pixels where corners are looked for, by ``params.mask``.
 
     Parameters
     ----------
     depth : ndarray, shape (H, W), float32
         Depth in metres, NaN for no reading.
     params : VisionMotionParams
-        ``mask`` and ``max_depth_m``.
+        ``mask`` and ``max_depth_m``; with ``"nearest"`` also the depth-edge settings.
 
     Returns
     -------
     ndarray, shape (H, W), bool
+        ``"nearest"``: the nearest surface piece (:func:`depth_edges` cut the image into
+        pieces; the one of lowest median depth, whether or not it has texture);
+        ``"depth"``: every pixel with depth below ``max_depth_m``; ``"none"``: every pixel
+        with a reading.
 
     References
     ----------
@@ -212,44 +368,20 @@ def object_mask_from_depth(
         measured = np.asarray(depth > 0)
     if params.mask == "none":
         return measured
+    if params.mask == "nearest":
+        surfaces = _surfaces(depth, depth_edges(depth, params=params), params)
+        return surfaces[0] if surfaces else np.zeros_like(measured)
     background = BackgroundParams(max_depth_m=params.max_depth_m, no_reading_as_near=False)
     return remove_background(np.asarray(depth, dtype=np.float32), params=background)
 
 
-def _smooth_depth(points_xy: PixelPoints, depth: DepthImage, max_jump_m: float) -> BoolImage:
-    """True where the 3 x 3 pixels around each point all have depth within ``max_jump_m``."""
-    height, width = depth.shape
-    cols = np.clip(np.rint(points_xy[:, 0]).astype(np.intp), 0, width - 1)
-    rows = np.clip(np.rint(points_xy[:, 1]).astype(np.intp), 0, height - 1)
-    samples = np.stack(
-        [
-            depth[np.clip(rows + dy, 0, height - 1), np.clip(cols + dx, 0, width - 1)]
-            for dy, dx in _NEIGHBOURHOOD_OFFSETS_PX
-        ],
-        axis=1,
-    ).astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        measured = np.all(samples > 0, axis=1)  # False for NaN
-        span = samples.max(axis=1) - samples.min(axis=1)
-        ok: BoolImage = measured & (span <= max_jump_m)
-    return ok
-
-
-def _away_from_edges(region: BoolImage, depth: DepthImage, params: VisionMotionParams) -> BoolImage:
-    """``region`` less what lies within ``edge_margin_px`` of its border or a depth edge."""
-    values = np.asarray(depth, dtype=np.float32)
-    with np.errstate(invalid="ignore"):
-        missing = ~(values > 0)
-    square = np.ones((3, 3), dtype=np.uint8)
-    highest = cv2.dilate(np.where(missing, np.float32(0.0), values), square)
-    lowest = cv2.erode(np.where(missing, np.float32(np.inf), values), square)
-    edges = missing | ((highest - lowest) > params.max_depth_jump_m)
-    usable = (region & ~edges).astype(np.uint8)
-    if params.edge_margin_px > 0:
-        size = 2 * params.edge_margin_px + 1
-        kernel = np.ones((size, size), dtype=np.uint8)
-        usable = np.asarray(cv2.erode(usable, kernel), dtype=np.uint8)
-    out: BoolImage = usable.astype(bool)
+def _on_edge(points_xy: PixelPoints, edges: BoolImage) -> BoolImage:
+    """True where the pixel nearest each point is an edge (or the point is off the image)."""
+    height, width = edges.shape
+    cols = np.rint(points_xy[:, 0]).astype(np.intp)
+    rows = np.rint(points_xy[:, 1]).astype(np.intp)
+    inside = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
+    out: BoolImage = ~inside | edges[np.clip(rows, 0, height - 1), np.clip(cols, 0, width - 1)]
     return out
 
 
@@ -291,24 +423,28 @@ def estimate_frame_motion(
     params: VisionMotionParams = VisionMotionParams(),
     object_mask: BoolImage | None = None,
 ) -> VisionStep:
-    """The object's rigid motion from one RGB-D frame to the next, in the camera frame.
+    """The object's rigid motion from one RGB-D frame to another, in the camera frame.
 
-    Corners are detected on the grey previous frame inside the object mask, away from its
-    border and from depth edges (``edge_margin_px``), tracked into
-    the current frame (pyramidal LK with the forward-backward check), back-projected with
-    each frame's depth (bilinear), and registered by RANSAC; points on depth edges in
-    either frame, and with ``mask="depth"`` points that are not near in the current
-    frame, are dropped before.
+    Corners are detected on the grey earlier frame inside the object mask
+    (``params.mask``; with ``"nearest"`` the nearest surface piece that gives at least
+    ``min_inliers`` corners), as strong as ``quality_level`` times the strongest corner
+    of the whole image (so sensor noise on a plain surface gives none), at least ``edge_margin_px`` from its border and from depth
+    edges (:func:`depth_edges`); they are tracked into the current frame (pyramidal LK with
+    the forward-backward check), back-projected with each frame's depth averaged over
+    ``depth_window_px`` (bilinear), and registered by RANSAC with each point's inlier
+    distance ``ransac_threshold_sigmas`` times the noise of its two depths
+    (:func:`depth_noise_std_m`). Points on depth edges in either frame, and with
+    ``mask="depth"`` points that are not near in the current frame, are dropped before.
 
     Parameters
     ----------
     previous, current : Frame
-        Consecutive frames with depth, same size.
+        Two frames with depth, same size: the reference and the one measured.
     intrinsics : Intrinsics
         The camera (colour and depth registered to it).
     params : VisionMotionParams
     object_mask : ndarray, shape (H, W), bool, optional
-        Where the object is in the previous frame (from another stage, e.g.
+        Where the object is in ``previous`` (from another stage, e.g.
         :func:`gripsight.slip.detector.find_object`); replaces the mask of ``params.mask``
         (pixels without depth are still skipped).
 
@@ -320,7 +456,7 @@ def estimate_frame_motion(
 
     References
     ----------
-    S3, "Calculating of R and T"; S0 §2.2 (depth mask).
+    S3, "Calculating of R and T"; S0 §2.2 (depth mask); Nguyen et al. 2012 (depth noise).
 
     Examples
     --------
@@ -356,23 +492,38 @@ def estimate_frame_motion(
         measured = np.asarray(prev_depth > 0)
     if not measured.any() or not np.any(cur_depth > 0):
         return _step("no depth")
+    prev_edges = depth_edges(prev_depth, params=params)
     if object_mask is not None:
-        region = measured & object_mask.astype(bool)
+        candidates = [measured & object_mask.astype(bool)]
+    elif params.mask == "nearest":
+        candidates = _surfaces(prev_depth, prev_edges, params)
     else:
-        region = object_mask_from_depth(prev_depth, params=params)
-    if not region.any():
+        candidates = [object_mask_from_depth(prev_depth, params=params)]
+    if not any(c.any() for c in candidates):
         return _step("no object pixels")
-    region = _away_from_edges(region, prev_depth, params)
 
     grey_prev, grey_cur = _grey(previous.colour), _grey(current.colour)
-    corners = detect_corners(grey_prev, mask=region, params=params.corner_params)
+    strength = cv2.cornerMinEigenVal(grey_prev, params.lk.block_size_px, ksize=3)
+    floor = params.quality_level * float(strength.max())
+    corners = np.zeros((0, 2), dtype=np.float32)
+    for candidate in candidates:
+        region = _erode(candidate & ~prev_edges, params.edge_margin_px)
+        found_corners = detect_corners(grey_prev, mask=region, params=params.corner_params)
+        # As strong as quality_level of the image's best corner, not only of the region's:
+        # an untextured surface (a plain finger) then gives no corners from sensor noise.
+        at = np.rint(found_corners).astype(np.intp)
+        found_corners = found_corners[strength[at[:, 1], at[:, 0]] >= floor]
+        if len(found_corners) > len(corners):
+            corners = found_corners
+        if len(corners) >= params.min_inliers:
+            break
     if len(corners) < params.min_inliers:
         return _step("too few corners", corners=len(corners))
     moved, found = track_points(grey_prev, grey_cur, corners, params=params.lk)
-    keep = found & _smooth_depth(corners, prev_depth, params.max_depth_jump_m)
-    keep &= _smooth_depth(moved, cur_depth, params.max_depth_jump_m)
-    points_from = back_project(corners, prev_depth, intrinsics)
-    points_to = back_project(moved, cur_depth, intrinsics)
+    cur_edges = depth_edges(cur_depth, params=params)
+    keep = found & ~_on_edge(corners, prev_edges) & ~_on_edge(moved, cur_edges)
+    points_from = back_project(corners, _window_mean_depth(prev_depth, params), intrinsics)
+    points_to = back_project(moved, _window_mean_depth(cur_depth, params), intrinsics)
     keep &= np.isfinite(points_from).all(axis=1) & np.isfinite(points_to).all(axis=1)
     if params.mask == "depth" and object_mask is None:
         with np.errstate(invalid="ignore"):
@@ -380,11 +531,16 @@ def estimate_frame_motion(
     prev_xy, cur_xy = corners[keep], moved[keep]
     if len(prev_xy) < params.min_inliers:
         return _step("too few points", corners=len(corners), previous_xy=prev_xy, current_xy=cur_xy)
+    source, target = points_from[keep], points_to[keep]
+    noise = np.hypot(
+        depth_noise_std_m(source[:, 2], params=params),
+        depth_noise_std_m(target[:, 2], params=params),
+    )
     try:
         motion, inliers = ransac_rigid_motion(
-            points_from[keep],
-            points_to[keep],
-            threshold_m=params.ransac_threshold_m,
+            source,
+            target,
+            threshold_m=params.ransac_threshold_sigmas * noise,
             iterations=params.ransac_iterations,
             min_inliers=params.min_inliers,
             method=params.method,
@@ -408,12 +564,21 @@ def estimate_frame_motion(
 class VisionMotionTracker:
     """The object's pose relative to the first frame, from a stream of RGB-D frames.
 
-    Each :meth:`update` measures the step from the previous frame
-    (:func:`estimate_frame_motion`) and composes it: ``pose_k = step_k @ pose_{k-1}``, so
-    :attr:`object_pose` maps the object's camera-frame points in the first frame to where
-    they are now. An invalid step adds no motion (the pose holds). A frame without any
-    depth reading is skipped as a reference: the next frame is measured against the last
-    frame with depth.
+    Each :meth:`update` measures the motion from a reference frame to the new frame
+    (:func:`estimate_frame_motion`). With ``params.reference = "keyframe"`` (the default)
+    the reference is a keyframe kept while it tracks well: ``pose_k = M(key -> k) @
+    pose_key``, so a still object's pose does not wander with the depth noise of every
+    frame pair. When the keyframe no longer gives a valid motion, or fewer than
+    ``keyframe_min_inlier_fraction`` of its corners are inliers, the previous frame (whose
+    pose is known) becomes the keyframe and the frame is measured again against it. With
+    ``"previous"`` every frame is measured against the one before (S3's adjacent states):
+    ``pose_k = step_k @ pose_{k-1}``.
+
+    Either way :attr:`object_pose` maps the object's camera-frame points in the first
+    frame to where they are now, and each step's ``motion`` is the change of the pose
+    from the previous frame, so composing the steps gives the pose. An invalid step adds
+    no motion (the pose holds) and the frame becomes the keyframe. A frame without any
+    depth reading is skipped as a reference.
 
     Parameters
     ----------
@@ -444,40 +609,87 @@ class VisionMotionTracker:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the previous frame; the next frame starts a new track at the identity."""
-        self._previous: Frame | None = None
+        """Forget the reference frames; the next frame starts a new track at the identity."""
+        self._previous: _Reference | None = None
+        self._keyframe: _Reference | None = None
         self.object_pose = RigidMotion.identity()
         self.steps = 0
+        self.keyframes = 0
+
+    def _measure(self, reference: _Reference, frame: Frame) -> VisionStep:
+        return estimate_frame_motion(
+            reference.frame,
+            frame,
+            intrinsics=self.intrinsics,
+            params=self.params,
+            object_mask=reference.object_mask,
+        )
+
+    def _tracks_well(self, step: VisionStep) -> bool:
+        needed = self.params.keyframe_min_inlier_fraction * step.corners
+        return step.valid and step.inliers >= needed
 
     def update(self, frame: Frame, *, object_mask: BoolImage | None = None) -> VisionStep:
-        """Measure the motion from the previous frame to ``frame`` and compose it.
+        """Measure the motion to ``frame`` and update the pose.
 
         Parameters
         ----------
         frame : Frame
         object_mask : ndarray, shape (H, W), bool, optional
-            Where the object is in the *previous* frame (see
-            :func:`estimate_frame_motion`).
+            Where the object is in ``frame``; used when ``frame`` serves as a reference
+            (see :func:`estimate_frame_motion`).
 
         Returns
         -------
         VisionStep
-            The step; on the first frame (or after :meth:`reset`) the identity with
-            ``valid=False`` and ``reason="first frame"``.
+            The change of the pose from the previous frame (``motion``) with the counts
+            of the measurement against the reference; on the first frame (or after
+            :meth:`reset`) the identity with ``valid=False`` and
+            ``reason="first frame"``.
         """
-        if self._previous is None:
+        previous, keyframe = self._previous, self._keyframe
+        current = _Reference(frame, object_mask, self.object_pose)
+        if previous is None or keyframe is None:
             step = _step("first frame")
+            new_key: _Reference | None = current
         else:
-            step = estimate_frame_motion(
-                self._previous,
-                frame,
-                intrinsics=self.intrinsics,
-                params=self.params,
-                object_mask=object_mask,
-            )
-        if step.valid:
-            self.object_pose = step.motion @ self.object_pose
-            self.steps += 1
+            measured = self._measure(keyframe, frame)
+            new_key = keyframe
+            if keyframe is not previous and not self._tracks_well(measured):
+                new_key = previous
+                measured = self._measure(previous, frame)
+            if measured.valid:
+                pose = measured.motion @ new_key.pose
+                change = pose @ self.object_pose.inverse()
+                step = dataclasses.replace(
+                    measured,
+                    motion=RigidMotion(
+                        change.rotation,
+                        change.translation_m,
+                        measured.motion.residual_rms_m,
+                        measured.motion.points,
+                    ),
+                )
+                self.object_pose = pose
+                self.steps += 1
+                current = _Reference(frame, object_mask, pose)
+                if self.params.reference == "previous" or not self._tracks_well(measured):
+                    new_key = current
+            else:
+                step = measured
+                new_key = current
         if frame.depth is not None and bool(np.any(frame.depth > 0)):
-            self._previous = frame
+            if new_key is not self._keyframe:
+                self.keyframes += 1
+            self._previous = current
+            self._keyframe = new_key
         return step
+
+
+@dataclass(frozen=True, eq=False)
+class _Reference:
+    """A frame the tracker may measure against, with its mask and the pose it was at."""
+
+    frame: Frame
+    object_mask: BoolImage | None
+    pose: RigidMotion
