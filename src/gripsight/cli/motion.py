@@ -127,8 +127,23 @@ def _write_track(path: Path, rows: Sequence[TrackRow]) -> None:
         raise SourceError(f"{path}: cannot write: {err.strerror}") from err
 
 
+def _check_plot(path: Path | None) -> None:
+    """Refuse a ``--plot`` path that cannot be written, before any work."""
+    if path is None:
+        return
+    from gripsight.motion.plot import check_plot_path
+
+    try:
+        check_plot_path(path)
+    except UsageError as err:
+        if "matplotlib is not installed" in str(err):
+            raise UsageError(f"--plot: {err}") from err
+        raise
+
+
 def _cmd_motion(args: argparse.Namespace) -> int:
     config = load_args_config(args)
+    _check_plot(args.plot)
     params = config.motion
     if args.method is not None:
         params = dataclasses.replace(params, method=args.method)
@@ -146,10 +161,11 @@ def _cmd_motion(args: argparse.Namespace) -> int:
         raise UsageError(
             "motion: expected READINGS.csv --geometry sensors.toml, or --rgbd SEQUENCE"
         )
-    from gripsight.motion.sensors import read_geometry, read_readings
+    from gripsight.motion.sensors import check_sensor_layout, read_geometry, read_readings
     from gripsight.motion.track import sensor_track, track_rows
 
     sensors = read_geometry(args.geometry)
+    check_sensor_layout(sensors, source=args.geometry)
     readings = read_readings(args.readings, sensors)
     steps, poses = sensor_track(sensors, readings, params=params)
     rows = track_rows(poses, steps, euler_sequence=params.euler_sequence)

@@ -12,7 +12,39 @@ from numpy.typing import NDArray
 from gripsight.errors import SourceError, UsageError
 from gripsight.motion.track import TrackRow
 
-__all__ = ["plot_track"]
+__all__ = ["check_plot_path", "plot_track"]
+
+_MATPLOTLIB_MISSING = "matplotlib is not installed: pip install 'gripsight[report]'"
+
+
+def _supported_types() -> dict[str, str]:
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as err:
+        raise UsageError(_MATPLOTLIB_MISSING) from err
+    types: dict[str, str] = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    return types
+
+
+def check_plot_path(path: str | Path) -> None:
+    """Refuse a picture path :func:`plot_track` could not write, before any work.
+
+    Raises
+    ------
+    UsageError
+        matplotlib is missing, the path is a folder, or its suffix names no picture type
+        matplotlib writes (the message lists those it does).
+    """
+    target = Path(path)
+    types = _supported_types()
+    if target.is_dir():
+        raise UsageError(f"{target}: is a folder; expected a picture file such as track.png")
+    suffix = target.suffix.lower().lstrip(".")
+    if suffix not in types:
+        known = ", ".join(f".{name}" for name in sorted(types))
+        got = f".{suffix}" if suffix else "no suffix"
+        raise UsageError(f"{target}: cannot write a picture with {got} (known: {known})")
 
 
 def plot_track(
@@ -23,22 +55,22 @@ def plot_track(
     poses: Sequence[NDArray[np.float64]] = (),
     title: str = "",
 ) -> None:
-    """Write a PNG of the track.
+    """Write a picture of the track (PNG, or the type of the path's suffix).
 
     Parameters
     ----------
     path : path
+        See :func:`check_plot_path`.
     rows : sequence of TrackRow
     points_m : ndarray, shape (P, 3), optional
         Points on the object at state 0 (the sensors' contact points); drawn moved by
         each pose as S3 Fig. 9 draws its triangle. Needs ``poses`` (4 x 4 each).
     title : str
     """
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError as err:
-        raise UsageError("--plot needs matplotlib: pip install 'gripsight[report]'") from err
+    check_plot_path(path)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     figure = Figure(figsize=(12.0, 4.2), dpi=100, layout="constrained")
     figure.get_layout_engine().set(wspace=0.08)  # type: ignore[union-attr, call-arg]
     FigureCanvasAgg(figure)

@@ -46,6 +46,7 @@ from gripsight.errors import ConfigError, InputError, SourceError
 __all__ = [
     "SlipSensor",
     "read_geometry",
+    "check_sensor_layout",
     "write_geometry",
     "read_readings",
     "write_readings",
@@ -59,6 +60,11 @@ __all__ = [
 Vector = NDArray[np.float64]
 #: Measuring axes must be unit length and perpendicular to within this (*gripsight*).
 _AXIS_TOLERANCE = 1e-3
+#: Contact points spread less than this are one point, metres; a second singular value of
+#: the centred points below this fraction of the first is a line (*gripsight*, as the
+#: registration's rank test).
+_LAYOUT_ATOL_M = 1e-9
+_LAYOUT_RTOL = 1e-6
 
 
 def _vector(value: object, key: str, length: int = 3) -> Vector:
@@ -190,6 +196,45 @@ def read_geometry(path: str | Path) -> tuple[SlipSensor, ...]:
     if repeated:
         raise ConfigError(f"{path}: sensor name {repeated[0]!r} appears more than once")
     return tuple(sensors)
+
+
+def check_sensor_layout(sensors: Sequence[SlipSensor], *, source: str | Path) -> None:
+    """Refuse contact points the registration cannot solve on: fewer than three, or all
+    on one line or at one point (the rotation about their line is then undetermined).
+
+    Parameters
+    ----------
+    sensors : sequence of SlipSensor
+    source : str or path
+        Where they came from, for the message (the geometry file).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source`` and what is wrong.
+
+    References
+    ----------
+    S3, "Calculating of R and T": three monitoring points, not on one line.
+    """
+    if len(sensors) < 3:
+        raise ConfigError(
+            f"{source}: expected at least 3 sensors for the registration, got {len(sensors)}"
+        )
+    points = np.stack([s.position_m for s in sensors])
+    centred = points - points.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    spread = float(singular[0])
+    if spread <= _LAYOUT_ATOL_M:
+        raise ConfigError(
+            f"{source}: the sensors' position_m are all the same point; expected at least 3 "
+            "contact points not on one line"
+        )
+    if float(singular[1]) <= _LAYOUT_RTOL * spread:
+        raise ConfigError(
+            f"{source}: the sensors' position_m lie on one line; expected at least 3 contact "
+            "points not on one line (the rotation about that line is undetermined)"
+        )
 
 
 def write_geometry(path: str | Path, sensors: Sequence[SlipSensor], *, comment: str = "") -> None:
