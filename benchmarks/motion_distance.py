@@ -118,8 +118,13 @@ def run_demo() -> tuple[float, float, NDArray[np.float64], int]:
         assert frame.depth is not None
         depth = (np.rint(frame.depth / DEPTH_UNIT_M) * DEPTH_UNIT_M).astype(np.float32)
         step = tracker.update(
-            Frame(colour=frame.colour, depth=depth, stamp_s=frame.stamp_s, index=frame.index,
-                  gripper=frame.gripper)
+            Frame(
+                colour=frame.colour,
+                depth=depth,
+                stamp_s=frame.stamp_s,
+                index=frame.index,
+                gripper=frame.gripper,
+            )
         )
         invalid += k > 0 and not step.valid
         angle = float(np.degrees(Rotation.from_matrix(tracker.object_pose.rotation).magnitude()))

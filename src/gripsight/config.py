@@ -664,7 +664,7 @@ class VisionMotionParams:
     depth_noise_per_m: float = 0.0019
     #: RANSAC inlier distance between a point's predicted and measured 3-D position, in
     #: standard deviations of their difference, ``sqrt(sigma_z(z_from)^2 +
-    #: sigma_z(z_to)^2)`` (5 mm at 0.3 m, 13 mm at 1 m, 57 mm at 2.5 m).
+    #: sigma_z(z_to)^2)`` (5.8 mm at 0.3 m, 13 mm at 1 m, 55 mm at 2.5 m).
     ransac_threshold_sigmas: float = 3.0
     #: RANSAC samples per estimate.
     ransac_iterations: int = 300
@@ -675,9 +675,10 @@ class VisionMotionParams:
     #: Seed of RANSAC's samples.
     seed: int = 0
     #: A depth edge (an object border or a hole, whose depth mixes two surfaces): the
-    #: depth over a point's window spans more than this many ``sigma_z`` of the window's
-    #: nearest depth, or a pixel of it has no reading (10 mm at 0.3 m, 25 mm at 1 m,
-    #: 105 mm at 2.5 m). Points on edges in either frame are dropped.
+    #: window-mean depth around a point varies by more than this many ``sigma_z`` of its
+    #: nearest value, or a pixel there has no reading (11 mm at 0.3 m, 25 mm at 1 m,
+    #: 105 mm at 2.5 m; :func:`~gripsight.motion.vision.depth_edges`). Points on edges in
+    #: either frame are dropped.
     depth_jump_sigmas: float = 8.0
     #: Side of the square window whose mean depth a point is back-projected with,
     #: pixels (odd; 1: the depth at the point alone). The mean of a plane is the plane's

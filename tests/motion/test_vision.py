@@ -204,11 +204,10 @@ def test_recovers_each_step_and_the_composed_pose() -> None:
         )
         rotation_errors.append(rotation_error)
         translation_errors.append(translation_error)
-    # Achieved per step: rotation mean 0.0035 deg, max 0.0052 deg; translation mean
-    # 0.0062 mm, max 0.0095 mm (steps of 1 deg and 2 mm).
+    # Steps of 1 deg and 2 mm, frame to frame.
     assert max(rotation_errors) < 0.03
     assert max(translation_errors) < 0.05e-3
-    # Achieved after 14 steps: 0.049 deg and 0.066 mm (the small per-step errors add up).
+    # After 14 steps the small per-step errors add up.
     end_rotation, end_translation = _errors(
         tracker.object_pose, poses[-1] @ np.linalg.inv(poses[0])
     )

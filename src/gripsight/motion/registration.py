@@ -370,13 +370,13 @@ def ransac_rigid_motion(
 ) -> tuple[RigidMotion, NDArray[np.bool_]]:
     """Rigid motion that most correspondences agree with, and which ones do.
 
-    Each iteration draws 3 correspondences (a draw that is collinear or coincident in
-    either state is skipped), fits them exactly and counts the inliers, the points with
-    ``|R p + t - q| <= threshold_m`` (each point's own threshold when ``threshold_m`` is an
-    array, e.g. one that grows with a depth camera's noise). The hypothesis with the most inliers (then the lowest
-    RMS distance over them) is refitted on its inliers by least squares; the refit is
-    repeated on the inliers of the refitted motion until they no longer change (at most
-    10 rounds).
+    Each iteration draws 3 correspondences (a draw that is collinear or coincident in either
+    state is skipped), fits them exactly and counts the inliers, the points with ``|R p + t
+    - q| <= threshold_m`` (each point's own threshold when ``threshold_m`` is an array, e.g.
+    one that grows with a depth camera's noise). The hypothesis with the most inliers (then
+    the lowest RMS distance over them) is refitted on its inliers by least squares; the
+    refit is repeated on the inliers of the refitted motion until they no longer change (at
+    most 10 rounds).
 
     Parameters
     ----------
@@ -428,10 +428,12 @@ def ransac_rigid_motion(
         )
     bad_threshold = np.flatnonzero(~(np.isfinite(threshold) & (threshold > 0.0)).reshape(-1))
     if bad_threshold.size and threshold.ndim == 0:
-        raise InputError(f"threshold_m: expected a finite value > 0, got {threshold_m}")
+        raise InputError(f"threshold_m: expected a finite value > 0, got {threshold_m!r}")
     if bad_threshold.size:
         i = int(bad_threshold[0])
-        raise InputError(f"threshold_m: expected finite values > 0, got {threshold[i]} at index {i}")
+        raise InputError(
+            f"threshold_m: expected finite values > 0, got {float(threshold[i])} at index {i}"
+        )
     if isinstance(iterations, bool) or not isinstance(iterations, int | np.integer):
         raise InputError(f"iterations: expected an integer >= 1, got {iterations!r}")
     if iterations < 1:

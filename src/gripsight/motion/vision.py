@@ -60,7 +60,6 @@ DepthImage = NDArray[np.float32]
 PixelPoints = NDArray[np.float32]
 
 
-
 @dataclass(frozen=True, eq=False)
 class VisionStep:
     """The object's motion between two frames, as the camera sees it.
@@ -309,9 +308,7 @@ def _window_mean_depth(depth: DepthImage, params: VisionMotionParams) -> DepthIm
     return mean
 
 
-def _surfaces(
-    depth: DepthImage, edges: BoolImage, params: VisionMotionParams
-) -> list[BoolImage]:
+def _surfaces(depth: DepthImage, edges: BoolImage, params: VisionMotionParams) -> list[BoolImage]:
     """The depth image cut at its edges into connected pieces, nearest (median) first.
 
     Only pieces with pixels at least ``edge_margin_px`` from their border are kept.
@@ -425,14 +422,14 @@ def estimate_frame_motion(
 ) -> VisionStep:
     """The object's rigid motion from one RGB-D frame to another, in the camera frame.
 
-    Corners are detected on the grey earlier frame inside the object mask
-    (``params.mask``; with ``"nearest"`` the nearest surface piece that gives at least
-    ``min_inliers`` corners), as strong as ``quality_level`` times the strongest corner
-    of the whole image (so sensor noise on a plain surface gives none), at least ``edge_margin_px`` from its border and from depth
-    edges (:func:`depth_edges`); they are tracked into the current frame (pyramidal LK with
-    the forward-backward check), back-projected with each frame's depth averaged over
-    ``depth_window_px`` (bilinear), and registered by RANSAC with each point's inlier
-    distance ``ransac_threshold_sigmas`` times the noise of its two depths
+    Corners are detected on the grey earlier frame inside the object mask (``params.mask``;
+    with ``"nearest"`` the nearest surface piece that gives at least ``min_inliers``
+    corners), as strong as ``quality_level`` times the strongest corner of the whole image
+    (so sensor noise on a plain surface gives none), at least ``edge_margin_px`` from its
+    border and from depth edges (:func:`depth_edges`); they are tracked into the current
+    frame (pyramidal LK with the forward-backward check), back-projected with each frame's
+    depth averaged over ``depth_window_px`` (bilinear), and registered by RANSAC with each
+    point's inlier distance ``ransac_threshold_sigmas`` times the noise of its two depths
     (:func:`depth_noise_std_m`). Points on depth edges in either frame, and with
     ``mask="depth"`` points that are not near in the current frame, are dropped before.
 
