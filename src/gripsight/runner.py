@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,7 +56,9 @@ class _Stream:
 
     Iterating yields ``(event, analysis)`` per frame after the event has gone to every
     sink, ``on_event`` and ``progress``; ``seconds`` is the time spent in ``analyse``.
-    The sinks, ``rerun`` included, are closed when the iteration ends, however it ends.
+    The sinks, ``rerun`` included, are closed when the iteration ends, however it ends;
+    on an exception their files stay as ``OUT.partial`` and the exception gets a note
+    per file saying how far it got (see :mod:`gripsight.sinks.base`).
 
     ``rerun`` gets each frame, then ``rerun_parts(analysis)`` (what the detector saw, and
     the event to plot; by default ``analysis`` and ``analysis.event``) under ``kind``.
@@ -76,44 +79,48 @@ class _Stream:
     seconds: float = 0.0
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
-        jsonl = JsonLinesSink(self.events_path) if self.events_path is not None else None
-        table = CsvSink(self.csv_path, self.fields) if self.csv_path is not None else None
-        video = (
-            VideoSink(self.video_path, self.source.info.fps)
-            if self.video_path is not None and self.draw is not None
-            else None
-        )
+        with ExitStack() as outputs:
+            # A sink left on an exception keeps its file as OUT.partial and adds a note.
+            if self.rerun is not None:
+                outputs.enter_context(self.rerun)
+                if self.source.info.intrinsics is not None:
+                    self.rerun.log_camera(self.source.info.intrinsics)
+            jsonl = table = video = None
+            if self.events_path is not None:
+                jsonl = outputs.enter_context(JsonLinesSink(self.events_path))
+            if self.csv_path is not None:
+                table = outputs.enter_context(CsvSink(self.csv_path, self.fields))
+            if self.video_path is not None and self.draw is not None:
+                video = outputs.enter_context(VideoSink(self.video_path, self.source.info.fps))
+            yield from self._run(jsonl, table, video)
+
+    def _run(
+        self, jsonl: JsonLinesSink | None, table: CsvSink | None, video: VideoSink | None
+    ) -> Iterator[tuple[Any, Any]]:
         done = 0
-        try:
-            for frame in self.source:
-                t0 = time.perf_counter()
-                analysis = self.analyse(frame)
-                self.seconds += time.perf_counter() - t0
-                event = analysis.event
-                for sink in (jsonl, table):
-                    if sink is not None:
-                        sink.write(event)
-                if video is not None and self.draw is not None:
-                    video.write(self.draw(frame, analysis))
-                if self.rerun is not None:
-                    seen, record = (
-                        (analysis, event)
-                        if self.rerun_parts is None
-                        else self.rerun_parts(analysis)
-                    )
-                    self.rerun.log_frame(frame)
-                    self.rerun.log_analysis(self.kind, seen)
-                    self.rerun.log_event(record, kind=self.kind)
-                if self.on_event is not None:
-                    self.on_event(event)
-                done += 1
-                if self.progress is not None:
-                    self.progress(done, self.source.info.frames)
-                yield event, analysis
-        finally:
-            for out in (jsonl, table, video, self.rerun):
-                if out is not None:
-                    out.close()
+        for frame in self.source:
+            t0 = time.perf_counter()
+            analysis = self.analyse(frame)
+            self.seconds += time.perf_counter() - t0
+            event = analysis.event
+            for sink in (jsonl, table):
+                if sink is not None:
+                    sink.write(event)
+            if video is not None and self.draw is not None:
+                video.write(self.draw(frame, analysis))
+            if self.rerun is not None:
+                seen, record = (
+                    (analysis, event) if self.rerun_parts is None else self.rerun_parts(analysis)
+                )
+                self.rerun.log_frame(frame)
+                self.rerun.log_analysis(self.kind, seen)
+                self.rerun.log_event(record, kind=self.kind)
+            if self.on_event is not None:
+                self.on_event(event)
+            done += 1
+            if self.progress is not None:
+                self.progress(done, self.source.info.frames)
+            yield event, analysis
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 from collections import defaultdict
@@ -99,7 +100,7 @@ def slip_run(tmp_path: Path, **sink: Any) -> tuple[Recording, list[dict[str, Any
 
 
 def test_a_slip_run_reads_back_as_logged(rerun_sdk: Any, tmp_path: Path) -> None:
-    recording, events = slip_run(tmp_path)
+    recording, events = slip_run(tmp_path, lossless=True)
     assert len(events) == FRAMES
     assert (tmp_path / "slip.rrd").read_bytes()[:3] == b"RRF"  # Rerun's file header
     [store] = recording.stores
@@ -150,14 +151,52 @@ def test_a_slip_run_reads_back_as_logged(rerun_sdk: Any, tmp_path: Path) -> None
     assert all(len(mask) == SCENE.width * SCENE.height for _, mask in objects)
 
 
-def test_jpeg_frames_are_smaller(rerun_sdk: Any, tmp_path: Path) -> None:
+def test_by_default_colour_is_jpeg_and_depth_millimetres(rerun_sdk: Any, tmp_path: Path) -> None:
+    import cv2
+
     plain = tmp_path / "plain"
     plain.mkdir()
-    slip_run(plain)
-    recording, _ = slip_run(tmp_path, jpeg_quality=80)
+    slip_run(plain, lossless=True)
+    recording, _ = slip_run(tmp_path)
+    frames: list[Frame] = list(SyntheticGraspSource(SCENE))
     assert recording.frames("/camera/colour") == list(range(FRAMES))
-    assert "EncodedImage:blob" in recording.rows["/camera/colour"][0]
-    assert (tmp_path / "slip.rrd").stat().st_size < (plain / "slip.rrd").stat().st_size
+    blob = recording.rows["/camera/colour"][5]["EncodedImage:blob"][0]
+    colour = cv2.imdecode(np.asarray(blob, np.uint8), cv2.IMREAD_COLOR_RGB)
+    assert colour.shape == frames[5].colour.shape
+    error = np.abs(colour.astype(np.int16) - frames[5].colour.astype(np.int16))
+    assert 0 < error.mean() < 6.0  # lossy, but close (on a fine noise texture)
+    depth = recording.rows["/camera/depth"][5]["DepthImage:buffer"][0]
+    depth_mm = np.frombuffer(bytes(depth), dtype=np.uint16)
+    assert recording.values("/camera/depth", "DepthImage:meter")[0] == (0, 1000.0)
+    assert frames[5].depth is not None
+    expected_m = np.nan_to_num(frames[5].depth, nan=0.0).ravel()
+    np.testing.assert_allclose(depth_mm / 1000.0, expected_m, atol=0.0005 + 1e-7)
+    assert (tmp_path / "slip.rrd").stat().st_size < (plain / "slip.rrd").stat().st_size / 3
+
+
+def test_the_camera_is_a_pinhole_over_its_images(rerun_sdk: Any, tmp_path: Path) -> None:
+    recording, _ = slip_run(tmp_path)
+    source = SyntheticGraspSource(SCENE)
+    intrinsics = source.info.intrinsics
+    assert intrinsics is not None
+    from rerun.chunk import RrdReader
+
+    pinholes = [
+        chunk.to_record_batch()
+        for chunk in RrdReader(tmp_path / "slip.rrd").stream()
+        if chunk.entity_path == "/camera" and chunk.is_static
+    ]
+    [batch] = pinholes
+    matrix = np.asarray(batch.column("Pinhole:image_from_camera").to_pylist()[0][0])
+    # Rerun stores the 3x3 matrix column by column.
+    k = matrix.reshape(3, 3).T
+    np.testing.assert_allclose(
+        k, [[intrinsics.fx, 0, intrinsics.cx], [0, intrinsics.fy, intrinsics.cy], [0, 0, 1]]
+    )
+    resolution = batch.column("Pinhole:resolution").to_pylist()[0][0]
+    assert tuple(resolution) == (intrinsics.width, intrinsics.height)
+    # The images are under it: the viewer shows them in 3-D, depth as points.
+    assert {"/camera/colour", "/camera/depth"} <= set(recording.rows)
 
 
 def test_two_sinks_write_two_recordings(rerun_sdk: Any, tmp_path: Path) -> None:
@@ -179,15 +218,40 @@ def test_two_sinks_write_two_recordings(rerun_sdk: Any, tmp_path: Path) -> None:
     assert copied.frames("/copy/slip") == [e.frame for e in seen] == list(range(FRAMES))
 
 
-def test_spawn_streams_to_a_viewer(
-    rerun_sdk: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    spawned: list[dict[str, Any]] = []
-    monkeypatch.setattr(rerun_sdk.RecordingStream, "spawn", lambda self, **kw: spawned.append(kw))
-    sink = RerunSink(spawn=True)
+def test_spawn_streams_to_a_viewer_already_listening(rerun_sdk: Any) -> None:
+    # A real Rerun gRPC server in this process stands in for the viewer's own.
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    server = rerun_sdk.RecordingStream("server")
+    server.serve_grpc(grpc_port=port)
+    sink = RerunSink(spawn=True, port=port)
     sink.log_event(SlipEvent.invalid(0, 0.0, "first frame"))
     sink.close()
-    assert spawned == [{}] and repr(sink) == "RerunSink(viewer)"
+    server.disconnect()
+    assert repr(sink) == "RerunSink(viewer)"
+
+
+def test_spawn_without_a_display_is_one_line(
+    rerun_sdk: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sequence = tmp_path / "seq"
+    with SequenceWriter(sequence, fps=30.0) as writer:
+        for frame in SyntheticGraspSource(SCENE):
+            writer.write(frame)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run(
+        [sys.executable, "-m", "gripsight", "slip", str(sequence), "--rerun-spawn"],
+        capture_output=True, text=True, env=env, timeout=300,
+    )
+    assert result.returncode == 1
+    assert result.stderr == (
+        "gripsight: error: --rerun-spawn: no Rerun viewer could be started: no display "
+        "(DISPLAY and WAYLAND_DISPLAY are not set); write a recording instead: "
+        "--rerun OUT.rrd\n"
+    )
 
 
 def test_log_analysis_refuses_what_it_does_not_know(rerun_sdk: Any, tmp_path: Path) -> None:
@@ -247,7 +311,7 @@ def test_cli_refuses_both_options_and_a_missing_sdk(
 
 def test_tactile_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> None:
     sequence = write_tactile_sequence(tmp_path / "seq")
-    rrd = tmp_path / "out" / "tactile.rrd"
+    rrd = tmp_path / "tactile.rrd"
     out = subprocess.run(
         [sys.executable, "-m", "gripsight", "tactile", str(sequence), "--method", "lk",
          "--rerun", str(rrd), "--quiet"],

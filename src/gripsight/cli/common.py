@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gripsight.config import Config, load_config
-from gripsight.errors import GripsightError, InputError, UsageError
+from gripsight.errors import GripsightError, InputError, SourceError, UsageError
+from gripsight.sinks.rerun import DEFAULT_JPEG_QUALITY
 
 if TYPE_CHECKING:
     from gripsight.sinks.rerun import RerunSink
@@ -26,6 +27,8 @@ __all__ = [
     "progress_bar",
     "debug_parent",
     "run_handler",
+    "check_output_options",
+    "OUTPUT_FILE_OPTIONS",
 ]
 
 _CONFIG_HELP = "TOML configuration file; see `gripsight config show` for every key and its default"
@@ -103,7 +106,21 @@ def add_rerun_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rerun-spawn",
         action="store_true",
-        help="send the same to a new Rerun viewer window instead",
+        help="send the same to a new Rerun viewer window instead (needs a display)",
+    )
+    parser.add_argument(
+        "--rerun-jpeg-quality",
+        metavar="N",
+        type=int,
+        default=DEFAULT_JPEG_QUALITY,
+        help=f"JPEG quality 1-100 of the colour frames in the recording "
+        f"(default {DEFAULT_JPEG_QUALITY})",
+    )
+    parser.add_argument(
+        "--rerun-lossless",
+        action="store_true",
+        help="record raw RGB colour and float32 depth in metres instead of JPEG colour "
+        "and 16-bit millimetre depth (files about 10 times larger)",
     )
 
 
@@ -130,11 +147,21 @@ def rerun_sink_from_args(args: argparse.Namespace) -> RerunSink | None:
     from gripsight.sinks.rerun import RerunSink, RerunUnavailable
 
     try:
-        return RerunSink(path, spawn=spawn)
+        return RerunSink(
+            path,
+            spawn=spawn,
+            jpeg_quality=getattr(args, "rerun_jpeg_quality", DEFAULT_JPEG_QUALITY),
+            lossless=bool(getattr(args, "rerun_lossless", False)),
+        )
     except RerunUnavailable as err:
         raise UsageError(f"{flag} needs the Rerun SDK: {_RERUN_HINT}") from err
     except InputError as err:
         raise UsageError(f"{flag}: {err}") from err
+    except SourceError as err:
+        if not spawn:
+            raise
+        hint = "write a recording instead: --rerun OUT.rrd"
+        raise SourceError(f"--rerun-spawn: {err}; {hint}") from err
 
 
 def load_args_config(args: argparse.Namespace) -> Config:
@@ -163,17 +190,52 @@ def progress_bar(
         bar.close()
 
 
+#: Options that name one output file, in any sub-command that has them.
+OUTPUT_FILE_OPTIONS = ("events", "csv", "video", "rerun", "points")
+
+
+def check_output_options(args: argparse.Namespace) -> None:
+    """Check every output file option in ``args`` before any work starts.
+
+    Raises
+    ------
+    UsageError
+        An output path is a folder, or its folder does not exist.
+    """
+    from gripsight.sinks.base import check_output_path
+
+    for name in OUTPUT_FILE_OPTIONS:
+        path = getattr(args, name, None)
+        if isinstance(path, Path):
+            try:
+                check_output_path(path)
+            except UsageError as err:
+                raise UsageError(f"--{name} {err}") from err
+
+
+def _print_error(message: str, err: BaseException) -> None:
+    """``message`` on stderr, then the notes the outputs added (where they were left)."""
+    print(message, file=sys.stderr)
+    for note in getattr(err, "__notes__", ()):
+        print(f"gripsight: note: {note}", file=sys.stderr)
+
+
 def run_handler(args: argparse.Namespace) -> int:
-    """Run ``args.handler(args)``: one line per error, its exit status, ``--debug`` traces."""
+    """Run ``args.handler(args)``: one line per error, its exit status, ``--debug`` traces.
+
+    Output file options are checked first (:func:`check_output_options`). An output left
+    incomplete by the error adds a ``gripsight: note:`` line naming its ``.partial`` file.
+    """
     try:
+        check_output_options(args)
         return int(args.handler(args))
     except GripsightError as err:
         if getattr(args, "debug", False):
             traceback.print_exc()
-        print(f"gripsight: error: {err}", file=sys.stderr)
+        _print_error(f"gripsight: error: {err}", err)
         return err.exit_code
-    except KeyboardInterrupt:
-        print("gripsight: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as err:
+        _print_error("gripsight: interrupted", err)
         return 130
     except BrokenPipeError:
         # The reader of our output went away (`gripsight ... | head`): not an error.

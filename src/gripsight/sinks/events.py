@@ -1,15 +1,20 @@
-"""Event sinks: JSON lines and CSV files, one record per frame."""
+"""Event sinks: JSON lines and CSV files, one record per frame.
+
+Each file is written as ``OUT.partial`` and moved to ``OUT`` on :meth:`~Sink.close`; see
+:mod:`gripsight.sinks.base` for what a run that stops early leaves.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any, ClassVar, Protocol
 
 from gripsight.errors import SourceError
-from gripsight.sinks.base import Sink
+from gripsight.sinks.base import PartialFile, Sink
 
 __all__ = ["Record", "JsonLinesSink", "CsvSink", "open_for_writing"]
 
@@ -38,36 +43,85 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-class JsonLinesSink(Sink):
-    """Writes one JSON object per line, flushed after every line (safe to ``tail -f``)."""
+class _TextSink(Sink):
+    """A text file written under ``OUT.partial``, flushed per record, moved on close."""
 
     def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self._fh = open_for_writing(self.path)
+        self._file = PartialFile(path)
+        self.path = self._file.target
+        #: Records written so far.
+        self.records = 0
+        self._closed = False
+        try:
+            self._fh: IO[str] = open(self._file.writing, "w", encoding="utf-8", newline="")
+        except OSError as err:
+            raise self._error(err) from err
+
+    def _error(self, err: OSError) -> SourceError:
+        return SourceError(f"{self.path}: cannot write: {err.strerror or err}")
+
+    def _put(self, write: Callable[[], object]) -> None:
+        """Call ``write`` (which writes to the file) and flush, wrapping I/O errors."""
+        try:
+            write()
+            self._fh.flush()
+        except OSError as err:
+            raise self._error(err) from err
+
+    def _finish(self) -> bool:
+        """Close the file; False if it was closed already."""
+        if self._closed:
+            return False
+        self._closed = True
+        try:
+            self._fh.close()
+        except OSError as err:
+            raise self._error(err) from err
+        return True
+
+    def close(self) -> None:
+        """Close the file and move it to its final name."""
+        if self._finish():
+            self._file.commit()
+
+    def abort(self) -> str | None:
+        """Close the file, leaving it as ``OUT.partial``; a note of how many frames."""
+        try:
+            self._finish()
+        except SourceError:
+            pass  # the error that stopped the run is the one to report
+        return self._file.note(self.records, "frames")
+
+
+class JsonLinesSink(_TextSink):
+    """Writes one JSON object per line, flushed after every line.
+
+    While the run goes on the lines are in ``OUT.partial`` (``tail -f`` that file);
+    ``OUT`` appears when the sink is closed.
+    """
 
     def write(self, record: Record) -> None:
         """Append ``record`` as one line."""
         data = {k: _json_value(v) for k, v in record.to_dict().items()}
-        self._fh.write(json.dumps(data) + "\n")
-        self._fh.flush()
-
-    def close(self) -> None:
-        """Close the file."""
-        self._fh.close()
+        line = json.dumps(data) + "\n"
+        self._put(lambda: self._fh.write(line))
+        self.records += 1
 
 
-
-class CsvSink(Sink):
+class CsvSink(_TextSink):
     """Writes records as CSV rows with a header of the record's ``FIELDS``.
 
     Empty cells stand for None; booleans are written as 0 and 1.
     """
 
     def __init__(self, path: str | Path, fields: tuple[str, ...]) -> None:
-        self.path = Path(path)
-        self._fh = open_for_writing(self.path)
+        super().__init__(path)
         self._writer = csv.DictWriter(self._fh, fieldnames=list(fields))
-        self._writer.writeheader()
+        try:
+            self._put(self._writer.writeheader)
+        except SourceError:
+            self.abort()
+            raise
 
     def write(self, record: Record) -> None:
         """Append ``record`` as one row."""
@@ -81,10 +135,5 @@ class CsvSink(Sink):
                 row[key] = f"{value:.6g}"
             else:
                 row[key] = value
-        self._writer.writerow(row)
-        self._fh.flush()
-
-    def close(self) -> None:
-        """Close the file."""
-        self._fh.close()
-
+        self._put(lambda: self._writer.writerow(row))
+        self.records += 1

@@ -7,7 +7,11 @@ process write two separate recordings.
 
 Entity paths, for a run of kind ``K`` (``slip``, ``grasp``, ``watch``, ``tactile``):
 
-- ``camera/colour`` (Image) and ``camera/depth`` (DepthImage, metres; no reading = 0);
+- ``camera``: the camera's intrinsics as a Pinhole (when the source knows them), so
+  the viewer shows a 3-D view with the depth as points;
+- ``camera/colour`` (Image, JPEG of quality 90 by default) and ``camera/depth``
+  (DepthImage; 16-bit millimetres by default, float32 metres with ``lossless=True``;
+  no reading = 0);
 - ``camera/K/...``: what the detector saw, drawn over the frame: segmentation masks,
   the object ellipse, flow and slip arrows, contact and tracked points
   (see :meth:`RerunSink.log_analysis`); ``K/flow_colour``: the flow as colours;
@@ -22,6 +26,9 @@ Everything is on two timelines: ``frame`` (the frame index) and ``time`` (the fr
 from __future__ import annotations
 
 import math
+import os
+import socket
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,17 +37,17 @@ from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError, UsageError
 from gripsight.events import GraspEvent, SlipEvent, TactileEvent, WatchEvent
-from gripsight.frames import Frame
+from gripsight.frames import Frame, Intrinsics
 from gripsight.fusion import WatchAnalysis
 from gripsight.grasp.monitor import GraspAnalysis, GraspStatus
-from gripsight.sinks.base import Sink
+from gripsight.sinks.base import Sink, check_output_path
 from gripsight.slip.detector import SlipAnalysis
 from gripsight.tactile.tracker import TactileAnalysis
 
 if TYPE_CHECKING:
     import rerun as rr
 
-__all__ = ["RerunSink", "RerunUnavailable"]
+__all__ = ["RerunSink", "RerunUnavailable", "DEFAULT_JPEG_QUALITY"]
 
 _INSTALL_HINT = "pip install 'gripsight[rerun]'"
 
@@ -73,6 +80,14 @@ _FLOW_ARROWS_PER_SIDE = 24
 _SLIP_ARROW_FRACTION = 0.2
 #: Points of the polyline drawn for an ellipse.
 _ELLIPSE_POINTS = 72
+#: JPEG quality of the colour frames unless told otherwise: about 20 times smaller
+#: than raw RGB on the demo (docs/sources.md), without visible loss at 640x480.
+DEFAULT_JPEG_QUALITY = 90
+#: Depth unit of the 16-bit depth images (1 mm: RealSense's own z16 unit and the
+#: sequence format's default ``depth_scale``).
+DEPTH_UNIT_M = 0.001
+#: Port the Rerun viewer listens on (Rerun's default).
+DEFAULT_VIEWER_PORT = 9876
 
 
 class RerunUnavailable(UsageError):
@@ -93,7 +108,7 @@ class RerunSink(Sink):
     Parameters
     ----------
     path : str or Path or None
-        The ``.rrd`` file to write (its folder is created); replaced if it exists.
+        The ``.rrd`` file to write (its folder must exist); replaced if it exists.
     spawn : bool
         Instead of a file, start a Rerun viewer and stream to it.
     application_id : str
@@ -102,7 +117,12 @@ class RerunSink(Sink):
         The recording's id; a new random one when None.
     jpeg_quality : int or None
         Store the colour frames and the flow colours as JPEG of this quality (1-100):
-        far smaller files, lossy. None: as they are.
+        far smaller files, lossy. None: as they are (raw RGB).
+    lossless : bool
+        Store colour as raw RGB and depth as float32 metres (``jpeg_quality`` is then
+        ignored); by default depth is 16-bit millimetres, half the size.
+    port : int
+        With ``spawn``: the port of the viewer (one already listening there is used).
 
     Raises
     ------
@@ -112,7 +132,8 @@ class RerunSink(Sink):
         Neither or both of ``path`` and ``spawn``, ``path`` does not end in ``.rrd``, or
         ``jpeg_quality`` is not in 1-100.
     SourceError
-        The file's folder cannot be created, or the viewer cannot be started.
+        The file cannot be created, or no viewer can be started (no display, no
+        ``rerun`` executable, the viewer did not start listening).
 
     Examples
     --------
@@ -133,7 +154,9 @@ class RerunSink(Sink):
         spawn: bool = False,
         application_id: str = "gripsight",
         recording_id: str | None = None,
-        jpeg_quality: int | None = None,
+        jpeg_quality: int | None = DEFAULT_JPEG_QUALITY,
+        lossless: bool = False,
+        port: int = DEFAULT_VIEWER_PORT,
     ) -> None:
         if path is not None and spawn:
             raise InputError("RerunSink: expected a path or spawn=True, got both")
@@ -144,24 +167,22 @@ class RerunSink(Sink):
             raise InputError(f"{self.path}: expected a file name ending in .rrd")
         if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
             raise InputError(f"jpeg_quality: expected 1-100 or None, got {jpeg_quality}")
-        self.jpeg_quality = jpeg_quality
+        self.jpeg_quality = None if lossless else jpeg_quality
+        self.lossless = lossless
         rerun = _import_rerun()
         self._rec: rr.RecordingStream = rerun.RecordingStream(
             application_id, recording_id=recording_id
         )
         if self.path is not None:
+            check_output_path(self.path)
             try:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._rec.save(self.path)
             except OSError as err:
                 raise SourceError(f"{self.path}: cannot write: {err.strerror}") from err
             except RuntimeError as err:  # what the SDK raises for a file it cannot create
                 raise SourceError(f"{self.path}: cannot write: {err}") from err
         else:
-            try:
-                self._rec.spawn()
-            except (OSError, RuntimeError) as err:
-                raise SourceError(f"cannot start the Rerun viewer: {err}") from err
+            _spawn_viewer(self._rec, port)
         self._closed = False
         #: Entity paths currently showing something that a frame may need to clear.
         self._shown: set[str] = set()
@@ -178,7 +199,8 @@ class RerunSink(Sink):
     def log_frame(self, frame: Frame) -> None:
         """Log ``frame``'s colour and depth at its time (``frame.index``, ``stamp_s``).
 
-        Depth is logged in metres with missing readings as 0 (Rerun's "no depth").
+        Depth is logged with missing readings as 0 (Rerun's "no depth"): 16-bit
+        millimetres (``meter=1000``), or float32 metres (``meter=1``) when lossless.
         """
         import rerun as rr
 
@@ -187,9 +209,32 @@ class RerunSink(Sink):
         self._rec.log("camera/colour", self._colour(rr.Image(frame.colour)))
         if frame.depth is not None:
             depth = np.nan_to_num(frame.depth, nan=0.0, posinf=0.0, neginf=0.0)
-            self._rec.log("camera/depth", rr.DepthImage(depth, meter=1.0))
+            if self.lossless:
+                self._rec.log("camera/depth", rr.DepthImage(depth, meter=1.0))
+            else:
+                units = np.clip(np.rint(depth / DEPTH_UNIT_M), 0, np.iinfo(np.uint16).max)
+                image = rr.DepthImage(units.astype(np.uint16), meter=1.0 / DEPTH_UNIT_M)
+                self._rec.log("camera/depth", image)
         else:
             self._clear("camera/depth")
+
+    def log_camera(self, intrinsics: Intrinsics) -> None:
+        """Log the camera as a Pinhole at ``camera`` (static), for the viewer's 3-D view.
+
+        The camera looks along +Z with X right and Y down (OpenCV's convention); the
+        colour and depth images under it are its image plane, and the depth shows as
+        points in 3-D.
+        """
+        import rerun as rr
+
+        pinhole = rr.Pinhole(
+            focal_length=[intrinsics.fx, intrinsics.fy],
+            principal_point=[intrinsics.cx, intrinsics.cy],
+            width=intrinsics.width,
+            height=intrinsics.height,
+            camera_xyz=rr.ViewCoordinates.RDF,
+        )
+        self._rec.log("camera", pinhole, static=True)
 
     def log_analysis(self, kind: str, analysis: object) -> None:
         """Log what a detector saw on the current frame, under ``camera/<kind>/``.
@@ -280,8 +325,12 @@ class RerunSink(Sink):
         if self._closed:
             return
         self._closed = True
-        self._rec.flush()
-        self._rec.disconnect()
+        try:
+            self._rec.flush()
+            self._rec.disconnect()
+        except RuntimeError as err:  # the viewer went away
+            where = "the Rerun viewer" if self.path is None else str(self.path)
+            raise SourceError(f"{where}: cannot send the recording: {err}") from err
 
     def __repr__(self) -> str:
         where = "viewer" if self.path is None else str(self.path)
@@ -439,6 +488,48 @@ class RerunSink(Sink):
                     radii=0.75,
                 ),
             )
+
+
+def _listening(port: int) -> bool:
+    """True if something accepts TCP connections on ``localhost:port``."""
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+            return True
+    except OSError:
+        return False
+
+
+def _spawn_viewer(rec: rr.RecordingStream, port: int) -> None:
+    """Connect ``rec`` to a viewer on ``port``, starting one if none listens there.
+
+    Raises
+    ------
+    SourceError
+        No display to open a window on (Linux without ``DISPLAY`` or
+        ``WAYLAND_DISPLAY``), no ``rerun`` executable, or the viewer started but is not
+        listening (it could not open its window).
+    """
+    if not _listening(port):
+        display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        if sys.platform.startswith("linux") and not display:
+            raise SourceError(
+                "no Rerun viewer could be started: no display (DISPLAY and "
+                "WAYLAND_DISPLAY are not set)"
+            )
+        try:
+            rec.spawn(port=port, connect=False)
+        except (OSError, RuntimeError) as err:
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise SourceError(f"no Rerun viewer could be started: {first}") from err
+        if not _listening(port):
+            raise SourceError(
+                f"no Rerun viewer could be started: it is not listening on port {port} "
+                "(it could not open a window?)"
+            )
+    try:
+        rec.connect_grpc(f"rerun+http://127.0.0.1:{port}/proxy")
+    except (OSError, RuntimeError) as err:
+        raise SourceError(f"no Rerun viewer could be reached on port {port}: {err}") from err
 
 
 def _ellipse_polyline(
