@@ -20,8 +20,13 @@ def gripsight(*args: str | Path, cwd: Path | None = None) -> subprocess.Complete
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess[str], Path]:
     out = tmp_path_factory.mktemp("demo")
+    # A sequence saved before, with a frame the new one does not have: --overwrite
+    # replaces it.
+    (out / "sample" / "rgb").mkdir(parents=True)
+    (out / "sample" / "rgb" / "000999.png").write_bytes(b"an old frame")
+    (out / "sample" / "sequence.json").write_text('{"format": "gripsight-sequence/1"}')
     result = gripsight("demo", "--events", out / "e.jsonl", "--csv", out / "e.csv",
-                       "--video", out / "demo.mp4", "--save", out / "sample")
+                       "--video", out / "demo.mp4", "--save", out / "sample", "--overwrite")
     return result, out
 
 
@@ -42,33 +47,54 @@ def test_demo_finds_the_slip_of_its_sample(demo: tuple[subprocess.CompletedProce
     assert (out / "e.csv").read_text().count("\n") == 151
 
 
-def test_demo_video_is_a_readable_mp4(demo: tuple[subprocess.CompletedProcess[str], Path]
-                                      ) -> None:
+def test_demo_video_is_h264_with_every_frame(demo: tuple[subprocess.CompletedProcess[str], Path]
+                                            ) -> None:
+    import av
     import cv2
 
     _, out = demo
-    cap = cv2.VideoCapture(str(out / "demo.mp4"))
-    assert cap.isOpened()
+    with av.open(str(out / "demo.mp4")) as video:
+        stream = video.streams.video[0]
+        assert stream.codec_context.name == "h264"  # what browsers play
+        assert (stream.width, stream.height) == (1280, 480)  # frame beside its flow panel
+        assert sum(1 for _ in video.decode(stream)) == 150
+    cap = cv2.VideoCapture(str(out / "demo.mp4"))  # OpenCV reads it too
     ok, image = cap.read()
-    assert ok and image.shape == (480, 1280, 3)  # frame beside its flow panel
-    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 150
+    assert ok and image.shape == (480, 1280, 3)
+    assert not (out / "demo.mp4.partial").exists()
 
 
-def test_saved_sample_replays_through_slip(demo: tuple[subprocess.CompletedProcess[str], Path]
-                                           ) -> None:
-    _, out = demo
+def test_saved_sample_replays_the_demo_exactly(demo: tuple[subprocess.CompletedProcess[str], Path]
+                                              ) -> None:
+    result, out = demo
     events = [json.loads(line) for line in (out / "e.jsonl").read_text().splitlines()]
-    # The saved folder carries no finger calibration (that is the demo's own config) and
-    # its depth is quantised to 1 mm; the slip must still be found where it starts.
-    replay = gripsight("slip", out / "sample", "--events", out / "replay.jsonl")
+    sample = out / "sample"
+    config = sample / "gripsight.toml"
+    command = f"gripsight slip {sample} --config {config}"
+    assert f"(the same result: {command})" in result.stdout
+    assert not (sample / "rgb" / "000999.png").exists()  # the old sequence was replaced
+    # The demo's configuration (its finger calibration included) saved beside the
+    # frames: the replay finds the same slip on every frame.
+    replay = gripsight("slip", sample, "--config", config, "--events", out / "replay.jsonl")
     assert replay.returncode == 0, replay.stderr
     again = [json.loads(line) for line in (out / "replay.jsonl").read_text().splitlines()]
-    assert len(again) == len(events)
+    assert [e["slip"] for e in again] == [e["slip"] for e in events]
+    demo_lines = {line[:18].strip(): line[18:].strip() for line in result.stdout.splitlines()}
     lines = {line[:18].strip(): line[18:].strip() for line in replay.stdout.splitlines()}
     assert lines["frames"] == "150"
-    first = int(lines["first slip frame"].split()[0])
-    onset = json.loads((out / "sample" / "sequence.json").read_text())["label"]["onset_frame"]
-    assert 0 <= first - onset <= 3
+    assert lines["slip frames"] == demo_lines["slip frames"]
+    assert lines["first slip frame"] == demo_lines["first slip frame"]
+
+
+def test_demo_refuses_to_save_into_a_folder_with_files(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("mine")
+    result = gripsight("demo", "--save", tmp_path)
+    assert result.returncode == 2
+    assert result.stderr == (
+        f"gripsight: error: --save {tmp_path}: the folder is not empty; give a new or empty "
+        "folder, or --overwrite to replace a sequence saved there\n"
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
 def test_help_answers(tmp_path: Path) -> None:

@@ -27,10 +27,15 @@ from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_sou
 from gripsight.cli.tactile import add_tactile_parser
 from gripsight.cli.tune import add_tune_parser
 from gripsight.config import Config, config_to_toml
+from gripsight.errors import SourceError, UsageError
 from gripsight.runner import SlipSummary, run_slip
 from gripsight.sources.base import Source
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "DEMO_CONFIG_NAME"]
+
+#: The configuration file ``demo --save DIR`` writes into DIR (the sequence format has
+#: no place for a configuration; readers of the format ignore the file).
+DEMO_CONFIG_NAME = "gripsight.toml"
 
 
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -121,7 +126,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--save",
         metavar="DIR",
         type=Path,
-        help="also write the sample as a sequence folder that `gripsight slip DIR` reads",
+        help="also write the sample as a sequence folder, with the configuration the demo "
+        f"ran with as DIR/{DEMO_CONFIG_NAME}: `gripsight slip DIR --config "
+        f"DIR/{DEMO_CONFIG_NAME}` gives the demo's result",
+    )
+    demo.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="with --save: replace a sequence saved in DIR before (DIR must otherwise be "
+        "empty or new)",
     )
     add_config_options(demo)
     demo.set_defaults(handler=_cmd_demo)
@@ -238,19 +251,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, slip=dataclasses.replace(config.slip, fingers=fingers))
     source = SyntheticGraspSource(scene)
     if args.save is not None:
-        from gripsight.sinks.sequence import SequenceWriter
-
-        info = source.info
-        with SequenceWriter(
-            args.save,
-            fps=info.fps,
-            intrinsics=info.intrinsics,
-            camera=info.camera,
-            label=info.label,
-            object=info.object,
-        ) as writer:
-            for frame in source:
-                writer.write(frame)
+        _save_demo(source, config, args.save, overwrite=args.overwrite)
     summary = _run(source, config, args)
     onset = source.info.label.onset_frame
     print(
@@ -263,8 +264,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         delay = summary.first_slip_frame - onset
         print(f"detection delay   {delay} frames ({delay / scene.fps:.3f} s)")
     if args.save is not None:
-        print(f"sample saved to   {args.save}  (try: gripsight slip {args.save})")
+        replay = f"gripsight slip {args.save} --config {args.save / DEMO_CONFIG_NAME}"
+        print(f"sample saved to   {args.save}  (the same result: {replay})")
     return 0
+
+
+def _check_save_folder(folder: Path, *, overwrite: bool) -> None:
+    """Refuse a ``--save`` folder that is a file, or holds files, unless ``overwrite``."""
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--save {folder}: expected a folder, got a file")
+    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
+        raise UsageError(
+            f"--save {folder}: the folder is not empty; give a new or empty folder, or "
+            "--overwrite to replace a sequence saved there"
+        )
+
+
+def _save_demo(source: Source, config: Config, folder: Path, *, overwrite: bool) -> None:
+    """Write the demo's sample and the configuration it runs with into ``folder``."""
+    from gripsight.sinks.sequence import SequenceWriter
+
+    _check_save_folder(folder, overwrite=overwrite)
+    info = source.info
+    with SequenceWriter(
+        folder,
+        fps=info.fps,
+        intrinsics=info.intrinsics,
+        camera=info.camera,
+        label=info.label,
+        object=info.object,
+        overwrite=overwrite,
+    ) as writer:
+        for frame in source:
+            writer.write(frame)
+    target = folder / DEMO_CONFIG_NAME
+    header = (
+        "# The configuration `gripsight demo` ran with, the sample's finger calibration\n"
+        f"# included: gripsight slip {folder} --config {target}\n"
+    )
+    try:
+        target.write_text(header + config_to_toml(config), encoding="utf-8")
+    except OSError as err:
+        raise SourceError(f"{target}: cannot write: {err.strerror or err}") from err
 
 
 def _cmd_config_show(args: argparse.Namespace) -> int:
