@@ -181,3 +181,29 @@ def test_report_needs_matplotlib(
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(UsageError, match=r"pip install 'gripsight\[report\]'"):
         write_report(tmp_path, summary, runs)
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_two_reports_of_one_evaluation_are_byte_identical(
+    tmp_path: Path, evaluated: tuple[Path, list[SequenceRun], list[Skipped]],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    _, runs, skipped = evaluated
+    summary = summarise(runs, skipped, Config(), seconds=1.0, threshold_px=1.0)
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+    first = _files(write_report(tmp_path / "a", summary, runs).parent)
+    second = _files(write_report(tmp_path / "b", summary, runs).parent)
+    assert "index.html" in first and len(first) > 3  # the page and its pictures
+    assert first == second
+    assert "report written" not in first["index.html"].decode()
+    # A date given as SOURCE_DATE_EPOCH is stamped, in UTC.
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "86400")
+    page = write_report(tmp_path / "c", summary, runs).read_text(encoding="utf-8")
+    assert "report written 1970-01-02 00:00 UTC" in page
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
+    with pytest.raises(UsageError, match="SOURCE_DATE_EPOCH: expected whole seconds"):
+        write_report(tmp_path / "d", summary, runs)

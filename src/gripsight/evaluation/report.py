@@ -19,10 +19,11 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import datetime, timezone
 from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
@@ -445,6 +446,29 @@ def _px(value: float | None) -> str:
     return "—" if value is None else f"{value:.4g} px"
 
 
+def _report_date() -> str | None:
+    """The date to stamp: ``SOURCE_DATE_EPOCH`` (UTC) when set, else none.
+
+    No wall-clock stamp, so the same evaluation gives a byte-identical report
+    (https://reproducible-builds.org/specs/source-date-epoch/).
+
+    Raises
+    ------
+    UsageError
+        ``SOURCE_DATE_EPOCH`` is not a whole number of seconds.
+    """
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is None or not epoch.strip():
+        return None
+    try:
+        stamp = datetime.fromtimestamp(int(epoch), tz=timezone.utc)
+    except (ValueError, OverflowError, OSError) as err:
+        raise UsageError(
+            f"SOURCE_DATE_EPOCH: expected whole seconds since 1970, got {epoch!r}"
+        ) from err
+    return stamp.strftime("%Y-%m-%d %H:%M UTC")
+
+
 def _page(
     summary: Mapping[str, Any],
     cases: Sequence[_Case],
@@ -460,7 +484,7 @@ def _page(
     dataset: str,
 ) -> str:
     threshold = float(summary["threshold_px"])
-    when = datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    when = _report_date()
     seconds = float(summary.get("seconds", 0.0))
     frames = int(summary.get("frames", 0))
     rate = f", {frames / seconds:.1f} frames/s" if seconds > 0 else ""
@@ -470,8 +494,9 @@ def _page(
         f"<title>Slip evaluation: {_e(dataset)}</title>",
         f"<style>{_CSS}</style></head><body>",
         f"<h1>Slip evaluation of {_e(dataset)}</h1>",
-        f'<p class="sub">threshold {_e(_px(threshold))} · report written {_e(when)} · '
-        f"{_e(summary.get('sequences', len(cases)))} sequences evaluated, "
+        f'<p class="sub">threshold {_e(_px(threshold))} · '
+        + ("" if when is None else f"report written {_e(when)} · ")
+        + f"{_e(summary.get('sequences', len(cases)))} sequences evaluated, "
         f"{_e(len(summary.get('skipped', [])))} skipped · {_e(frames)} frames in "
         f"{_e(f'{seconds:.1f}')} s{_e(rate)}</p>",
     ]
