@@ -23,7 +23,7 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
@@ -461,7 +461,7 @@ def _report_date() -> str | None:
     if epoch is None or not epoch.strip():
         return None
     try:
-        stamp = datetime.fromtimestamp(int(epoch), tz=timezone.utc)
+        stamp = datetime.fromtimestamp(int(epoch), tz=UTC)
     except (ValueError, OverflowError, OSError) as err:
         raise UsageError(
             f"SOURCE_DATE_EPOCH: expected whole seconds since 1970, got {epoch!r}"

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
-from gripsight.sinks.base import PartialFile, Sink
+from gripsight.sinks.base import PartialFile, Sink, check_output_path
 
 __all__ = ["VideoSink", "VIDEO_CONTAINERS"]
 
@@ -51,7 +51,7 @@ class VideoSink(Sink):
     """
 
     def __init__(self, path: str | Path, fps: float) -> None:
-        target = Path(path)
+        target = check_output_path(path)
         container = VIDEO_CONTAINERS.get(target.suffix.lower())
         if container is None:
             raise InputError(
