@@ -6,7 +6,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +20,7 @@ from gripsight.events import (
     TactileMethod,
     WatchEvent,
 )
-from gripsight.frames import Frame
+from gripsight.frames import Frame, Intrinsics
 from gripsight.fusion import WatchAnalysis, Watcher
 from gripsight.grasp.draw import draw_grasp
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
@@ -76,8 +76,7 @@ def _run(
     try:
         frames = frame_sinks()
     except BaseException:
-        for sink in events:
-            sink.close()
+        _abort(events)
         raise
     return run(
         source,
@@ -108,6 +107,9 @@ class _VideoFrames(Generic[A]):
     def close(self) -> None:
         self._video.close()
 
+    def abort(self) -> str | None:
+        return self._video.abort()
+
 
 class _RerunFrames(Generic[A]):
     """Frames, what the detector saw and the event's fields, to a Rerun recording."""
@@ -117,12 +119,19 @@ class _RerunFrames(Generic[A]):
         rerun: RerunSink,
         kind: str,
         parts: Callable[[A], tuple[object, Any]] | None = None,
+        *,
+        intrinsics: Intrinsics | None = None,
     ) -> None:
         self._rerun = rerun
         self._kind = kind
         self._parts = parts
+        self._intrinsics = intrinsics
+        self._camera_logged = False
 
     def write_frame(self, frame: Frame, analysis: A) -> None:
+        if not self._camera_logged and self._intrinsics is not None:
+            self._rerun.log_camera(self._intrinsics)
+        self._camera_logged = True
         seen, record = (
             (analysis, analysis.event) if self._parts is None else self._parts(analysis)
         )
@@ -132,6 +141,9 @@ class _RerunFrames(Generic[A]):
 
     def close(self) -> None:
         self._rerun.close()
+
+    def abort(self) -> str | None:
+        return self._rerun.abort()
 
 
 def _event_sinks(
@@ -144,10 +156,19 @@ def _event_sinks(
         try:
             sinks.append(CsvSink(csv_path, fields))
         except BaseException:
-            for sink in sinks:
-                sink.close()
+            _abort(sinks)
             raise
     return sinks
+
+
+def _abort(sinks: list[EventSink[Any]]) -> None:
+    """Stop sinks opened for a run that could not start, leaving no output in place."""
+    for sink in sinks:
+        abort = getattr(sink, "abort", None)
+        if abort is not None:
+            abort()
+        else:
+            sink.close()
 
 
 def _frame_sinks(
@@ -163,7 +184,7 @@ def _frame_sinks(
     if video_path is not None and draw is not None:
         sinks.append(_VideoFrames(video_path, source.info.fps, draw))
     if rerun is not None:
-        sinks.append(_RerunFrames(rerun, kind, parts))
+        sinks.append(_RerunFrames(rerun, kind, parts, intrinsics=source.info.intrinsics))
     return sinks
 
 
@@ -468,6 +489,8 @@ class TactileSummary:
 class _Row:
     """A tactile event as the table row of the methods run (its columns)."""
 
+    FIELDS: ClassVar[tuple[str, ...]] = ()
+
     data: dict[str, Any]
 
     def to_dict(self) -> dict[str, Any]:
@@ -486,6 +509,14 @@ class _TactileRows:
 
     def close(self) -> None:
         self._sink.close()
+
+    def abort(self) -> str | None:
+        abort = getattr(self._sink, "abort", None)
+        if abort is None:
+            self._sink.close()
+            return None
+        note: str | None = abort()
+        return note
 
 
 def run_tactile(

@@ -79,7 +79,12 @@ class Detector(Protocol[AnalysisT_co, E_co]):
 
 @runtime_checkable
 class EventSink(Protocol[E_contra]):
-    """Where events go: a file of JSON lines, a CSV table, a topic."""
+    """Where events go: a file of JSON lines, a CSV table, a topic.
+
+    A sink may also have ``abort() -> str | None``: the loop calls it instead of
+    ``close()`` when the run stops early (an error, Ctrl-C), and adds the line it returns
+    (where the incomplete output is, how far it got) to the exception's notes.
+    """
 
     def write(self, event: E_contra) -> None:
         """Take one event."""
@@ -92,7 +97,10 @@ class EventSink(Protocol[E_contra]):
 
 @runtime_checkable
 class FrameSink(Protocol[A_contra]):
-    """Where frames go with what the detector saw on them: a video, a Rerun recording."""
+    """Where frames go with what the detector saw on them: a video, a Rerun recording.
+
+    ``abort()``, where a sink has it, is called as for an :class:`EventSink`.
+    """
 
     def write_frame(self, frame: Frame, analysis: A_contra) -> None:
         """Take one frame and its analysis."""

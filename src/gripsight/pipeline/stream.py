@@ -122,17 +122,29 @@ class Pipe(Generic[A, E]):
         self.frames += 1
         return Step(frame=frame, analysis=analysis, event=event)
 
-    def close(self) -> None:
-        """Close every sink (each one, even when closing another fails); safe to repeat."""
+    def close(self, error: BaseException | None = None) -> None:
+        """Finish every sink; safe to repeat.
+
+        Without ``error`` each sink is closed (its output completed). With the exception
+        that stopped the run, a sink that has ``abort()`` is aborted instead and the line
+        it returns is added to ``error``'s notes. Every sink is finished even when another
+        fails; the first failure is raised after.
+        """
         first: BaseException | None = None
         sinks: list[EventSink[E] | FrameSink[A]] = [*self.event_sinks, *self.frame_sinks]
-        for sink in sinks:
-            try:
-                sink.close()
-            except Exception as err:  # closes the others, then raises the first
-                first = first or err
         self.event_sinks = ()
         self.frame_sinks = ()
+        for sink in sinks:
+            try:
+                abort = getattr(sink, "abort", None) if error is not None else None
+                if abort is None:
+                    sink.close()
+                    continue
+                note = abort()
+                if note and error is not None:
+                    error.add_note(note)
+            except Exception as err:  # finishes the others, then raises the first
+                first = first or err
         if first is not None:
             raise first
 
@@ -142,8 +154,9 @@ class Stream(Generic[A, E]):
 
     Each event has gone to every event sink, each frame to every frame sink, then to
     ``on_event`` and ``progress``, before its step is yielded (a :class:`Pipe` fed from
-    ``frames``). Every sink is closed when the iteration ends, however it ends (the end of
-    the source, an error, a ``break``).
+    ``frames``). Every sink is closed when the source ends; when the iteration stops
+    before (an error, Ctrl-C, the caller's ``break``) the sinks that can are aborted, so
+    their outputs are not taken for complete ones (see :meth:`Pipe.close`).
     """
 
     def __init__(
@@ -176,8 +189,10 @@ class Stream(Generic[A, E]):
                 if self.progress is not None:
                     self.progress(self.pipe.frames, self.total)
                 yield step
-        finally:
-            self.pipe.close()
+        except BaseException as err:  # an error, Ctrl-C, or the caller stopping early
+            self.pipe.close(err)
+            raise
+        self.pipe.close()
 
     def close(self) -> None:
         """Close every sink now (each one, even when closing another fails)."""
