@@ -21,6 +21,7 @@ from rosbags.rosbag2 import Writer as Writer2  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from gripsight.errors import InputError, SourceError  # noqa: E402
+from gripsight.frames import Intrinsics  # noqa: E402
 from gripsight.sources.rosbag import (  # noqa: E402
     RosbagSource,
     TopicInfo,
@@ -402,13 +403,13 @@ def test_wrong_topic_lists_the_topics(tmp_path: Path) -> None:
 
 
 def test_unsupported_encoding_names_topic_and_encoding(tmp_path: Path) -> None:
-    yuv = np.zeros((HEIGHT, WIDTH, 2), dtype=np.uint8)
+    nv21 = np.zeros((HEIGHT, WIDTH), dtype=np.uint8)
     records = [
         Record(
             "/cam/yuv",
             IMAGE,
             START_NS + i * PERIOD_NS,
-            image(START_NS + i * PERIOD_NS, yuv, "yuv422"),
+            image(START_NS + i * PERIOD_NS, nv21, "nv21"),
         )
         for i in range(3)
     ]
@@ -416,8 +417,9 @@ def test_unsupported_encoding_names_topic_and_encoding(tmp_path: Path) -> None:
     with pytest.raises(SourceError) as caught:
         RosbagSource(path, rgb_topic="/cam/yuv")
     message = str(caught.value)
-    assert message.startswith(f"{path}: topic /cam/yuv: unsupported image encoding 'yuv422'; ")
-    assert "supported: rgb8, bgr8, rgba8, bgra8, mono8 (colour), 16UC1" in message
+    assert message.startswith(f"{path}: topic /cam/yuv: unsupported image encoding 'nv21'; ")
+    assert "supported: rgb8, bgr8, rgba8, bgra8, mono8, mono16, " in message
+    assert "bayer_grbg16 (colour), 16UC1" in message
     # Found by itself, it is not taken for a colour topic.
     with pytest.raises(SourceError, match="no colour image topic"):
         RosbagSource(path)
@@ -493,10 +495,10 @@ def test_image_from_message_big_endian_and_padding() -> None:
 
 
 def test_image_from_message_errors() -> None:
-    msg = SimpleNamespace(height=2, width=2, encoding="yuv422", is_bigendian=0, step=4, data=b"")
+    msg = SimpleNamespace(height=2, width=2, encoding="nv12", is_bigendian=0, step=4, data=b"")
     with pytest.raises(
         SourceError,
-        match=r"topic /t: unsupported image encoding 'yuv422'; "
+        match=r"topic /t: unsupported image encoding 'nv12'; "
         r"supported: rgb8",
     ):
         image_from_message(msg, topic="/t")
@@ -575,3 +577,329 @@ def test_commands_read_bags(tmp_path: Path, kind: str) -> None:
     assert wrong.returncode == 1 and "/nope" in wrong.stderr and COLOUR_TOPIC in wrong.stderr
     slip = gripsight("slip", path, "--quiet")
     assert slip.returncode == 0, slip.stderr
+
+
+# --------------------------------------------------------------------------- more encodings
+
+ENC_HEIGHT, ENC_WIDTH = 12, 16  # even, and 6x8 blocks of one colour for the Bayer images
+#: Block colours (RGB) of the Bayer test image: every channel differs between blocks.
+BLOCKS = np.array([[[200, 100, 50], [30, 180, 90]], [[70, 20, 240], [150, 220, 10]]], np.uint8)
+#: image_encodings: bayer_<order> names the 2x2 tile, row by row.
+BAYER_TILES = {"rggb": "RGGB", "bggr": "BGGR", "gbrg": "GBRG", "grbg": "GRBG"}
+
+
+def blocks_rgb() -> np.ndarray:
+    return np.repeat(np.repeat(BLOCKS, ENC_HEIGHT // 2, axis=0), ENC_WIDTH // 2, axis=1)
+
+
+def bayer_mosaic(rgb: np.ndarray, order: str) -> np.ndarray:
+    channel = {"R": 0, "G": 1, "B": 2}
+    mosaic = np.zeros(rgb.shape[:2], dtype=rgb.dtype)
+    for k, letter in enumerate(BAYER_TILES[order]):
+        dy, dx = divmod(k, 2)
+        mosaic[dy::2, dx::2] = rgb[dy::2, dx::2, channel[letter]]
+    return mosaic
+
+
+def yuv422_pixels(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Y per pixel, U and V per pair of pixels (BT.601 limited-range values)."""
+    rng = np.random.default_rng(seed)
+    y = rng.integers(16, 236, (ENC_HEIGHT, ENC_WIDTH))
+    u = rng.integers(16, 241, (ENC_HEIGHT, ENC_WIDTH // 2))
+    v = rng.integers(16, 241, (ENC_HEIGHT, ENC_WIDTH // 2))
+    return y, u, v
+
+
+def rgb_of_yuv(y: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """BT.601 YCbCr (limited range) to RGB, the textbook coefficients."""
+    u, v = np.repeat(u, 2, axis=1) - 128.0, np.repeat(v, 2, axis=1) - 128.0
+    luma = 1.164 * (y - 16.0)
+    rgb = np.stack([luma + 1.596 * v, luma - 0.813 * v - 0.391 * u, luma + 2.018 * u], -1)
+    return np.clip(rgb, 0, 255)
+
+
+def encoded_cases() -> dict[str, tuple[np.ndarray, np.ndarray, float, dict[str, Any]]]:
+    """encoding -> (pixels to write, expected RGB, tolerance in levels, image() options)."""
+    rng = np.random.default_rng(21)
+    rgb = rng.integers(0, 256, (ENC_HEIGHT, ENC_WIDTH, 3), dtype=np.uint8)
+    grey = rgb[:, :, 0]
+    rgba = np.concatenate([rgb, np.full_like(rgb[:, :, :1], 9)], axis=2)
+    wide = rgba.astype(np.uint16) * 257  # 16-bit values whose 8-bit scaling is exact
+    cases: dict[str, tuple[np.ndarray, np.ndarray, float, dict[str, Any]]] = {
+        "mono16": (wide[:, :, 0], np.repeat(grey[:, :, None], 3, 2), 1, {"bigendian": True}),
+        "8UC1": (grey, np.repeat(grey[:, :, None], 3, 2), 0, {"pad_bytes": 3}),
+        "8UC3": (rgb[:, :, ::-1], rgb, 0, {}),  # OpenCV's BGR order
+        "rgb16": (wide[:, :, :3], rgb, 1, {}),
+        "bgr16": (wide[:, :, 2::-1], rgb, 1, {"pad_bytes": 2}),
+        "rgba16": (wide, rgb, 1, {}),
+        "bgra16": (wide[:, :, [2, 1, 0, 3]], rgb, 1, {}),
+    }
+    for name, first in (("yuv422", "uv"), ("yuv422_yuy2", "y"), ("uyvy", "uv"), ("yuyv", "y")):
+        y, u, v = yuv422_pixels(seed=len(name))
+        chroma = np.empty((ENC_HEIGHT, ENC_WIDTH), dtype=np.int64)
+        chroma[:, 0::2], chroma[:, 1::2] = u, v
+        pair = (chroma, y) if first == "uv" else (y, chroma)  # UYVY or YUYV bytes
+        pixels = np.stack(pair, axis=-1).astype(np.uint8)
+        cases[name] = (pixels, rgb_of_yuv(y, u, v), 2, {"pad_bytes": 4})
+    for order in BAYER_TILES:
+        mosaic = bayer_mosaic(blocks_rgb(), order)
+        cases[f"bayer_{order}8"] = (mosaic, blocks_rgb(), 1, {"pad_bytes": 1})
+        cases[f"bayer_{order}16"] = (mosaic.astype(np.uint16) * 257, blocks_rgb(), 1, {})
+    return cases
+
+
+@pytest.fixture(scope="module")
+def encodings_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    records = []
+    for i in range(2):
+        stamp = START_NS + i * PERIOD_NS
+        for n, (name, (pixels, _, _, options)) in enumerate(encoded_cases().items()):
+            records.append(
+                Record(
+                    f"/cam/{name}/image_raw",
+                    IMAGE,
+                    stamp + n,
+                    image(stamp, pixels, name, **options),
+                )
+            )
+    return write_bag(tmp_path_factory.mktemp("encodings"), "mcap", records)
+
+
+def _bayer_interior() -> np.ndarray:
+    """Pixels two or more away from a block border or the image edge."""
+    inside = np.zeros((ENC_HEIGHT, ENC_WIDTH), dtype=bool)
+    half_h, half_w = ENC_HEIGHT // 2, ENC_WIDTH // 2
+    for by in range(2):
+        for bx in range(2):
+            inside[
+                by * half_h + 2 : (by + 1) * half_h - 2, bx * half_w + 2 : (bx + 1) * half_w - 2
+            ] = True
+    return inside
+
+
+@pytest.mark.parametrize("encoding", list(encoded_cases()))
+def test_library_encodings_decode_to_rgb(encodings_bag: Path, encoding: str) -> None:
+    _, expected, tolerance, _ = encoded_cases()[encoding]
+    source = RosbagSource(encodings_bag, rgb_topic=f"/cam/{encoding}/image_raw", depth_topic="")
+    assert source.info.extra["rgb_topic"] == f"/cam/{encoding}/image_raw ({encoding})"
+    frames = list(source)
+    assert len(frames) == 2
+    for frame in frames:
+        assert frame.colour.shape == (ENC_HEIGHT, ENC_WIDTH, 3)
+        assert frame.colour.dtype == np.uint8
+        got = frame.colour.astype(np.float64)
+        if encoding.startswith("bayer_"):
+            # demosaicing is exact inside a block of one colour, not across its border
+            inside = _bayer_interior()
+            np.testing.assert_allclose(got[inside], expected[inside], atol=tolerance)
+        else:
+            np.testing.assert_allclose(got, expected, atol=tolerance)
+
+
+def test_yuv_topic_found_as_colour(encodings_bag: Path) -> None:
+    colour_topics = RosbagSource(encodings_bag, rgb_topic="/cam/yuv422/image_raw").info
+    assert colour_topics.extra["depth_topic"] == "none"
+    assert colour_topics.width == ENC_WIDTH
+
+
+def test_yuv422_of_odd_width_is_refused() -> None:
+    msg = SimpleNamespace(
+        height=1, width=3, encoding="yuv422", is_bigendian=0, step=6, data=bytes(6)
+    )
+    with pytest.raises(SourceError, match="topic /t: yuv422 image: expected an even width"):
+        image_from_message(msg, topic="/t")
+
+
+# --------------------------------------------------------------------------- camera info
+
+INFO = "sensor_msgs/msg/CameraInfo"
+K_MATRIX = [5.5, 0.0, 3.9, 0.0, 5.25, 2.8, 0.0, 0.0, 1.0]
+P_MATRIX = [5.0, 0.0, 4.1, 0.0, 0.0, 5.1, 3.1, 0.0, 0.0, 0.0, 1.0, 0.0]
+
+
+def camera_info(
+    stamp_ns: int, *, width: int = WIDTH, height: int = HEIGHT, k: list[float] | None = None
+) -> Build:
+    def build(store: Any) -> object:
+        cls = store.types[INFO]
+        names = cls.__dataclass_fields__  # ROS 1 spells the matrices D, K, R, P
+        big = "K" in names
+        roi = store.types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        )
+        matrices = {
+            "d": np.array([0.1, -0.05, 0.0, 0.0, 0.0]),
+            "k": np.array(K_MATRIX if k is None else k, dtype=np.float64),
+            "r": np.eye(3).reshape(-1),
+            "p": np.array(P_MATRIX, dtype=np.float64),
+        }
+        return cls(
+            header=_header(store, stamp_ns),
+            height=height,
+            width=width,
+            distortion_model="plumb_bob",
+            **{(key.upper() if big else key): value for key, value in matrices.items()},
+            binning_x=0,
+            binning_y=0,
+            roi=roi,
+        )
+
+    return build
+
+
+def with_camera_info(
+    records: list[Record], topic: str = "/camera/color/camera_info", **options: Any
+) -> list[Record]:
+    infos = [
+        Record(
+            topic,
+            INFO,
+            START_NS + i * PERIOD_NS + 3,
+            camera_info(START_NS + i * PERIOD_NS, **options),
+        )
+        for i in range(FRAMES)
+    ]
+    return sorted(records + infos, key=lambda r: r.record_ns)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_camera_info_beside_the_colour_topic_gives_intrinsics(tmp_path: Path, kind: str) -> None:
+    path = write_bag(tmp_path, kind, with_camera_info(rgbd_records()))
+    info = RosbagSource(path).info
+    assert info.intrinsics == Intrinsics(WIDTH, HEIGHT, 5.5, 5.25, 3.9, 2.8)
+    assert info.extra["camera_info_topic"] == (
+        "/camera/color/camera_info (K; plumb_bob distortion not applied)"
+    )
+    assert RosbagSource(path, camera_info_topic="").info.intrinsics is None
+
+
+def test_camera_info_of_a_compressed_or_rectified_topic(tmp_path: Path) -> None:
+    rgb = colours(FRAMES)
+    records = []
+    for i in range(FRAMES):
+        stamp = START_NS + i * PERIOD_NS
+        ok, png = cv2.imencode(".png", np.ascontiguousarray(rgb[i][:, :, ::-1]))
+        assert ok
+        records.append(
+            Record(
+                "/cam/image_raw/compressed",
+                COMPRESSED,
+                stamp,
+                compressed(stamp, png.tobytes(), "png"),
+            )
+        )
+        records.append(
+            Record("/cam/image_rect_color", IMAGE, stamp + 1, image(stamp, rgb[i], "rgb8"))
+        )
+    path = write_bag(tmp_path, "mcap", with_camera_info(records, "/cam/camera_info"))
+    compressed_info = RosbagSource(path, rgb_topic="/cam/image_raw/compressed").info
+    assert compressed_info.intrinsics == Intrinsics(WIDTH, HEIGHT, 5.5, 5.25, 3.9, 2.8)
+    rectified = RosbagSource(path, rgb_topic="/cam/image_rect_color").info
+    assert rectified.intrinsics == Intrinsics(WIDTH, HEIGHT, 5.0, 5.1, 4.1, 3.1)
+    assert rectified.extra["camera_info_topic"] == "/cam/camera_info (P)"
+
+
+def test_camera_info_of_another_size_is_not_used(tmp_path: Path) -> None:
+    records = with_camera_info(rgbd_records(), width=2 * WIDTH, height=2 * HEIGHT)
+    path = write_bag(tmp_path, "ros1", records)
+    info = RosbagSource(path).info
+    assert info.intrinsics is None
+    assert info.extra["camera_info_note"] == (
+        "/camera/color/camera_info not used: CameraInfo is 16x12 but the images are 8x6"
+    )
+    with pytest.raises(
+        SourceError,
+        match=(
+            r"camera_info_topic /camera/color/camera_info: "
+            r"CameraInfo is 16x12 but the images are 8x6"
+        ),
+    ):
+        RosbagSource(path, camera_info_topic="/camera/color/camera_info")
+    with pytest.raises(
+        SourceError, match="camera_info_topic .*: expected sensor_msgs/msg/CameraInfo"
+    ):
+        RosbagSource(path, camera_info_topic=GRIPPER_TOPIC)
+
+
+def test_uncalibrated_or_elsewhere_camera_info(tmp_path: Path) -> None:
+    path = write_bag(tmp_path, "mcap", with_camera_info(rgbd_records(), k=[0.0] * 9))
+    info = RosbagSource(path).info
+    assert info.intrinsics is None and "not calibrated" in info.extra["camera_info_note"]
+    other = write_bag(
+        tmp_path / "other", "mcap", with_camera_info(rgbd_records(), "/left/camera_info")
+    )
+    elsewhere = RosbagSource(other).info
+    assert elsewhere.intrinsics is None
+    assert "CameraInfo topics: /left/camera_info" in elsewhere.extra["camera_info_note"]
+    chosen = RosbagSource(other, camera_info_topic="/left/camera_info").info
+    assert chosen.intrinsics is not None and chosen.intrinsics.fx == 5.5
+
+
+def test_stamps_ns_keep_the_bag_time(tmp_path: Path) -> None:
+    path = write_bag(tmp_path, "sqlite3", rgbd_records())
+    source = RosbagSource(path)
+    expected = [START_NS + i * PERIOD_NS for i in range(FRAMES)]
+    assert source.stamps_ns.tolist() == expected
+    assert source.info.extra["start_stamp_ns"] == START_NS
+
+
+# --------------------------------------------------------------------------- gripper notes
+
+
+def test_gripper_that_rises_as_it_closes(tmp_path: Path) -> None:
+    # Robotiq-like finger joint: 0 rad open, 0.8 rad closed.
+    records = [r for r in rgbd_records() if r.topic != GRIPPER_TOPIC]
+    angles = [0.8 * i / (FRAMES - 1) for i in range(FRAMES)]
+    records += [
+        Record(
+            GRIPPER_TOPIC,
+            JOINTS,
+            START_NS + i * PERIOD_NS + 2,
+            joints(START_NS + i * PERIOD_NS, [a]),
+        )
+        for i, a in enumerate(angles)
+    ]
+    path = write_bag(tmp_path, "mcap", sorted(records, key=lambda r: r.record_ns))
+    default = [
+        f.gripper.left_closure
+        for f in RosbagSource(path, gripper_topic=GRIPPER_TOPIC)
+        if f.gripper is not None
+    ]
+    assert default[0] == 1.0 and default[-1] == 0.0  # the default reads it inverted
+    given = RosbagSource(path, gripper_topic=GRIPPER_TOPIC, gripper_open_m=0.0)
+    closures = [f.gripper.left_closure for f in given if f.gripper is not None]
+    assert closures == pytest.approx([a / 0.8 for a in angles])
+
+
+def test_gripper_notes_say_why_it_is_dropped(tmp_path: Path) -> None:
+    records = [r for r in rgbd_records() if r.topic != GRIPPER_TOPIC]
+    constant = records + [
+        Record(
+            GRIPPER_TOPIC,
+            JOINTS,
+            START_NS + i * PERIOD_NS + 2,
+            joints(START_NS + i * PERIOD_NS, [0.04, 0.04]),
+        )
+        for i in range(FRAMES)
+    ]
+    path = write_bag(tmp_path, "mcap", sorted(constant, key=lambda r: r.record_ns))
+    source = RosbagSource(path, gripper_topic=GRIPPER_TOPIC)
+    assert source.info.extra["gripper_note"].startswith(
+        f"positions constant at 0.04 on {GRIPPER_TOPIC}: closure unknown"
+    )
+    assert all(f.gripper is None for f in source)
+    late = records + [
+        Record(
+            GRIPPER_TOPIC,
+            JOINTS,
+            START_NS + i * PERIOD_NS + 2,
+            joints(START_NS + i * PERIOD_NS + 500_000_000 * (i + 1), [0.01 * i]),
+        )
+        for i in range(FRAMES)
+    ]
+    late_path = write_bag(tmp_path / "late", "mcap", sorted(late, key=lambda r: r.record_ns))
+    note = RosbagSource(late_path, gripper_topic=GRIPPER_TOPIC).info.extra["gripper_note"]
+    assert (
+        note == f"no reading on {GRIPPER_TOPIC} within 0.02 s of a colour stamp "
+        "(a wider pair tolerance may pair them)"
+    )

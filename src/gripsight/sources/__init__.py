@@ -44,6 +44,7 @@ _BAG_OPTIONS = (
     "rgb_topic",
     "depth_topic",
     "gripper_topic",
+    "camera_info_topic",
     "tolerance_s",
     "gripper_open_m",
     "gripper_closed_m",

@@ -2,9 +2,11 @@
 
 Bags are read with `rosbags <https://gitlab.com/ternaris/rosbags>`_, pure Python that
 needs no ROS installation: ``pip install 'gripsight[rosbag]'``. The decoding functions
-(:func:`image_from_message`, :func:`compressed_image_from_message`) need only numpy and
-OpenCV and take any object with the fields of ``sensor_msgs/Image`` or
-``sensor_msgs/CompressedImage`` (rosbags and rclpy messages alike).
+(:func:`image_from_message`, :func:`compressed_image_from_message`) take any object with
+the fields of ``sensor_msgs/Image`` or ``sensor_msgs/CompressedImage`` (rosbags and rclpy
+messages alike); they need numpy and OpenCV, and rosbags-image (in the same extra) for the
+encodings of :data:`LIBRARY_ENCODINGS` (16-bit grey and colour, YUV 4:2:2, Bayer, ``8UC1``,
+``8UC3``).
 
 Choosing topics
 ---------------
@@ -34,13 +36,25 @@ message nearest in stamp, if it is within ``tolerance_s``; otherwise its depth i
 and ``report["colour_without_depth"]`` counts it. A message whose header stamp is zero
 (an unstamped driver) is placed at the time the bag recorded it instead. Frames are
 yielded in header-stamp order and ``stamp_s`` counts seconds from the earliest colour
-stamp.
+stamp; the header stamps themselves (nanoseconds, the header's clock) are kept:
+:attr:`RosbagSource.stamps_ns` per frame and ``info.extra["start_stamp_ns"]``.
+
+Camera intrinsics
+-----------------
+``info.intrinsics`` come from the first ``sensor_msgs/CameraInfo`` message of the colour
+camera: ``camera_info_topic``, or by default the ``camera_info`` topic in the colour
+topic's namespace (``/camera/color/camera_info`` for ``/camera/color/image_raw`` and for
+its ``/compressed`` transport). ``K`` gives fx, fy, cx, cy; for a rectified colour topic
+(its name contains ``rect``) the projection ``P`` does. Distortion is not applied. A
+CameraInfo of another size than the colour images, or with a zero ``K`` (an uncalibrated
+camera), is refused when named and otherwise left out with a note in
+``info.extra["camera_info_note"]``.
 
 References
 ----------
 REP 118 (depth images: ``16UC1`` millimetres, ``32FC1`` metres), REP 117 (NaN and
 infinite readings), ``sensor_msgs/Image``, ``sensor_msgs/CompressedImage``,
-``sensor_msgs/JointState``.
+``sensor_msgs/JointState``, ``sensor_msgs/CameraInfo``, ``sensor_msgs/image_encodings``.
 """
 
 from __future__ import annotations
@@ -52,6 +66,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import cv2
@@ -59,7 +74,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
-from gripsight.frames import ColourImage, DepthImage, Frame, GripperState
+from gripsight.frames import ColourImage, DepthImage, Frame, GripperState, Intrinsics
 from gripsight.sources.base import SourceInfo
 
 if TYPE_CHECKING:
@@ -71,7 +86,9 @@ __all__ = [
     "IMAGE_MSGTYPE",
     "COMPRESSED_IMAGE_MSGTYPE",
     "JOINT_STATE_MSGTYPE",
+    "CAMERA_INFO_MSGTYPE",
     "COLOUR_ENCODINGS",
+    "LIBRARY_ENCODINGS",
     "DEPTH_ENCODINGS",
     "DEPTH_16UC1_SCALE_M",
     "ImageMessage",
@@ -81,6 +98,8 @@ __all__ = [
     "image_topics",
     "image_from_message",
     "compressed_image_from_message",
+    "camera_info_topic_for",
+    "intrinsics_from_camera_info",
     "RosbagSource",
 ]
 
@@ -89,11 +108,37 @@ INSTALL_HINT = "pip install 'gripsight[rosbag]'"
 IMAGE_MSGTYPE = "sensor_msgs/msg/Image"
 COMPRESSED_IMAGE_MSGTYPE = "sensor_msgs/msg/CompressedImage"
 JOINT_STATE_MSGTYPE = "sensor_msgs/msg/JointState"
+CAMERA_INFO_MSGTYPE = "sensor_msgs/msg/CameraInfo"
 _IMAGE_MSGTYPES = (IMAGE_MSGTYPE, COMPRESSED_IMAGE_MSGTYPE)
 
+#: Colour encodings decoded with rosbags-image: bytes per pixel and the colour space asked
+#: of it (``rgb8``, or ``mono8`` / ``bgr8`` for what gripsight then repeats or reorders).
+#: 16-bit values are scaled to 8 bits (``value * 255 / 65535``); ``yuv422`` is UYVY and
+#: ``yuv422_yuy2`` YUYV (``sensor_msgs/image_encodings``); ``8UC3`` names no channel order
+#: and is read in OpenCV's BGR order, what cv_bridge's ``cv2_to_imgmsg`` writes from an
+#: OpenCV image by default.
+LIBRARY_ENCODINGS: dict[str, tuple[int, str]] = {
+    "mono16": (2, "mono8"),
+    "8UC1": (1, "mono8"),
+    "8UC3": (3, "bgr8"),
+    "rgb16": (6, "rgb8"),
+    "bgr16": (6, "rgb8"),
+    "rgba16": (8, "rgb8"),
+    "bgra16": (8, "rgb8"),
+    "yuv422": (2, "rgb8"),
+    "uyvy": (2, "rgb8"),
+    "yuv422_yuy2": (2, "rgb8"),
+    "yuyv": (2, "rgb8"),
+    **{
+        f"bayer_{order}{bits}": (bits // 8, "rgb8")
+        for bits in (8, 16)
+        for order in ("rggb", "bggr", "gbrg", "grbg")
+    },
+}
+_YUV422_ENCODINGS = ("yuv422", "uyvy", "yuv422_yuy2", "yuyv")
 #: ``sensor_msgs/Image`` colour encodings read (mono8 is repeated into three channels,
-#: alpha is dropped).
-COLOUR_ENCODINGS: tuple[str, ...] = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8")
+#: alpha is dropped); those of :data:`LIBRARY_ENCODINGS` need rosbags-image.
+COLOUR_ENCODINGS: tuple[str, ...] = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", *LIBRARY_ENCODINGS)
 #: ``sensor_msgs/Image`` depth encodings read (REP 118).
 DEPTH_ENCODINGS: tuple[str, ...] = ("16UC1", "32FC1")
 #: Metres per unit of a ``16UC1`` depth image (REP 118: millimetres).
@@ -225,7 +270,9 @@ def image_from_message(msg: ImageMessage, *, topic: str | None = None) -> Colour
     -------
     ndarray
         For a colour encoding (:data:`COLOUR_ENCODINGS`): shape ``(H, W, 3)``, uint8,
-        RGB (mono8 is repeated into the three channels, alpha is dropped). For a depth
+        RGB (grey is repeated into the three channels, alpha is dropped, 16-bit values
+        are scaled to 8 bits; YUV and Bayer are converted by rosbags-image with OpenCV,
+        Bayer demosaiced bilinearly). For a depth
         encoding (:data:`DEPTH_ENCODINGS`): shape ``(H, W)``, float32 metres, NaN where
         there is no reading (``16UC1`` 0; ``32FC1`` 0, NaN or infinite).
 
@@ -233,8 +280,9 @@ def image_from_message(msg: ImageMessage, *, topic: str | None = None) -> Colour
     ------
     SourceError
         An unsupported encoding (the message names the topic and the encoding and lists
-        the supported ones), a ``step`` shorter than a row, or fewer bytes than
-        ``height`` rows.
+        the supported ones), a ``step`` shorter than a row, fewer bytes than
+        ``height`` rows, data rosbags-image cannot convert (a YUV 4:2:2 image of odd
+        width), or rosbags-image missing for an encoding that needs it.
 
     References
     ----------
@@ -249,11 +297,14 @@ def image_from_message(msg: ImageMessage, *, topic: str | None = None) -> Colour
     array([[ 1., nan]], dtype=float32)
     """
     encoding = str(msg.encoding).strip()
-    if encoding not in _ENCODINGS:
+    if encoding in _ENCODINGS:
+        bytes_per_pixel, element = _ENCODINGS[encoding]
+    elif encoding in LIBRARY_ENCODINGS:
+        bytes_per_pixel, element = LIBRARY_ENCODINGS[encoding][0], "library"
+    else:
         raise SourceError(
             f"{_where(topic)}unsupported image encoding {encoding!r}; supported: {_SUPPORTED_TEXT}"
         )
-    bytes_per_pixel, element = _ENCODINGS[encoding]
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
     row_bytes = width * bytes_per_pixel
     if height <= 0 or width <= 0:
@@ -275,6 +326,15 @@ def image_from_message(msg: ImageMessage, *, topic: str | None = None) -> Colour
         data, shape=(height, row_bytes), strides=(step, 1), writeable=False
     )
     pixels = np.ascontiguousarray(rows)
+    if element == "library":
+        return _decode_with_rosbags_image(
+            pixels,
+            encoding,
+            height=height,
+            width=width,
+            bigendian=bool(msg.is_bigendian),
+            topic=topic,
+        )
     if element == "u1":
         channels = pixels.reshape(height, width, bytes_per_pixel)
         if encoding == "mono8":
@@ -289,6 +349,55 @@ def image_from_message(msg: ImageMessage, *, topic: str | None = None) -> Colour
     if encoding == "16UC1":
         return _depth_from_millimetres(values)
     return _depth_from_metres(values)
+
+
+def _decode_with_rosbags_image(
+    pixels: NDArray[np.uint8],
+    encoding: str,
+    *,
+    height: int,
+    width: int,
+    bigendian: bool,
+    topic: str | None,
+) -> ColourImage:
+    """Unpadded rows of a :data:`LIBRARY_ENCODINGS` image as ``(H, W, 3)`` uint8 RGB."""
+    try:
+        from rosbags.image import ImageError, image_to_cvimage
+    except ImportError as err:
+        raise SourceError(
+            f"{_where(topic)}decoding {encoding!r} images needs rosbags-image: {INSTALL_HINT}"
+        ) from err
+    if encoding in _YUV422_ENCODINGS and width % 2:
+        raise SourceError(
+            f"{_where(topic)}{encoding} image: expected an even width (two pixels share "
+            f"their colour), got {width}"
+        )
+    target = LIBRARY_ENCODINGS[encoding][1]
+    unpadded = SimpleNamespace(
+        height=height,
+        width=width,
+        encoding=encoding,
+        is_bigendian=int(bigendian),
+        step=pixels.shape[1],
+        data=pixels.reshape(-1),
+    )
+    try:
+        decoded = np.asarray(image_to_cvimage(unpadded, target))  # type: ignore[arg-type]
+    except (ImageError, cv2.error, ValueError, TypeError) as err:
+        text = " ".join(str(err).split()) or type(err).__name__
+        raise SourceError(
+            f"{_where(topic)}cannot decode {encoding!r} image {width}x{height}: {text}"
+        ) from err
+    if decoded.dtype != np.uint8:
+        decoded = decoded.astype(np.uint8)
+    if target == "mono8":
+        grey = decoded.reshape(height, width, 1)
+        colour: ColourImage = np.repeat(grey, 3, axis=2)
+    elif target == "bgr8":
+        colour = np.ascontiguousarray(decoded.reshape(height, width, 3)[:, :, ::-1])
+    else:
+        colour = np.ascontiguousarray(decoded.reshape(height, width, 3))
+    return colour
 
 
 def compressed_image_from_message(
@@ -608,6 +717,96 @@ def _closure(position_m: float, open_m: float, closed_m: float) -> float:
     return float(np.clip((position_m - open_m) / (closed_m - open_m), 0.0, 1.0))
 
 
+# --------------------------------------------------------------------------- camera info
+
+
+def camera_info_topic_for(image_topic: str, *, compressed: bool = False) -> str:
+    """The ``camera_info`` topic beside an image topic (image_transport's layout).
+
+    Parameters
+    ----------
+    image_topic : str
+        An image topic, e.g. ``/camera/color/image_raw``.
+    compressed : bool
+        The topic is a transport of a base topic (``/camera/color/image_raw/compressed``):
+        its last name is dropped first.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> camera_info_topic_for("/camera/color/image_raw")
+    '/camera/color/camera_info'
+    >>> camera_info_topic_for("/camera/color/image_raw/compressed", compressed=True)
+    '/camera/color/camera_info'
+    """
+    base = image_topic.rstrip("/")
+    if compressed and base.count("/") > 1:
+        base = base.rsplit("/", 1)[0]
+    namespace = base.rsplit("/", 1)[0]
+    return f"{namespace}/camera_info"
+
+
+def _matrix(msg: Any, name: str) -> NDArray[np.float64]:
+    """``k`` / ``p`` of a ROS 2 CameraInfo, ``K`` / ``P`` of a ROS 1 one."""
+    values = getattr(msg, name, None)
+    if values is None:
+        values = getattr(msg, name.upper(), ())
+    return np.asarray(values, dtype=np.float64).reshape(-1)
+
+
+def intrinsics_from_camera_info(
+    msg: Any, *, size: tuple[int, int], rectified: bool = False
+) -> tuple[Intrinsics | None, str | None]:
+    """Pinhole intrinsics of a ``sensor_msgs/CameraInfo``, checked against the images.
+
+    Parameters
+    ----------
+    msg : sensor_msgs/CameraInfo
+        Any object with ``width``, ``height`` and ``k`` and ``p`` (ROS 2) or ``K`` and
+        ``P`` (ROS 1), row-major.
+    size : (int, int)
+        ``(height, width)`` of the images the intrinsics are for, pixels.
+    rectified : bool
+        The images are rectified: fx, fy, cx, cy come from the projection ``P``
+        instead of the camera matrix ``K``.
+
+    Returns
+    -------
+    intrinsics : Intrinsics or None
+        None when they cannot be used.
+    problem : str or None
+        Why not: a size other than ``size``, or a zero matrix (uncalibrated).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> msg = SimpleNamespace(width=640, height=480, k=[600, 0, 320, 0, 601, 240, 0, 0, 1],
+    ...                       p=[0.0] * 12)
+    >>> intrinsics_from_camera_info(msg, size=(480, 640))[0]
+    Intrinsics(width=640, height=480, fx=600.0, fy=601.0, cx=320.0, cy=240.0)
+    >>> intrinsics_from_camera_info(msg, size=(240, 320))[1]
+    'CameraInfo is 640x480 but the images are 320x240'
+    """
+    width, height = int(msg.width), int(msg.height)
+    if (height, width) != tuple(size):
+        return None, f"CameraInfo is {width}x{height} but the images are {size[1]}x{size[0]}"
+    name, rows = ("p", 4) if rectified else ("k", 3)
+    values = _matrix(msg, name)
+    if values.size != 3 * rows:
+        return None, f"CameraInfo {name.upper()} has {values.size} values, expected {3 * rows}"
+    matrix = values.reshape(3, rows)
+    fx, fy, cx, cy = matrix[0, 0], matrix[1, 1], matrix[0, 2], matrix[1, 2]
+    if not (np.isfinite(matrix).all() and fx > 0 and fy > 0):
+        return None, (
+            f"CameraInfo {name.upper()} has no focal length (fx {fx:g}, fy {fy:g}): "
+            "the camera is not calibrated"
+        )
+    return Intrinsics(width, height, float(fx), float(fy), float(cx), float(cy)), None
+
+
 # --------------------------------------------------------------------------- source
 
 
@@ -635,6 +834,10 @@ class RosbagSource:
     gripper_topic : str, optional
         ``sensor_msgs/JointState`` of the gripper: the first position is the left
         finger, the second the right one (one position drives both). None: no gripper.
+    camera_info_topic : str, optional
+        ``sensor_msgs/CameraInfo`` of the colour camera, for ``info.intrinsics``; by
+        default the ``camera_info`` topic beside the colour topic, when the bag has one
+        (see the module documentation); ``""`` for none.
     tolerance_s : float
         Colour and depth (and gripper) messages pair when their header stamps are at
         most this far apart, seconds.
@@ -642,20 +845,26 @@ class RosbagSource:
         Nominal frame rate; by default 1 / the median difference of consecutive colour
         stamps.
     gripper_open_m, gripper_closed_m : float, optional
-        Joint positions of the open (closure 0) and closed (closure 1) gripper; closure
-        is linear between them, clipped to ``[0, 1]``. By default the largest position
-        seen in the bag is open and the smallest closed (joints that measure the
-        opening, as Franka's finger joints in metres; give both for a gripper whose
-        position grows as it closes). When only one is given, the other is the
-        position seen farthest from it. When the two coincide (a gripper that never
-        moved), frames get no gripper state.
+        Joint positions of the open (closure 0) and closed (closure 1) gripper, in the
+        joint's unit (metres for a prismatic joint, radians for a revolute one);
+        closure ``(position - open) / (closed - open)``, clipped to ``[0, 1]``, so
+        either direction works. By default the largest position seen in the bag is
+        open and the smallest closed (joints that measure the opening, as Franka's
+        finger joints in metres); a gripper whose position grows as it closes (Robotiq's
+        ``finger_joint``) needs at least one of them, or its closure reads inverted.
+        When only one is given, the other is the position seen farthest from it. When
+        the two coincide (a gripper that never moved), frames get no gripper state and
+        ``info.extra["gripper_note"]`` says so.
 
     Attributes
     ----------
     info : SourceInfo
-        ``fps``, ``frames`` (colour messages), ``width``, ``height``, ``has_depth``;
-        ``extra`` holds the bag format, the chosen topics, every topic (name, msgtype,
-        count) and ``counts``: the totals :attr:`report` reaches after a full pass.
+        ``fps``, ``frames`` (colour messages), ``width``, ``height``, ``has_depth``,
+        ``intrinsics`` (from CameraInfo, or None); ``extra`` holds the bag format, the
+        chosen topics, ``start_stamp_ns`` (the header stamp of frame 0, ns), notes on
+        the gripper and the camera info when they could not be used, every topic (name,
+        msgtype, count) and ``counts``: the totals :attr:`report` reaches after a full
+        pass.
     report : dict of str to int
         Counts over the frames yielded so far, reset when iteration starts:
         ``frames``; ``duplicate_stamps`` (a colour stamp equal to the one before);
@@ -675,7 +884,9 @@ class RosbagSource:
         not in the bag (the message lists the topics, types and counts) or has the
         wrong type; no colour topic found; an unsupported encoding; depth of another
         size than colour; no frame rate from a single frame without ``fps``; rosbags
-        missing. While iterating: a message that does not decode, or changes size.
+        missing; a named ``camera_info_topic`` that is not CameraInfo, holds no
+        message, or does not fit the colour images. While iterating: a message that
+        does not decode, or changes size.
     InputError
         ``tolerance_s`` or ``fps`` not positive, ``gripper_open_m == gripper_closed_m``,
         or the same topic for colour and depth.
@@ -696,6 +907,7 @@ class RosbagSource:
         rgb_topic: str | None = None,
         depth_topic: str | None = None,
         gripper_topic: str | None = None,
+        camera_info_topic: str | None = None,
         tolerance_s: float = 0.02,
         fps: float | None = None,
         gripper_open_m: float | None = None,
@@ -722,7 +934,7 @@ class RosbagSource:
         self._tolerance_ns = tolerance_s * 1e9
         with _open_reader(self._path, self._bag) as reader:
             topics = _topics(self._path, reader)
-            for topic in (rgb_topic, depth_topic or None, gripper_topic):
+            for topic in (rgb_topic, depth_topic or None, gripper_topic, camera_info_topic or None):
                 if topic is not None and topic not in topics:
                     listing = ", ".join(t.describe() for t in topics.values()) or "none"
                     raise SourceError(f"topic {topic} not in {self._path}; topics: {listing}")
@@ -732,6 +944,7 @@ class RosbagSource:
             self._gripper_topic = gripper_topic
             if gripper_topic is not None:
                 self._check_type(topics[gripper_topic], (JOINT_STATE_MSGTYPE,), "gripper_topic")
+            intrinsics, camera_info = self._camera_info(reader, topics, camera_info_topic)
             plan, note = self._scan(reader, gripper_open_m, gripper_closed_m)
         self._plan = plan
         if fps is None:
@@ -748,10 +961,13 @@ class RosbagSource:
             "rgb_topic": f"{colour.name} ({colour.encoding})",
             "depth_topic": f"{depth.name} ({depth.encoding})" if depth else "none",
         }
+        extra.update(camera_info)
         if gripper_topic is not None:
             extra["gripper_topic"] = gripper_topic
         if note:
             extra["gripper_note"] = note
+        if plan.stamps_ns.size:
+            extra["start_stamp_ns"] = int(plan.stamps_ns[0])
         extra["counts"] = counts
         extra["topics"] = [
             {"name": t.name, "msgtype": t.msgtype, "count": t.count} for t in topics.values()
@@ -764,6 +980,7 @@ class RosbagSource:
             width=colour.size[1],
             height=colour.size[0],
             has_depth=depth is not None,
+            intrinsics=intrinsics,
             extra=extra,
         )
 
@@ -871,6 +1088,48 @@ class RosbagSource:
             )
         return topic
 
+    def _camera_info(
+        self, reader: AnyReader, topics: dict[str, TopicInfo], named: str | None
+    ) -> tuple[Intrinsics | None, dict[str, str]]:
+        """The colour camera's intrinsics and what to say of them in ``info.extra``."""
+        colour = self._colour
+        if named == "":
+            return None, {}
+        if named is not None:
+            self._check_type(topics[named], (CAMERA_INFO_MSGTYPE,), "camera_info_topic")
+            if topics[named].count == 0:
+                raise SourceError(f"{self._path}: camera_info_topic {named} holds no messages")
+            name = named
+        else:
+            name = camera_info_topic_for(colour.name, compressed=colour.compressed)
+            found = topics.get(name)
+            if found is None or found.msgtype != CAMERA_INFO_MSGTYPE or found.count == 0:
+                others = [t.name for t in topics.values() if t.msgtype == CAMERA_INFO_MSGTYPE]
+                if not others:
+                    return None, {}
+                return None, {
+                    "camera_info_note": (
+                        f"no CameraInfo at {name} beside {colour.name}; CameraInfo topics: "
+                        f"{', '.join(others)} (pick one with camera_info_topic=)"
+                    )
+                }
+        _, msg = self._first_messages(reader, [name])[name]
+        assert colour.size is not None
+        rectified = "rect" in colour.name.lower()
+        intrinsics, problem = intrinsics_from_camera_info(
+            msg, size=colour.size, rectified=rectified
+        )
+        if problem is not None:
+            if named is not None:
+                raise SourceError(f"{self._path}: camera_info_topic {name}: {problem}")
+            return None, {"camera_info_note": f"{name} not used: {problem}"}
+        matrix = "P" if rectified else "K"
+        distortion = _matrix(msg, "d")
+        if not rectified and distortion.size and np.any(distortion != 0):
+            model = str(getattr(msg, "distortion_model", "") or "unnamed")
+            matrix += f"; {model} distortion not applied"
+        return intrinsics, {"camera_info_topic": f"{name} ({matrix})"}
+
     def _scan(
         self, reader: AnyReader, open_m: float | None, closed_m: float | None
     ) -> tuple[_Plan, str | None]:
@@ -884,6 +1143,7 @@ class RosbagSource:
         gripper_ns: list[int] = []
         positions: list[tuple[float, ...]] = []
         unstamped: list[bool] = []
+        gripper_messages = 0
         for conn, bag_ns, raw in _guarded(self._path, iter(reader.messages(connections=conns))):
             msg = self._deserialize(reader, conn, raw)
             stamp, stamped = _stamp_ns(msg, bag_ns)
@@ -893,6 +1153,7 @@ class RosbagSource:
             elif depth is not None and conn.topic == depth.name:
                 depth_ns.append(stamp)
             else:
+                gripper_messages += 1
                 reading = tuple(float(p) for p in np.asarray(msg.position).reshape(-1)[:2])
                 if reading and all(math.isfinite(p) for p in reading):
                     gripper_ns.append(stamp)
@@ -942,10 +1203,18 @@ class RosbagSource:
         note: str | None = None
         if gripper is not None:
             mapping = _closure_map(positions, open_m, closed_m)
-            if mapping is None and positions:
+            if not positions:
                 note = (
-                    f"positions constant at {positions[0][0]:g}: closure unknown "
-                    "(give gripper_open_m and gripper_closed_m)"
+                    f"no messages on {gripper}"
+                    if gripper_messages == 0
+                    else f"none of the {gripper_messages} messages on {gripper} holds a "
+                    "finite joint position"
+                )
+            elif mapping is None:
+                note = (
+                    f"positions constant at {positions[0][0]:g} on {gripper}: closure unknown "
+                    "(give the open and closed positions: gripper_open_m and "
+                    "gripper_closed_m, --gripper-open and --gripper-closed)"
                 )
             grip_read = np.asarray(gripper_ns, dtype=np.int64)
             grip_order = np.argsort(grip_read, kind="stable")
@@ -959,6 +1228,11 @@ class RosbagSource:
             flags["colour_without_gripper"] = np.asarray(
                 [state is None for state in grippers], dtype=np.int64
             )
+            if note is None and frames and all(state is None for state in grippers):
+                note = (
+                    f"no reading on {gripper} within {self._tolerance_ns / 1e9:g} s of a "
+                    "colour stamp (a wider pair tolerance may pair them)"
+                )
         unstamped_flags = np.zeros(frames, dtype=np.int64)
         unstamped_flags[rank[np.asarray(unstamped, dtype=bool)]] = 1
         flags["unstamped"] = unstamped_flags
@@ -980,6 +1254,13 @@ class RosbagSource:
     def path(self) -> Path:
         """The bag as given."""
         return self._path
+
+    @property
+    def stamps_ns(self) -> NDArray[np.int64]:
+        """Header stamp of each frame, ns on the header's clock (usually since the Unix
+        epoch), in frame order; ``frame.stamp_s`` is the same time from frame 0."""
+        stamps: NDArray[np.int64] = self._plan.stamps_ns.copy()
+        return stamps
 
     def _image(self, topic: _ImageTopic, msgtype: str, msg: Any, number: int) -> NDArray[Any]:
         try:
