@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -69,8 +70,88 @@ def test_convert_a_video_file_cut_short(tmp_path: Path) -> None:
 def test_bag_options_on_a_plain_source_are_refused(tmp_path: Path) -> None:
     gripsight("demo", "--save", tmp_path / "sample")
     result = gripsight("info", tmp_path / "sample", "--rgb-topic", "/camera/color")
-    assert result.returncode == 1 and "apply to ROS bags only" in result.stderr
+    assert result.returncode == 2 and "--rgb-topic: apply to ROS bags only" in result.stderr
     both = gripsight("info", tmp_path / "sample", "--realsense")
     assert both.returncode == 2 and "give no SOURCE" in both.stderr
     neither = gripsight("info")
     assert neither.returncode == 2 and "expected SOURCE" in neither.stderr
+
+
+def test_convert_a_bag_with_camera_info_stamps_and_a_rising_gripper(tmp_path: Path) -> None:
+    pytest.importorskip("rosbags")
+    from tests.sources.test_rosbag import (
+        GRIPPER_TOPIC,
+        JOINTS,
+        PERIOD_NS,
+        START_NS,
+        Record,
+        joints,
+        rgbd_records,
+        with_camera_info,
+        write_bag,
+    )
+
+    # A gripper joint that rises as it closes: 0.1 (open) to 0.6 (closed), in radians.
+    records = [r for r in rgbd_records() if r.topic != GRIPPER_TOPIC]
+    records += [
+        Record(GRIPPER_TOPIC, JOINTS, START_NS + i * PERIOD_NS + 2,
+               joints(START_NS + i * PERIOD_NS, [0.1 + 0.1 * i]))
+        for i in range(6)
+    ]
+    bag = write_bag(tmp_path, "mcap", with_camera_info(sorted(records, key=lambda r: r.record_ns)))
+    out = tmp_path / "seq"
+    result = gripsight("convert", bag, out, "--quiet", "--gripper-topic", GRIPPER_TOPIC,
+                       "--gripper-open", "0.1", "--gripper-closed", "0.6")
+    assert result.returncode == 0, result.stderr
+    summary = fields(result.stdout)
+    assert summary["colour without depth"] == "1"  # the label no longer runs into its number
+    assert summary["intrinsics"] == "8x6 fx 5.5 fy 5.25 cx 3.9 cy 2.8"
+    assert summary["gripper"] == "6 of 6 frames"
+    document = json.loads((out / "sequence.json").read_text())
+    assert document["fps"] == 30.0
+    assert document["intrinsics"] == {"width": 8, "height": 6, "fx": 5.5, "fy": 5.25,
+                                      "cx": 3.9, "cy": 2.8}
+    stamps = (out / "stamps.csv").read_text().splitlines()
+    assert stamps[0] == "frame,stamp_s,stamp_ns"
+    assert [int(row.split(",")[2]) for row in stamps[1:]] == [
+        START_NS + i * PERIOD_NS for i in range(6)
+    ]
+    closures = [f.gripper.left_closure for f in SequenceSource(out) if f.gripper is not None]
+    assert closures == pytest.approx([i / 5 for i in range(6)])
+    # the vision path of `motion` takes its intrinsics from the bag
+    motion = gripsight("motion", "--rgbd", bag, "--quiet")
+    assert motion.returncode == 0, motion.stderr
+
+
+def test_convert_says_why_the_gripper_is_dropped(tmp_path: Path) -> None:
+    pytest.importorskip("rosbags")
+    from tests.sources.test_rosbag import (
+        GRIPPER_TOPIC,
+        JOINTS,
+        PERIOD_NS,
+        START_NS,
+        Record,
+        joints,
+        rgbd_records,
+        write_bag,
+    )
+
+    records = [r for r in rgbd_records() if r.topic != GRIPPER_TOPIC]
+    records += [
+        Record(GRIPPER_TOPIC, JOINTS, START_NS + i * PERIOD_NS + 2,
+               joints(START_NS + i * PERIOD_NS, [0.04, 0.04]))
+        for i in range(6)
+    ]
+    bag = write_bag(tmp_path, "ros1", sorted(records, key=lambda r: r.record_ns))
+    result = gripsight("convert", bag, tmp_path / "seq", "--quiet", "--gripper-topic",
+                       GRIPPER_TOPIC)
+    assert result.returncode == 0, result.stderr
+    assert fields(result.stdout)["gripper"] == (
+        f"none written: positions constant at 0.04 on {GRIPPER_TOPIC}: closure unknown (give "
+        "the open and closed positions: gripper_open_m and gripper_closed_m, --gripper-open "
+        "and --gripper-closed)"
+    )
+    assert not (tmp_path / "seq" / "gripper.csv").exists()
+    fixed = gripsight("convert", bag, tmp_path / "fixed", "--quiet", "--gripper-topic",
+                      GRIPPER_TOPIC, "--gripper-open", "0.08")
+    assert fields(fixed.stdout)["gripper"] == "6 of 6 frames"

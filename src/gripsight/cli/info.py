@@ -4,13 +4,19 @@ sequence folder)."""
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
 from gripsight.cli.common import progress_bar
 from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
 
-__all__ = ["add_info_parsers", "describe_source"]
+__all__ = ["add_info_parsers", "describe_source", "DEPTH_SCALE_RANGE_M"]
+
+#: ``--depth-scale`` accepted, metres per unit: from 10 µm (16 bits then reach 0.65 m) to
+#: 1 cm (655 m). Cameras write 0.0001 to 0.001 (RealSense D400 0.001 by default, L515
+#: 0.00025, TUM RGB-D 0.0002).
+DEPTH_SCALE_RANGE_M = (1e-5, 0.01)
 
 
 def add_info_parsers(
@@ -46,7 +52,10 @@ def add_info_parsers(
             "Read SOURCE (any kind gripsight reads, a ROS bag's topics chosen with "
             "--rgb-topic/--depth-topic/--gripper-topic) and write OUT_SEQUENCE in the "
             "sequence format (docs/sequence-format.md): rgb/ PNGs, 16-bit depth PNGs at "
-            "--depth-scale, gripper.csv, sequence.json with fps and intrinsics. Add a "
+            "--depth-scale, gripper.csv, sequence.json with fps and intrinsics (a ROS "
+            "bag's CameraInfo), and for a ROS bag stamps.csv with every frame's header "
+            "stamp. The sequence is written beside OUT_SEQUENCE and moved there when "
+            "complete; a conversion that fails mid-way says where its frames are. Add a "
             "label to sequence.json and labels.csv by hand or with your tools to evaluate it."
         ),
     )
@@ -57,7 +66,8 @@ def add_info_parsers(
         type=float,
         default=0.001,
         metavar="M",
-        help="metres per depth unit in the PNGs (default 0.001: millimetres)",
+        help="metres per depth unit in the PNGs (default 0.001: millimetres; "
+        f"{DEPTH_SCALE_RANGE_M[0]:g} to {DEPTH_SCALE_RANGE_M[1]:g})",
     )
     convert.add_argument(
         "--camera",
@@ -141,12 +151,49 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_depth_scale(depth_scale: float) -> None:
+    from gripsight.errors import UsageError
+
+    low, high = DEPTH_SCALE_RANGE_M
+    if not (math.isfinite(depth_scale) and depth_scale > 0):
+        raise UsageError(
+            f"--depth-scale: expected a positive number of metres per unit, got {depth_scale:g}"
+        )
+    if not low <= depth_scale <= high:
+        raise UsageError(
+            f"--depth-scale: {depth_scale:g} m per unit is implausible; expected {low:g} to "
+            f"{high:g} (0.001 for millimetres)"
+        )
+
+
+def _intrinsics_text(info: Any) -> str:
+    k = info.intrinsics
+    if k is not None:
+        return f"{k.width}x{k.height} fx {k.fx:g} fy {k.fy:g} cx {k.cx:g} cy {k.cy:g}"
+    note = info.extra.get("camera_info_note")
+    return f"none ({note})" if note else "none"
+
+
+def _gripper_text(info: Any, with_gripper: int, written: int) -> str | None:
+    topic = info.extra.get("gripper_topic")
+    note = info.extra.get("gripper_note")
+    if topic is None and note is None:
+        return f"{with_gripper} of {written} frames" if with_gripper else None
+    if with_gripper == 0:
+        return f"none written: {note}" if note else "none written: no frame had a reading"
+    text = f"{with_gripper} of {written} frames"
+    if with_gripper < written:
+        text += " (the others had no reading within the pair tolerance)"
+    return text
+
+
 def _cmd_convert(args: argparse.Namespace) -> int:
     from gripsight.errors import UsageError
     from gripsight.sinks.sequence import SequenceWriter
 
     if args.max_frames is not None and args.max_frames < 1:
         raise UsageError(f"--max-frames: expected >= 1, got {args.max_frames}")
+    _check_depth_scale(args.depth_scale)
     out = Path(args.output)
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.overwrite:
         raise UsageError(f"{out}: exists and is not empty; --overwrite replaces it")
@@ -159,7 +206,8 @@ def _cmd_convert(args: argparse.Namespace) -> int:
         if args.max_frames is None
         else min(args.max_frames, info.frames or args.max_frames)
     )
-    written = 0
+    origin = info.extra.get("start_stamp_ns")
+    written = with_gripper = 0
     with (
         progress_bar(total, "frames", enabled=not args.quiet) as update,
         SequenceWriter(
@@ -172,19 +220,29 @@ def _cmd_convert(args: argparse.Namespace) -> int:
             label=info.label if args.max_frames is None else None,
             object=info.object,
             overwrite=args.overwrite,
+            stamp_origin_ns=origin if isinstance(origin, int) else None,
         ) as writer,
     ):
         for frame in source:
             writer.write(frame)
             written += 1
+            with_gripper += frame.gripper is not None
             update(written, total)
             if args.max_frames is not None and written >= args.max_frames:
                 break
-    print(f"source            {args.source if args.source else 'RealSense camera'}")
-    print(f"frames written    {written}")
-    print(f"sequence written  {args.output}")
+    rows = [
+        ("source", str(args.source) if args.source else "RealSense camera"),
+        ("frames written", str(written)),
+        ("sequence written", str(args.output)),
+        ("intrinsics", _intrinsics_text(info)),
+    ]
+    gripper = _gripper_text(info, with_gripper, written)
+    if gripper is not None:
+        rows.append(("gripper", gripper))
     report = getattr(source, "report", None)
     if isinstance(report, dict):
         for key, value in report.items():
-            print(f"{str(key).replace('_', ' '):<18}{_plain(value)}")
+            rows.append((str(key).replace("_", " "), _plain(value)))
+    width = max(len(k) for k, _ in rows) + 2
+    print("\n".join(f"{k:<{width}}{v}" for k, v in rows))
     return 0

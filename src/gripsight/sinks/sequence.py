@@ -11,15 +11,17 @@ import json
 import math
 import os
 import shutil
+import tempfile
 from dataclasses import asdict
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gripsight.errors import InputError, SourceError
+from gripsight.errors import GripsightError, InputError, SourceError
 from gripsight.frames import DepthImage, Frame, Intrinsics
 from gripsight.sinks.base import Sink
 from gripsight.sources.base import CameraPlacement, ObjectInfo, SequenceLabel
@@ -32,7 +34,27 @@ from gripsight.sources.sequence import (
     SEQUENCE_VIDEO_NAMES,
 )
 
-__all__ = ["SequenceWriter", "depth_units_from_metres", "write_calibration_images"]
+__all__ = [
+    "SequenceWriter",
+    "depth_units_from_metres",
+    "round_fps",
+    "STAMPS_FILE",
+    "write_calibration_images",
+]
+
+#: Per-frame absolute times, written beside the sequence when the writer is given
+#: ``stamp_origin_ns`` (no reader needs it): ``frame,stamp_s,stamp_ns``.
+STAMPS_FILE = "stamps.csv"
+#: Frame rates a camera is set to, fps; an estimate within :data:`FPS_SNAP_RELATIVE` of one
+#: is written as it. The NTSC rates (24000/1001, 30000/1001, 60000/1001) are written to
+#: 5 digits, as cameras name them.
+COMMON_FPS: tuple[float, ...] = (
+    1.0, 2.0, 5.0, 6.0, 10.0, 12.0, 15.0, 20.0, 23.976, 24.0, 25.0, 29.97, 30.0,
+    48.0, 50.0, 59.94, 60.0, 90.0, 100.0, 120.0, 200.0, 240.0,
+)
+#: 0.01 %: far below the 0.1 % between 30 and 29.97 fps, far above the rounding of
+#: nanosecond stamps (1 ns in a 33.3 ms period is 0.000003 %).
+FPS_SNAP_RELATIVE = 1e-4
 
 #: Largest value a 16-bit depth PNG holds.
 _DEPTH_MAX_UNITS = np.iinfo(np.uint16).max
@@ -43,6 +65,7 @@ _WRITTEN_ENTRIES: tuple[str, ...] = (
     "depth",
     "gripper.csv",
     "labels.csv",
+    STAMPS_FILE,
     *SEQUENCE_VIDEO_NAMES,
 )
 
@@ -74,6 +97,33 @@ def depth_units_from_metres(depth_m: DepthImage, *, depth_scale: float) -> NDArr
     return np.where(valid, units, 0).astype(np.uint16)
 
 
+def round_fps(fps: float) -> float:
+    """A frame rate as written: a common rate when within 0.01 % of one, else 6 digits.
+
+    Parameters
+    ----------
+    fps : float
+        Frames per second, positive; often an estimate from stamps.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round_fps(30.000000300000004)
+    30.0
+    >>> round_fps(30000 / 1001)
+    29.97
+    >>> round_fps(12.3456789)
+    12.3457
+    """
+    for common in COMMON_FPS:
+        if abs(fps - common) <= FPS_SNAP_RELATIVE * common:
+            return common
+    return float(f"{fps:.6g}")
+
+
 def _format_float(value: float) -> str:
     # repr round-trips a float exactly.
     return repr(float(value))
@@ -90,7 +140,16 @@ class SequenceWriter(Sink):
     Layout written: ``rgb/NNNNNN.png`` (8-bit, lossless), ``depth/NNNNNN.png`` (16-bit,
     only for frames with depth), ``gripper.csv`` (only if some frame has gripper state;
     ``object_mass_kg`` column only if some frame has a mass), ``labels.csv`` (only if
-    some frame has labels) and, on :meth:`close`, ``sequence.json`` with the frame count.
+    some frame has labels), ``stamps.csv`` (only with ``stamp_origin_ns``) and, on
+    :meth:`close`, ``sequence.json`` with the frame count.
+
+    Frames go into a folder beside ``path`` (``<name>.partial-XXXXXXXX``), moved to
+    ``path`` by :meth:`close` once everything is written, so ``path`` never holds a
+    sequence cut short. When the ``with`` block ends in a gripsight error (a source that
+    fails mid-way), nothing is moved: the folder stays, without ``sequence.json``, and
+    the error is raised again (same kind) with how many frames it holds and its path.
+    Any other exception (an interrupt) removes it, as does a failure before the first
+    frame.
 
     Parameters
     ----------
@@ -98,7 +157,8 @@ class SequenceWriter(Sink):
         The sequence folder; created if missing. It must be empty or missing unless
         ``overwrite`` is true.
     fps : float
-        Frame rate in frames per second.
+        Frame rate in frames per second; written as :func:`round_fps` gives it (an
+        estimate such as ``30.000000300000004`` is written as 30.0).
     depth_scale : float
         Metres per depth unit in the 16-bit depth PNGs.
     intrinsics : Intrinsics, optional
@@ -110,8 +170,14 @@ class SequenceWriter(Sink):
     object : ObjectInfo, optional
         What is known of the grasped object.
     overwrite : bool
-        Remove an existing sequence's files (``sequence.json``, ``rgb/``, ``depth/``,
-        the CSV files, ``rgb.*`` videos) from ``path`` first instead of refusing.
+        Replace an existing sequence's files (``sequence.json``, ``rgb/``, ``depth/``,
+        the CSV files, ``rgb.*`` videos) in ``path`` instead of refusing; other files
+        there are kept. They are replaced on :meth:`close`: a failed write leaves the old
+        sequence as it was.
+    stamp_origin_ns : int, optional
+        Absolute time of ``stamp_s == 0`` in nanoseconds (a ROS bag's first header
+        stamp): ``stamps.csv`` is written with every frame's ``stamp_s`` and
+        ``stamp_ns = stamp_origin_ns + round(stamp_s * 1e9)``.
 
     Raises
     ------
@@ -147,8 +213,15 @@ class SequenceWriter(Sink):
         label: SequenceLabel | None = None,
         object: ObjectInfo | None = None,
         overwrite: bool = False,
+        stamp_origin_ns: int | None = None,
     ) -> None:
         _check_positive("fps", fps)
+        if stamp_origin_ns is not None and (
+            isinstance(stamp_origin_ns, bool) or not isinstance(stamp_origin_ns, int | np.integer)
+        ):
+            raise InputError(
+                f"stamp_origin_ns: expected an integer, got {type(stamp_origin_ns).__name__}"
+            )
         _check_positive("depth_scale", depth_scale)
         if camera not in ("eye-in-hand", "external"):
             raise InputError(f"camera: expected 'eye-in-hand' or 'external', got {camera!r}")
@@ -165,44 +238,91 @@ class SequenceWriter(Sink):
         self._camera = camera
         self._label = label
         self._object = object
-        self._prepare_folder(overwrite)
+        self._overwrite = overwrite
+        self._origin_ns = None if stamp_origin_ns is None else int(stamp_origin_ns)
+        self._check_target()
+        self._work = self._make_work_folder()
         self._count = 0
         self._size: tuple[int, int] | None = None
         # Small per-frame records (a few numbers each), written to CSV on close.
         self._gripper_rows: list[tuple[int, float, float, float, float | None]] = []
         self._label_rows: list[tuple[int, dict[str, int]]] = []
+        self._stamps_s: list[float] = []
         self._closed = False
 
     @property
     def path(self) -> Path:
-        """The sequence folder."""
+        """The sequence folder (it holds the sequence once :meth:`close` returns)."""
         return self._path
+
+    @property
+    def partial_path(self) -> Path:
+        """The folder beside :attr:`path` that the frames are written into until
+        :meth:`close` moves them."""
+        return self._work
 
     @property
     def frames_written(self) -> int:
         """How many frames have been written so far."""
         return self._count
 
-    def _prepare_folder(self, overwrite: bool) -> None:
+    def _check_target(self) -> None:
         path = self._path
         if path.exists() and not path.is_dir():
             raise InputError(f"{path}: expected a folder to write a sequence into, got a file")
         try:
-            if path.is_dir() and any(path.iterdir()):
-                if not overwrite:
-                    raise InputError(
-                        f"{path}: expected an empty or missing folder, got one with files "
-                        "(pass overwrite=True to replace a sequence)"
-                    )
-                for name in _WRITTEN_ENTRIES:
-                    entry = path / name
-                    if entry.is_dir() and not entry.is_symlink():
-                        shutil.rmtree(entry)
-                    elif entry.exists() or entry.is_symlink():
-                        entry.unlink()
-            (path / "rgb").mkdir(parents=True, exist_ok=True)
+            full = path.is_dir() and any(path.iterdir())
         except OSError as err:
-            raise SourceError(f"{path}: cannot prepare folder: {err.strerror or err}") from err
+            raise SourceError(f"{path}: cannot list folder: {err.strerror or err}") from err
+        if full and not self._overwrite:
+            raise InputError(
+                f"{path}: expected an empty or missing folder, got one with files "
+                "(pass overwrite=True to replace a sequence)"
+            )
+
+    def _make_work_folder(self) -> Path:
+        parent = self._path.absolute().parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            work = Path(tempfile.mkdtemp(prefix=f"{self._path.name}.partial-", dir=parent))
+            (work / "rgb").mkdir()
+        except OSError as err:
+            raise SourceError(
+                f"{self._path}: cannot make a folder to write into beside it: "
+                f"{err.strerror or err}"
+            ) from err
+        return work
+
+    def _move_into_place(self) -> None:
+        """Move the finished sequence from the work folder to :attr:`path`."""
+        work, path = self._work, self._path
+        try:
+            if path.is_dir() and not any(path.iterdir()):
+                path.rmdir()
+            if not path.exists():
+                os.rename(work, path)
+                return
+            if not path.is_dir() or not self._overwrite:
+                raise SourceError(
+                    f"{path}: files appeared there while the sequence was written; it is "
+                    f"left in {work}"
+                )
+            for name in _WRITTEN_ENTRIES:
+                entry = path / name
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                elif entry.exists() or entry.is_symlink():
+                    entry.unlink()
+            # sequence.json last: the folder is a sequence only when all of it is there
+            names = sorted(p.name for p in work.iterdir() if p.name != "sequence.json")
+            for name in [*names, "sequence.json"]:
+                os.replace(work / name, path / name)
+            work.rmdir()
+        except OSError as err:
+            raise SourceError(
+                f"{path}: cannot move the written sequence there from {work}: "
+                f"{err.strerror or err}"
+            ) from err
 
     def _write_bytes(self, target: Path, data: bytes) -> None:
         try:
@@ -257,12 +377,12 @@ class SequenceWriter(Sink):
         bgr = np.ascontiguousarray(frame.colour[:, :, ::-1])
         ok, encoded = cv2.imencode(".png", bgr)
         if not ok:
-            raise SourceError(f"{self._path / 'rgb' / name}: cannot encode colour as PNG")
-        self._write_bytes(self._path / "rgb" / name, encoded.tobytes())
+            raise SourceError(f"{self._work / 'rgb' / name}: cannot encode colour as PNG")
+        self._write_bytes(self._work / "rgb" / name, encoded.tobytes())
 
         if frame.depth is not None:
             units = depth_units_from_metres(frame.depth, depth_scale=self._depth_scale)
-            depth_dir = self._path / "depth"
+            depth_dir = self._work / "depth"
             try:
                 depth_dir.mkdir(exist_ok=True)
             except OSError as err:
@@ -285,6 +405,8 @@ class SequenceWriter(Sink):
             )
         if frame.labels:
             self._label_rows.append((index, {key: int(v) for key, v in frame.labels.items()}))
+        if self._origin_ns is not None:
+            self._stamps_s.append(float(frame.stamp_s))
         self._count += 1
 
     def _gripper_csv(self) -> str:
@@ -307,10 +429,18 @@ class SequenceWriter(Sink):
             lines.append(",".join([str(index), *cells]))
         return "\n".join(lines) + "\n"
 
+    def _stamps_csv(self) -> str:
+        assert self._origin_ns is not None
+        lines = ["frame,stamp_s,stamp_ns"]
+        for index, stamp_s in enumerate(self._stamps_s):
+            stamp_ns = self._origin_ns + round(stamp_s * 1e9)
+            lines.append(f"{index},{_format_float(stamp_s)},{stamp_ns}")
+        return "\n".join(lines) + "\n"
+
     def _sequence_json(self) -> str:
         document: dict[str, Any] = {
             "format": SEQUENCE_FORMAT,
-            "fps": self._fps,
+            "fps": round_fps(self._fps),
             "frames": self._count,
             "depth_scale": self._depth_scale,
         }
@@ -324,15 +454,64 @@ class SequenceWriter(Sink):
         return json.dumps(document, indent=2) + "\n"
 
     def close(self) -> None:
-        """Write the CSV files and ``sequence.json``; later calls do nothing."""
+        """Write the CSV files and ``sequence.json`` and move the sequence to :attr:`path`;
+        later calls do nothing."""
         if self._closed:
             return
         self._closed = True
+        work = self._work
         if self._gripper_rows:
-            self._write_text(self._path / "gripper.csv", self._gripper_csv())
+            self._write_text(work / "gripper.csv", self._gripper_csv())
         if self._label_rows:
-            self._write_text(self._path / "labels.csv", self._labels_csv())
-        self._write_text(self._path / "sequence.json", self._sequence_json())
+            self._write_text(work / "labels.csv", self._labels_csv())
+        if self._origin_ns is not None:
+            self._write_text(work / STAMPS_FILE, self._stamps_csv())
+        self._write_text(work / "sequence.json", self._sequence_json())
+        self._move_into_place()
+
+    def abandon(self, reason: BaseException | None = None) -> GripsightError | None:
+        """Stop without finishing: :attr:`path` is left untouched.
+
+        Parameters
+        ----------
+        reason : exception, optional
+            What stopped the writing. For a gripsight error, with frames written, the
+            work folder is kept (without ``sequence.json``) and the returned error
+            says so; otherwise the folder is removed.
+
+        Returns
+        -------
+        GripsightError or None
+            ``reason`` told again, of the same kind, with the frames written and where
+            they are; None when the folder was removed.
+        """
+        if self._closed:
+            return None
+        self._closed = True
+        if isinstance(reason, GripsightError) and self._count > 0:
+            told = (
+                f"{reason}; the {self._count} frame(s) written before it are in "
+                f"{self._work}, unfinished (no sequence.json); {self._path} was not written"
+            )
+            try:
+                return type(reason)(told)
+            except TypeError:  # an error class with another signature
+                return SourceError(told)
+        shutil.rmtree(self._work, ignore_errors=True)
+        return None
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc is None:
+            self.close()
+            return
+        told = self.abandon(exc)
+        if told is not None:
+            raise told from exc
 
 
     def __repr__(self) -> str:
