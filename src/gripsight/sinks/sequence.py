@@ -191,8 +191,9 @@ class SequenceWriter(Sink):
     Notes
     -----
     Frames are numbered in the order written; ``Frame.index`` is not used. ``stamp_s`` is
-    stored in ``gripper.csv``, so it survives the round trip only for frames with gripper
-    state (others read back as ``index / fps``). Depth that rounds to 0 units reads back
+    stored in ``gripper.csv`` (and ``stamps.csv``, which no reader reads), so it survives
+    the round trip only for frames with gripper state (others read back as
+    ``index / fps``). Depth that rounds to 0 units reads back
     as NaN.
 
     Examples
