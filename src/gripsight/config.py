@@ -479,20 +479,50 @@ class LKParams:
     #: coarser than its pitch, neighbouring markers alias and points lock onto the wrong
     #: one (3, OpenCV's sample value, did so on 20 px arrays); 2 did not (*gripsight*).
     max_level: int = 2
+    #: Fewer levels where the pitch is small: the coarsest level used keeps the pitch at
+    #: least this many pixels (a 6 px array is tracked on the full image only, a 12 px
+    #: one with one level, 24 px with two); *gripsight*, 0 always uses ``max_level``.
+    min_level_pitch_px: float = 4.0
     max_iterations: int = 30
     epsilon: float = 0.01
-    #: Start each frame's search at the points' positions in the previous frame rather
-    #: than at the reference positions, so large slow motion stays within the window
-    #: (*gripsight*; S1 starts from the reference).
+    #: Search each point a second time from where the previous frame found it, and
+    #: keep that result only where it is the better: the same answer as the search from
+    #: the reference with a lower forward-backward error, or a different pin in a stream
+    #: that has shown itself continuous (see ``continuity_fraction``). Every frame is
+    #: also searched from the reference positions, so independent presses and skipped
+    #: frames are measured on their own merits (*gripsight*; S1 searches from the
+    #: reference only).
     from_previous: bool = True
-    #: Forward-backward check: a point tracked to the frame and back must land within
-    #: this many pixels of where it started, or it is dropped as lost (*gripsight*;
-    #: 0 turns the check off and keeps what LK's status keeps, as S1).
+    #: Forward-backward check: a point tracked to the frame and back (the backward
+    #: search starting as far from its answer as the forward one did) must land within
+    #: this many pixels of where it started, or it is not counted on that frame
+    #: (*gripsight*; 0 turns the check off and keeps what LK's status keeps, as S1).
     fb_max_error_px: float = 0.5
-    #: When fewer than this fraction of the reference's points remain, new corners are
-    #: found in the current frame and tracked back to the reference (*gripsight*; 0 never
-    #: re-detects).
-    redetect_fraction: float = 0.5
+    #: Drop a point whose displacement differs from the median of its ``neighbours``
+    #: nearest points' by more than this fraction of the marker pitch, after searching
+    #: it again from their displacement: a point one pin off differs by a whole pitch
+    #: (*gripsight*; 0 turns the check off). 1/3 leaves a third of a pitch for real
+    #: differences between neighbours (rotation, dilation, the contact's edge).
+    max_neighbour_fraction: float = 1.0 / 3.0
+    neighbours: int = 6
+    #: The marker pitch in pixels; 0 measures it on the reference frame (the first ring
+    #: of its autocorrelation).
+    pitch_px: float = 0.0
+    #: When the searches from the reference and from the previous frame land a pin
+    #: apart, the images cannot tell which is right; the previous frame's is taken when
+    #: the field's median moved less than this fraction of the pitch on each of the last
+    #: ``continuity_frames`` frames (a video), else the reference's (independent
+    #: presses: their shear moves more between frames). *gripsight*, chosen on the
+    #: synthetic TacTip-like sets of ``benchmarks/tactile_accuracy.py``, seeds 1-2
+    #: (video steps up to about 0.15 pitch, presses a median of about 0.4); reported on
+    #: seeds 3-4 in ``docs/tactile.md``.
+    continuity_fraction: float = 0.25
+    continuity_frames: int = 3
+    #: When fewer than this fraction of the reference's points are found on a frame, new
+    #: corners are found in it and tracked back to the reference (*gripsight*; 0 never
+    #: re-detects, the default: every reference point is looked for on every frame, so
+    #: lost points come back by themselves).
+    redetect_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self.max_corners >= 1, "tactile.lk.max_corners", ">= 1", self.max_corners)
@@ -505,10 +535,36 @@ class LKParams:
         _check(self.block_size_px >= 3, "tactile.lk.block_size_px", ">= 3", self.block_size_px)
         _check(self.win_size_px >= 3, "tactile.lk.win_size_px", ">= 3", self.win_size_px)
         _check(self.max_level >= 0, "tactile.lk.max_level", ">= 0", self.max_level)
+        _check(
+            self.min_level_pitch_px >= 0,
+            "tactile.lk.min_level_pitch_px",
+            ">= 0",
+            self.min_level_pitch_px,
+        )
         _check(self.max_iterations >= 1, "tactile.lk.max_iterations", ">= 1", self.max_iterations)
         _check(self.epsilon > 0, "tactile.lk.epsilon", "> 0", self.epsilon)
         _check(
             self.fb_max_error_px >= 0, "tactile.lk.fb_max_error_px", ">= 0", self.fb_max_error_px
+        )
+        _check(
+            self.max_neighbour_fraction >= 0,
+            "tactile.lk.max_neighbour_fraction",
+            ">= 0",
+            self.max_neighbour_fraction,
+        )
+        _check(self.neighbours >= 2, "tactile.lk.neighbours", ">= 2", self.neighbours)
+        _check(self.pitch_px >= 0, "tactile.lk.pitch_px", ">= 0", self.pitch_px)
+        _check(
+            self.continuity_fraction >= 0,
+            "tactile.lk.continuity_fraction",
+            ">= 0",
+            self.continuity_fraction,
+        )
+        _check(
+            self.continuity_frames >= 1,
+            "tactile.lk.continuity_frames",
+            ">= 1",
+            self.continuity_frames,
         )
         _check(
             0 <= self.redetect_fraction < 1,
@@ -535,10 +591,10 @@ class BlobParams:
     min_area_px: float = 8.0
     max_area_px: float = 5000.0
     min_circularity: float = 0.6
-    #: A marker is matched to the nearest blob within this distance of where it is
-    #: expected (*gripsight*); 0 for 0.45 times the markers' spacing on the reference
-    #: frame (the median distance to the nearest neighbour), so that a marker is never
-    #: matched to its neighbour.
+    #: Markers are paired with blobs (a global assignment after the common shift) no
+    #: farther than this from where they are expected (*gripsight*); 0 for half the
+    #: markers' pitch on the reference frame (the median distance to the nearest
+    #: neighbour), so that a marker is never paired with its neighbour's blob.
     max_match_px: float = 0.0
 
     def __post_init__(self) -> None:
@@ -803,7 +859,12 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 TactileParams(),
                 preprocess=TactilePreprocessParams(normalise=False),
                 lk=replace(
-                    LKParams(), from_previous=False, fb_max_error_px=0.0, redetect_fraction=0.0
+                    LKParams(),
+                    from_previous=False,
+                    fb_max_error_px=0.0,
+                    max_neighbour_fraction=0.0,
+                    min_level_pitch_px=0.0,
+                    redetect_fraction=0.0,
                 ),
             ),
             # S3: the registration alone.

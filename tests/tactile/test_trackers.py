@@ -73,25 +73,38 @@ def test_markers_leaving_at_the_border_are_dropped(affine):
     assert np.median(matches.displacement_px[:, 0]) == pytest.approx(40.0, abs=0.1)
 
 
-def test_redetection_refills_points_against_the_reference(affine):
+def test_occluded_points_come_back_on_the_next_frame(affine):
     steps = [affine(1.0 * i) for i in range(10)]
     frames = motion_frames(steps)
-    tracker = LKTracker(LKParams(redetect_fraction=0.8))
+    tracker = LKTracker()
     tracker.set_reference(to_grey(frames[0].colour))
-    added = lost = 0
+    counts = []
     for i, f in enumerate(frames[1:], start=1):
         image = to_grey(f.colour)
         if i == 4:  # something covers the left half for one frame: its points are lost
             image = image.copy()
             image[:, :160] = 0
         tracks = tracker.update(image)
-        added += tracks.added
-        lost += tracks.lost
-    assert lost > 0.3 * tracker.initial_points
-    assert added > 0.3 * tracker.initial_points
-    assert len(tracks) >= 0.8 * tracker.initial_points
-    # the re-detected points are measured from the reference too
+        counts.append(len(tracks))
+    assert counts[3] < 0.7 * tracker.initial_points  # the covered frame
+    assert counts[4] >= 0.9 * tracker.initial_points  # every frame on its own merits
     error = np.abs(tracks.displacement_px[:, 0] - 9.0)
+    assert np.percentile(error, 95) < 0.1
+
+
+def test_redetected_points_are_measured_from_the_reference(affine):
+    # only the 30 strongest corners on the reference: a frame that loses some of them
+    # re-detects others and tracks them back to the reference
+    frames = motion_frames([affine(0.0), affine(3.0, 1.0)])
+    tracker = LKTracker(LKParams(max_corners=30, redetect_fraction=0.99))
+    tracker.set_reference(to_grey(frames[0].colour))
+    image = to_grey(frames[1].colour).copy()
+    image[:, :100] = 0
+    tracks = tracker.update(image)
+    assert tracks.added > 10
+    new = tracks.ids >= 30  # re-detected ones get new numbers
+    assert new.sum() == tracks.added
+    error = np.linalg.norm(tracks.displacement_px[new] - np.array([3.0, 1.0]), axis=1)
     assert np.percentile(error, 95) < 0.1
 
 
@@ -147,9 +160,11 @@ def test_reference_frame_and_errors(affine):
         tracker.update(type(frames[0])(np.zeros((10, 10, 3), np.uint8), None, 1.0, 3))
 
 
-def test_blob_matching_radius_is_respected(affine):
+def test_blob_jump_beyond_the_gate_is_found_through_the_global_shift(affine):
     tracker = BlobTracker(BlobParams(max_match_px=2.0, marker="bright"))
     tracker.set_reference(to_grey(render(pins(), seed=1)))
-    # a 9 px jump in one step is beyond the radius: markers are not (mis)matched
+    # a 9 px jump in one step (pitch 20): the common shift brings each marker within
+    # the 2 px gate of its own blob, never of its neighbour's
     matches = tracker.update(to_grey(render(move_points(pins(), affine(9.0)), seed=2)))
-    assert len(matches) == 0
+    assert len(matches) >= 0.9 * matches.markers
+    np.testing.assert_allclose(np.median(matches.displacement_px, axis=0), [9.0, 0.0], atol=0.1)

@@ -70,6 +70,12 @@ __all__ = [
     "robot_pose",
     "robot_trajectory",
     "render_tactile_frame",
+    "TacTipScene",
+    "TacTipSource",
+    "tactip_motion",
+    "tactip_video_steps",
+    "tactip_pin_centres",
+    "render_tactip_frame",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -804,5 +810,291 @@ class SyntheticTactileSource:
             colour=render_tactile_frame(self.scene, index),
             depth=None,
             stamp_s=index / self.scene.fps,
+            index=index,
+        )
+
+
+# --------------------------------------------------------------------------------------
+# TacTip-like presses and videos: a hexagonal pin array in a circular window
+
+
+@dataclass(frozen=True)
+class TacTipScene:
+    """A TacTip-like sensor: bright pins on a dark skin, seen through a circular window.
+
+    Several hundred pins sit on a hexagonal array of ``pitch_px``; the camera sees them
+    through a circular window of ``window_radius_px`` (black outside), blurred, with the
+    light falling off towards the rim and Gaussian noise. Frame ``i`` shows the array
+    moved by a known similarity about the window centre: a shear translation
+    ``(dx, dy)``, a small rotation and a dilation (a deeper press spreads the pins).
+
+    ``mode="presses"``: every frame is an independent press with its own random shear
+    (uniform in a disc of ``max_shear_fraction * pitch_px``), rotation and dilation;
+    frame 0, the reference, has none. ``mode="video"``: the shear follows two slow
+    sinusoids of that amplitude and the rotation and dilation drift smoothly; with
+    ``skip_probability > 0`` frames of the underlying video are dropped at random, so
+    that consecutive frames lie several steps apart.
+
+    Parameters
+    ----------
+    frames : int
+        Frames written.
+    pitch_px : float
+        Distance between neighbouring pins, pixels.
+    pins : int
+        About how many pins the window shows at rest; fixes the window radius.
+    pin_radius_fraction : float
+        Pin radius as a fraction of the pitch.
+    blur_px : float
+        Standard deviation of the Gaussian blur, pixels (the optics).
+    falloff : float
+        The light at the rim is ``1 - falloff`` of that at the centre (quadratic).
+    noise_std : float
+        Gaussian noise, grey levels.
+    pin_grey, skin_grey : float
+        Grey levels of a pin and of the skin at the window centre.
+    max_shear_fraction : float
+        Largest shear as a fraction of the pitch (0.5: half the pitch).
+    max_rotation_deg : float
+        Largest rotation of the array about the window centre, degrees.
+    max_dilation : float
+        Largest dilation (0.03: the array 3 % larger).
+    mode : {"presses", "video"}
+    skip_probability : float
+        Video only: the chance that each underlying frame is left out.
+    video_period_frames : float
+        Video only: period of the shear's x sinusoid in underlying frames (y: 1.37 times
+        it).
+    seed : int
+        Seeds the motions and the noise.
+    """
+
+    frames: int = 60
+    pitch_px: float = 12.0
+    pins: int = 331
+    pin_radius_fraction: float = 0.28
+    blur_px: float = 0.8
+    falloff: float = 0.4
+    noise_std: float = 3.0
+    pin_grey: float = 210.0
+    skin_grey: float = 35.0
+    max_shear_fraction: float = 0.45
+    max_rotation_deg: float = 1.0
+    max_dilation: float = 0.02
+    mode: Literal["presses", "video"] = "presses"
+    skip_probability: float = 0.0
+    video_period_frames: float = 80.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.frames, bool) or not isinstance(self.frames, int) or self.frames < 1:
+            raise InputError(f"tactip scene: expected frames >= 1, got {self.frames}")
+        if isinstance(self.pins, bool) or not isinstance(self.pins, int) or self.pins < 7:
+            raise InputError(f"tactip scene: expected pins >= 7, got {self.pins}")
+        for name in ("pitch_px", "pin_radius_fraction", "video_period_frames"):
+            _check_positive(f"tactip scene: {name}", getattr(self, name))
+        for name in (
+            "blur_px",
+            "noise_std",
+            "max_shear_fraction",
+            "max_rotation_deg",
+            "max_dilation",
+        ):
+            if _check_finite(f"tactip scene: {name}", getattr(self, name)) < 0:
+                raise InputError(f"tactip scene: expected {name} >= 0, got {getattr(self, name)}")
+        if not 0.0 <= _check_finite("tactip scene: falloff", self.falloff) < 1.0:
+            raise InputError(f"tactip scene: expected falloff in [0, 1), got {self.falloff}")
+        if not 0.0 <= _check_finite("tactip scene: skip_probability", self.skip_probability) < 1:
+            raise InputError(
+                f"tactip scene: expected skip_probability in [0, 1), got {self.skip_probability}"
+            )
+        if not 0 <= self.skin_grey < self.pin_grey <= 255:
+            raise InputError(
+                "tactip scene: expected 0 <= skin_grey < pin_grey <= 255, "
+                f"got {self.skin_grey} and {self.pin_grey}"
+            )
+        if self.mode not in ("presses", "video"):
+            raise InputError(f"tactip scene: expected mode 'presses' or 'video', got {self.mode!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"tactip scene: expected seed a non-negative integer, got {self.seed}")
+
+    @property
+    def window_radius_px(self) -> float:
+        """Radius of the circular window: ``pins`` hexagonal cells fill its area."""
+        cell = self.pitch_px**2 * math.sqrt(3.0) / 2.0
+        return math.sqrt(self.pins * cell / math.pi)
+
+    @property
+    def size_px(self) -> tuple[int, int]:
+        """Image ``(height, width)``: the window and a margin of two pitches."""
+        side = int(math.ceil(2.0 * (self.window_radius_px + 2.0 * self.pitch_px)))
+        return side, side
+
+    @property
+    def centre_xy(self) -> tuple[float, float]:
+        """The window centre, pixels."""
+        height, width = self.size_px
+        return (width - 1) / 2.0, (height - 1) / 2.0
+
+
+def tactip_motion(scene: TacTipScene) -> FloatArray:
+    """The known motion of every frame: ``(frames, 4)`` of ``dx_px, dy_px, angle_deg, scale``.
+
+    The array moves by ``p -> c + scale * R(angle) @ (p - c) + (dx, dy)`` about the window
+    centre ``c``, so ``(dx, dy)`` is the shear at the centre and the median displacement
+    of the pins over the (symmetric) window. Row 0 is the reference: no motion.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([scene.seed, 7]))
+    n = scene.frames
+    amplitude = scene.max_shear_fraction * scene.pitch_px
+    out = np.zeros((n, 4), dtype=np.float64)
+    out[:, 3] = 1.0
+    if n == 1:
+        return out
+    if scene.mode == "presses":
+        radius = amplitude * np.sqrt(rng.random(n - 1))
+        theta = rng.random(n - 1) * 2.0 * np.pi
+        out[1:, 0] = radius * np.cos(theta)
+        out[1:, 1] = radius * np.sin(theta)
+        out[1:, 2] = rng.uniform(-scene.max_rotation_deg, scene.max_rotation_deg, n - 1)
+        out[1:, 3] = 1.0 + rng.uniform(0.0, scene.max_dilation, n - 1)
+        return out
+    # A video, starting at rest (the reference): steps of the underlying clip.
+    t = tactip_video_steps(scene).astype(np.float64)
+    period = scene.video_period_frames
+    out[:, 0] = amplitude * np.sin(2.0 * np.pi * t / period)
+    out[:, 1] = amplitude * np.sin(2.0 * np.pi * t / (1.37 * period))
+    out[:, 2] = scene.max_rotation_deg * np.sin(2.0 * np.pi * t / (1.9 * period))
+    out[:, 3] = 1.0 + scene.max_dilation * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / (2.3 * period)))
+    return out
+
+
+def tactip_video_steps(scene: TacTipScene) -> NDArray[np.int64]:
+    """Video mode: the underlying frame each written frame shows (gaps where skipped)."""
+    rng = np.random.default_rng(np.random.SeedSequence([scene.seed, 7]))
+    steps = [0]
+    while len(steps) < scene.frames:
+        step = steps[-1] + 1
+        while rng.random() < scene.skip_probability:
+            step += 1
+        steps.append(step)
+    return np.asarray(steps, dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=8)
+def _tactip_rest(scene: TacTipScene) -> FloatArray:
+    """Pins at rest: a hexagonal array centred on the window, reaching past its rim."""
+    cx, cy = scene.centre_xy
+    reach = scene.window_radius_px + 2.0 * scene.pitch_px
+    p = scene.pitch_px
+    row = p * math.sqrt(3.0) / 2.0
+    rows = int(math.ceil(reach / row))
+    cols = int(math.ceil(reach / p)) + 1
+    points = []
+    for r in range(-rows, rows + 1):
+        shift = 0.5 * p if r % 2 else 0.0
+        xs = np.arange(-cols, cols + 1, dtype=np.float64) * p + shift
+        ys = np.full(xs.shape, r * row)
+        points.append(np.column_stack([xs, ys]))
+    grid = np.concatenate(points)
+    grid = grid[np.hypot(grid[:, 0], grid[:, 1]) <= reach]
+    grid += np.array([cx, cy])
+    grid.flags.writeable = False
+    return grid
+
+
+def tactip_pin_centres(scene: TacTipScene, index: int) -> FloatArray:
+    """True pin centres of frame ``index`` (row ``k`` the same pin in every frame)."""
+    motion = tactip_motion(scene)
+    if isinstance(index, bool) or not isinstance(index, int | np.integer):
+        raise InputError(f"index: expected an integer frame number, got {type(index).__name__}")
+    if not 0 <= index < scene.frames:
+        raise InputError(f"index: expected 0 <= index < {scene.frames}, got {index}")
+    dx, dy, angle, scale = motion[int(index)]
+    a = math.radians(angle)
+    c, s = math.cos(a), math.sin(a)
+    centre = np.array(scene.centre_xy)
+    linear = scale * np.array([[c, -s], [s, c]])
+    moved: FloatArray = (_tactip_rest(scene) - centre) @ linear.T + centre + np.array([dx, dy])
+    return moved
+
+
+def render_tactip_frame(scene: TacTipScene, index: int) -> NDArray[np.uint8]:
+    """Frame ``index`` of ``scene``: ``(H, W, 3)`` uint8, the same grey in each channel."""
+    import cv2
+
+    height, width = scene.size_px
+    centres = tactip_pin_centres(scene, index)
+    radius = scene.pin_radius_fraction * scene.pitch_px
+    coverage = _coverage_image(centres, height, width, radius, max(0.3, 0.1 * radius))
+    if scene.blur_px > 0:
+        coverage = cv2.GaussianBlur(coverage, (0, 0), scene.blur_px)
+    cx, cy = scene.centre_xy
+    ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
+    r = np.hypot(xs - cx, ys - cy) / np.float32(scene.window_radius_px)
+    light = 1.0 - np.float32(scene.falloff) * np.minimum(r, 1.0) ** 2
+    # A soft-edged window: black beyond the rim.
+    window = 0.5 * (1.0 - np.tanh((r - 1.0) * np.float32(scene.window_radius_px) / 1.5))
+    grey = (scene.skin_grey + coverage * (scene.pin_grey - scene.skin_grey)) * light * window
+    rng = np.random.default_rng(np.random.SeedSequence([scene.seed, 11, int(index)]))
+    if scene.noise_std > 0:
+        grey = grey + rng.standard_normal(grey.shape, dtype=np.float32) * np.float32(
+            scene.noise_std
+        )
+    out = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
+    return np.repeat(out[..., None], 3, axis=2)
+
+
+class TacTipSource:
+    """TacTip-like presses or a video with known shear, as a source (see :class:`TacTipScene`).
+
+    Frames carry colour only; ``stamp_s`` is the underlying frame's time at 25 fps (in a
+    video with skipped frames, the gaps show in the stamps). ``motion`` holds the truth:
+    ``(frames, 4)`` of ``dx_px, dy_px, angle_deg, scale``.
+    """
+
+    fps = 25.0
+
+    def __init__(self, scene: TacTipScene | None = None) -> None:
+        if scene is not None and not isinstance(scene, TacTipScene):
+            raise InputError(f"scene: expected TacTipScene, got {type(scene).__name__}")
+        self.scene = scene if scene is not None else TacTipScene()
+        height, width = self.scene.size_px
+        self.motion = tactip_motion(self.scene)
+        self.steps = (
+            tactip_video_steps(self.scene)
+            if self.scene.mode == "video"
+            else np.arange(self.scene.frames, dtype=np.int64)
+        )
+        self.info = SourceInfo(
+            path=None,
+            fps=self.fps,
+            frames=self.scene.frames,
+            width=width,
+            height=height,
+            has_depth=False,
+            camera="eye-in-hand",
+            object=ObjectInfo(
+                name="synthetic tactip press",
+                textured=False,
+                transparent=False,
+                compliant=True,
+            ),
+            extra={"generator": "synthetic-tactip", "seed": self.scene.seed},
+        )
+
+    def __len__(self) -> int:
+        return self.scene.frames
+
+    def __iter__(self) -> Iterator[Frame]:
+        for index in range(self.scene.frames):
+            yield self.frame(index)
+
+    def frame(self, index: int) -> Frame:
+        """Frame ``index`` (see :func:`render_tactip_frame`)."""
+        return Frame(
+            colour=render_tactip_frame(self.scene, index),
+            depth=None,
+            stamp_s=float(self.steps[index]) / self.fps,
             index=index,
         )

@@ -1,16 +1,22 @@
 """Marker tracking with OpenCV's SimpleBlobDetector, matched to the reference frame.
 
 S1 §2.4.2 detects the pins as blobs (the Laplacian-of-Gaussian idea of §1.5.2.2, OpenCV's
-``SimpleBlobDetector``) and takes the median of their x displacements as the signal. Here
-each marker of the reference frame is followed from frame to frame: it is matched to the
-nearest blob within ``max_match_px`` of where it is expected (its last position plus the
-markers' median motion over the last step), one blob per marker. A marker that finds no
-blob (it left the image, or was not detected) is not counted on that frame and is looked
-for again near its last position on the next.
+``SimpleBlobDetector``) and takes the median of their x displacements as the signal.
+Markers may be bright pins on a dark skin (TacTip, S1's pillow) or dark dots on a bright
+one (GelSight); the polarity is found on the reference frame unless set. Every frame is
+matched to the reference on its own merits: a robust global shift is found first (the
+median offset from each reference marker to its nearest blob, iterated from no shift and
+from the previous frame's shift, keeping the one that matches more markers), then the
+markers are paired by a global assignment (``scipy.optimize.linear_sum_assignment``) of
+the shifted reference markers to the blobs, gated at half the markers' pitch (the median
+nearest-neighbour distance of the reference markers), and once more after a similarity
+transform fitted to those pairs, so that rotation and dilation do not push the rim's
+markers past the gate. No marker can be paired with its neighbour's blob.
 
 References
 ----------
-S1 §1.5.2.2 (Eq. 3) and §2.4.2.
+S1 §1.5.2.2 (Eq. 3) and §2.4.2; H. W. Kuhn, "The Hungarian method for the assignment
+problem", 1955.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from gripsight.config import BlobParams
@@ -32,6 +39,8 @@ __all__ = [
     "marker_spacing",
     "detect_markers",
     "match_markers",
+    "global_shift",
+    "assign_markers",
     "BlobTracker",
 ]
 
@@ -118,8 +127,9 @@ def detect_markers(
     return xy
 
 
-#: The automatic matching radius as a fraction of the marker spacing (*gripsight*).
-_AUTO_MATCH_FRACTION = 0.45
+#: The automatic matching gate as a fraction of the marker spacing: half of it, so that
+#: no marker reaches its neighbour's blob (*gripsight*).
+_AUTO_MATCH_FRACTION = 0.5
 #: The radius when the reference has too few markers to measure their spacing.
 _FALLBACK_MATCH_PX = 6.0
 
@@ -127,7 +137,7 @@ _FALLBACK_MATCH_PX = 6.0
 def marker_spacing(points_xy: Points) -> float:
     """The median distance from each marker to its nearest neighbour, pixels.
 
-    ``_FALLBACK_MATCH_PX / 0.45`` when there are fewer than two markers.
+    ``_FALLBACK_MATCH_PX / 0.5`` when there are fewer than two markers.
     """
     if len(points_xy) < 2:
         return _FALLBACK_MATCH_PX / _AUTO_MATCH_FRACTION
@@ -160,6 +170,76 @@ def match_markers(
             matches[r] = blob
             used[blob] = True
     return matches
+
+
+def global_shift(
+    reference_xy: Points,
+    detected_xy: Points,
+    *,
+    start_px: NDArray[np.float64],
+    gate_px: float,
+    iterations: int = 4,
+) -> tuple[NDArray[np.float64], int]:
+    """The markers' common shift: the median offset to the nearest blob, iterated.
+
+    Starting from ``start_px``, each reference marker moved by the shift is paired with
+    its nearest blob within ``gate_px`` and the shift becomes the median offset of those
+    pairs. Returns the shift and how many markers it pairs.
+    """
+    shift = np.asarray(start_px, dtype=np.float64).copy()
+    if len(reference_xy) == 0 or len(detected_xy) == 0:
+        return shift, 0
+    tree = cKDTree(detected_xy)
+    count = 0
+    for _ in range(iterations):
+        distances, index = tree.query(reference_xy + shift, k=1, distance_upper_bound=gate_px)
+        near = np.isfinite(distances)
+        count = int(near.sum())
+        if count == 0:
+            break
+        shift = np.median(detected_xy[index[near]] - reference_xy[near], axis=0).astype(
+            np.float64
+        )
+    return shift, count
+
+
+def assign_markers(
+    expected_xy: Points, detected_xy: Points, *, max_match_px: float
+) -> NDArray[np.int64]:
+    """For each expected marker, the index of its blob, or -1: a global assignment.
+
+    The pairing that minimises the summed distances
+    (``scipy.optimize.linear_sum_assignment``), each blob and marker used at most once,
+    and no pair farther apart than ``max_match_px``.
+    """
+    matches = np.full(len(expected_xy), -1, dtype=np.int64)
+    if len(expected_xy) == 0 or len(detected_xy) == 0:
+        return matches
+    tree = cKDTree(detected_xy)
+    pairs = tree.sparse_distance_matrix(
+        cKDTree(expected_xy), max_distance=max_match_px, output_type="coo_matrix"
+    )
+    if pairs.nnz == 0:
+        return matches
+    # Dense only over the markers and blobs that have a partner within the gate.
+    rows_used, row_index = np.unique(pairs.col, return_inverse=True)
+    cols_used, col_index = np.unique(pairs.row, return_inverse=True)
+    big = 1e6
+    cost = np.full((len(rows_used), len(cols_used)), big)
+    cost[row_index, col_index] = pairs.data
+    r, c = linear_sum_assignment(cost)
+    keep = cost[r, c] <= max_match_px
+    matches[rows_used[r[keep]]] = cols_used[c[keep]]
+    return matches
+
+
+def _fit_similarity(source: Points, target: Points) -> NDArray[np.float64] | None:
+    if len(source) < 3:
+        return None
+    matrix, _ = cv2.estimateAffinePartial2D(
+        source.astype(np.float32), target.astype(np.float32), method=cv2.LMEDS
+    )
+    return None if matrix is None else np.asarray(matrix, dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,9 +289,11 @@ class BlobTracker:
         """Forget the reference."""
         self.polarity: Literal["dark", "bright"] | None = None
         self.match_radius_px = self.params.max_match_px
+        self.shift_gate_px = self.params.max_match_px
         self._ref_xy = np.zeros((0, 2), dtype=np.float32)
         self._last_xy = np.zeros((0, 2), dtype=np.float32)
         self._step = np.zeros(2, dtype=np.float32)
+        self._steps: list[float] = []
 
     @property
     def has_reference(self) -> bool:
@@ -229,9 +311,10 @@ class BlobTracker:
         )
         self._last_xy = self._ref_xy.copy()
         self._step = np.zeros(2, dtype=np.float32)
-        self.match_radius_px = self.params.max_match_px or _AUTO_MATCH_FRACTION * marker_spacing(
-            self._ref_xy
-        )
+        self._steps = []
+        spacing = marker_spacing(self._ref_xy)
+        self.match_radius_px = self.params.max_match_px or _AUTO_MATCH_FRACTION * spacing
+        self.shift_gate_px = _AUTO_MATCH_FRACTION * spacing
         ids = np.arange(len(self._ref_xy), dtype=np.int64)
         return MarkerMatches(ids, self._ref_xy.copy(), self._ref_xy.copy(), len(self._ref_xy))
 
@@ -240,13 +323,38 @@ class BlobTracker:
         if self.polarity is None:
             raise InputError("BlobTracker.update: call set_reference first")
         detected = detect_markers(image, polarity=self.polarity, mask=self.mask, params=self.params)
-        matches = match_markers(
-            self._last_xy + self._step, detected, max_match_px=self.match_radius_px
+        gate = self.match_radius_px
+        reference = self._ref_xy
+        # A robust global shift, from no shift and from the previous frame's.
+        shift, count = global_shift(
+            reference, detected, start_px=np.zeros(2), gate_px=self.shift_gate_px
         )
+        if np.linalg.norm(self._step) > 0.5:
+            other, other_count = global_shift(
+                reference, detected, start_px=self._step.astype(np.float64),
+                gate_px=self.shift_gate_px,
+            )
+            # A pin apart, the images cannot tell; a continuous stream can (as in LK).
+            apart = np.linalg.norm(other - shift) > 0.25 * self.shift_gate_px * 2
+            continuous = bool(self._steps) and max(self._steps) <= 0.25 * 2 * self.shift_gate_px
+            if other_count > count or (apart and continuous and other_count >= 0.9 * count):
+                shift, count = other, other_count
+        matches = assign_markers(reference + shift, detected, max_match_px=gate)
         found = matches >= 0
+        # Once more after a similarity fitted to the pairs (rotation, dilation).
+        fit = _fit_similarity(reference[found], detected[matches[found]])
+        if fit is not None:
+            expected = reference @ fit[:, :2].T + fit[:, 2]
+            again = assign_markers(expected.astype(np.float32), detected, max_match_px=gate)
+            if (again >= 0).sum() >= found.sum():
+                matches, found = again, again >= 0
         ids = np.nonzero(found)[0].astype(np.int64)
         current = detected[matches[found]]
         if len(ids):
-            self._step = np.median(current - self._last_xy[ids], axis=0).astype(np.float32)
+            step = np.median(current - reference[ids], axis=0).astype(np.float32)
+            self._steps = [*self._steps, float(np.linalg.norm(step - self._step))][-3:]
+            self._step = step
+        else:
+            self._steps = []
         self._last_xy[ids] = current
-        return MarkerMatches(ids, self._ref_xy[ids].copy(), current.copy(), len(self._ref_xy))
+        return MarkerMatches(ids, reference[ids].copy(), current.copy(), len(reference))

@@ -17,7 +17,13 @@ from numpy.typing import NDArray
 from gripsight.config import RegionParams, TactilePreprocessParams
 from gripsight.errors import InputError
 
-__all__ = ["to_grey", "region_mask", "preprocess_tactile", "normalise_contrast"]
+__all__ = [
+    "to_grey",
+    "region_mask",
+    "preprocess_tactile",
+    "normalise_contrast",
+    "estimate_pitch_px",
+]
 
 GreyImage = NDArray[np.uint8]
 BoolImage = NDArray[np.bool_]
@@ -147,3 +153,54 @@ def normalise_contrast(image: GreyImage, mask: BoolImage | None = None) -> GreyI
     if mask is not None:
         result[~mask] = 0
     return result
+
+
+def estimate_pitch_px(image: GreyImage, mask: BoolImage | None = None) -> float | None:
+    """The spacing of a regular marker array: the first ring of its autocorrelation, pixels.
+
+    The image (its region's mean removed, zero outside ``mask``) is correlated with
+    itself through the FFT; the radial mean of the autocorrelation falls from its
+    central peak to a first trough and rises to the first ring of neighbours, whose
+    radius is the pitch of a square or hexagonal array. Returns None when there is no
+    such ring (a featureless image).
+
+    Examples
+    --------
+    >>> ys, xs = np.mgrid[0:96, 0:96]
+    >>> grid = ((np.cos(2 * np.pi * xs / 8) + np.cos(2 * np.pi * ys / 8)) * 60 + 128)
+    >>> round(estimate_pitch_px(grid.astype(np.uint8)))
+    8
+    """
+    values = image.astype(np.float32)
+    inside = mask if mask is not None else np.ones(image.shape, dtype=bool)
+    if inside.sum() < 16:
+        return None
+    values = np.where(inside, values - float(values[inside].mean()), 0.0).astype(np.float32)
+    height, width = values.shape
+    spectrum = np.fft.rfft2(values, s=(2 * height, 2 * width))
+    corr = np.fft.fftshift(np.fft.irfft2(np.abs(spectrum) ** 2, s=(2 * height, 2 * width)))
+    cy, cx = height, width
+    limit = min(height, width) // 3
+    ys, xs = np.ogrid[-cy : corr.shape[0] - cy, -cx : corr.shape[1] - cx]
+    radius = np.rint(np.hypot(ys, xs)).astype(np.int64)
+    near = radius <= limit
+    sums = np.bincount(radius[near], weights=corr[near], minlength=limit + 1)
+    counts = np.bincount(radius[near], minlength=limit + 1)
+    profile = sums / np.maximum(counts, 1)
+    if profile[0] <= 0:
+        return None
+    profile = profile / profile[0]
+    # the first trough, then the highest point after it within two troughs' reach
+    trough = next((r for r in range(1, limit) if profile[r + 1] > profile[r]), None)
+    if trough is None or trough >= limit - 1:
+        return None
+    ring = trough + int(np.argmax(profile[trough : min(limit + 1, 3 * trough + 2)]))
+    if ring <= trough or profile[ring] - profile[trough] < 0.05:
+        return None
+    # sub-pixel: a parabola through the ring's samples
+    if 0 < ring < limit:
+        a, b, c = profile[ring - 1], profile[ring], profile[ring + 1]
+        denom = a - 2 * b + c
+        offset = 0.5 * (a - c) / denom if denom < 0 else 0.0
+        return float(ring + np.clip(offset, -0.5, 0.5))
+    return float(ring)
