@@ -513,7 +513,7 @@ class LKParams:
     #: the field's median moved less than this fraction of the pitch on each of the last
     #: ``continuity_frames`` frames (a video), else the reference's (independent
     #: presses: their shear moves more between frames). *gripsight*, chosen on the
-    #: synthetic TacTip-like sets of ``benchmarks/tactile_accuracy.py``, seeds 1-2
+    #: synthetic TacTip-like sets of ``benchmarks/tactile_accuracy.py``, seed 1
     #: (video steps up to about 0.15 pitch, presses a median of about 0.4); reported on
     #: seeds 3-4 in ``docs/tactile.md``.
     continuity_fraction: float = 0.25

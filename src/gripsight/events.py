@@ -188,8 +188,18 @@ TactileMethod = Literal["lk", "blob", "brightness"]
 TACTILE_METHODS: tuple[TactileMethod, ...] = ("lk", "blob", "brightness")
 
 _TACTILE_COLUMNS: dict[str, tuple[str, ...]] = {
-    "lk": ("dx_px", "dy_px", "median_dx_px", "median_dy_px", "points"),
-    "blob": ("dx_px", "dy_px", "points"),
+    "lk": (
+        "dx_px",
+        "dy_px",
+        "median_dx_px",
+        "median_dy_px",
+        "points",
+        "fit_dx_px",
+        "fit_dy_px",
+        "rotation_deg",
+        "scale",
+    ),
+    "blob": ("dx_px", "dy_px", "points", "fit_dx_px", "fit_dy_px", "rotation_deg", "scale"),
     "brightness": ("brightness",),
 }
 
@@ -218,6 +228,12 @@ class TactileEvent:
         Markers matched.
     brightness : float or None
         Mean grey level in the marker region (S1 §2.4.3, the press depth proxy).
+    lk_fit_dx_px, lk_fit_dy_px, lk_rotation_deg, lk_scale : float or None
+        A similarity fitted to the LK field (RANSAC): its shift at the points' centroid,
+        its rotation (positive turning +x towards +y) and its scale (above 1 where the
+        field spreads, as in a deeper press).
+    blob_fit_dx_px, blob_fit_dy_px, blob_rotation_deg, blob_scale : float or None
+        The same for the matched blobs.
 
     A tracker that was not run leaves its fields None.
     """
@@ -236,6 +252,14 @@ class TactileEvent:
         "blob_dy_px",
         "blob_points",
         "brightness",
+        "lk_fit_dx_px",
+        "lk_fit_dy_px",
+        "lk_rotation_deg",
+        "lk_scale",
+        "blob_fit_dx_px",
+        "blob_fit_dy_px",
+        "blob_rotation_deg",
+        "blob_scale",
     )
 
     frame: int
@@ -251,6 +275,14 @@ class TactileEvent:
     blob_dy_px: float | None = None
     blob_points: int | None = None
     brightness: float | None = None
+    lk_fit_dx_px: float | None = None
+    lk_fit_dy_px: float | None = None
+    lk_rotation_deg: float | None = None
+    lk_scale: float | None = None
+    blob_fit_dx_px: float | None = None
+    blob_fit_dy_px: float | None = None
+    blob_rotation_deg: float | None = None
+    blob_scale: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""

@@ -115,7 +115,7 @@ def test_evaluate_task_tactile_command(dataset: Path, tmp_path: Path) -> None:
     result = gripsight(
         "evaluate", dataset, "--task", "tactile", "--workers", "1", "--quiet", "--json", out,
         "--report", tmp_path / "report",
-    )
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr
     pictures = sorted((tmp_path / "report" / "sequences").glob("*.png"))
     assert [p.name for p in pictures] == ["000-press.png", "001-rotation.png"]
@@ -152,7 +152,9 @@ def test_tactile_command_writes_the_methods_columns(dataset: Path, tmp_path: Pat
     header, *rows = (tmp_path / "all.csv").read_text().splitlines()
     assert header == (
         "frame,stamp_s,lk_dx_px,lk_dy_px,lk_median_dx_px,lk_median_dy_px,"
-        "lk_points,blob_dx_px,blob_dy_px,blob_points,brightness"
+        "lk_points,lk_fit_dx_px,lk_fit_dy_px,lk_rotation_deg,lk_scale,"
+        "blob_dx_px,blob_dy_px,blob_points,blob_fit_dx_px,blob_fit_dy_px,"
+        "blob_rotation_deg,blob_scale,brightness"
     )
     assert len(rows) == 150
     assert (tmp_path / "t.mp4").stat().st_size > 1000
@@ -166,7 +168,9 @@ def test_tactile_command_writes_the_methods_columns(dataset: Path, tmp_path: Pat
         tmp_path / "blob.csv",
         "--quiet",
     )
-    assert (tmp_path / "blob.csv").read_text().splitlines()[0] == "frame,stamp_s,dx_px,dy_px,points"
+    assert (tmp_path / "blob.csv").read_text().splitlines()[0] == (
+        "frame,stamp_s,dx_px,dy_px,points,fit_dx_px,fit_dy_px,rotation_deg,scale"
+    )
     bad = gripsight("tactile", dataset / "rotation", "--reference-frame", "999")
     assert bad.returncode == 2 and "--reference-frame" in bad.stderr
 

@@ -410,3 +410,72 @@ def test_source_yields_frames_with_increasing_stamps() -> None:
 def test_source_rejects_a_wrong_scene() -> None:
     with pytest.raises(InputError, match="scene: expected TactileScene"):
         SyntheticTactileSource("scene")  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- TacTip-like
+
+
+def test_tactip_window_holds_the_pins_it_says() -> None:
+    from gripsight.sources.synthetic_tactile import TacTipScene, tactip_pin_centres
+
+    scene = TacTipScene(pitch_px=10.0, pins=331, frames=2)
+    centres = tactip_pin_centres(scene, 0)
+    cx, cy = scene.centre_xy
+    inside = np.hypot(centres[:, 0] - cx, centres[:, 1] - cy) <= scene.window_radius_px
+    assert abs(int(inside.sum()) - 331) <= 20
+    # hexagonal: six neighbours at one pitch
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(centres).query(centres[inside][:50], k=7)
+    np.testing.assert_allclose(d[:, 1:], 10.0, atol=1e-9)
+
+
+def test_tactip_presses_move_the_pins_by_the_known_shear() -> None:
+    from gripsight.sources.synthetic_tactile import (
+        TacTipScene,
+        tactip_motion,
+        tactip_pin_centres,
+    )
+
+    scene = TacTipScene(pitch_px=12.0, frames=20, seed=5)
+    motion = tactip_motion(scene)
+    assert motion.shape == (20, 4)
+    np.testing.assert_array_equal(motion[0], [0.0, 0.0, 0.0, 1.0])
+    shear = np.hypot(motion[1:, 0], motion[1:, 1])
+    assert shear.max() <= 0.45 * 12.0 + 1e-9 and shear.max() > 0.25 * 12.0
+    assert np.all(np.abs(motion[:, 2]) <= 1.0) and np.all(motion[:, 3] >= 1.0)
+    # the shear is the displacement at the window centre: the median over the window
+    rest, moved = tactip_pin_centres(scene, 0), tactip_pin_centres(scene, 7)
+    cx, cy = scene.centre_xy
+    near = np.hypot(rest[:, 0] - cx, rest[:, 1] - cy) <= scene.window_radius_px
+    np.testing.assert_allclose(
+        np.median((moved - rest)[near], axis=0), motion[7, :2], atol=0.05 * 12.0
+    )
+
+
+def test_tactip_video_is_smooth_and_skips_frames() -> None:
+    from gripsight.sources.synthetic_tactile import TacTipScene, TacTipSource
+
+    plain = TacTipSource(TacTipScene(mode="video", frames=30, seed=2))
+    skipping = TacTipSource(TacTipScene(mode="video", frames=30, seed=2, skip_probability=0.6))
+    assert np.all(np.diff(plain.steps) == 1)
+    assert np.diff(skipping.steps).max() > 1
+    gaps = np.diff([f.stamp_s for f in skipping])
+    assert gaps.max() > gaps.min() > 0  # the gaps show in the stamps
+    step = np.linalg.norm(np.diff(plain.motion[:, :2], axis=0), axis=1)
+    assert step.max() < 0.1 * plain.scene.pitch_px
+
+
+def test_tactip_frames_are_bright_pins_on_dark_in_a_black_window() -> None:
+    from gripsight.sources.synthetic_tactile import TacTipScene, render_tactip_frame
+
+    scene = TacTipScene(pitch_px=12.0, frames=2, seed=1)
+    image = render_tactip_frame(scene, 1)
+    assert image.shape == (*scene.size_px, 3) and image.dtype == np.uint8
+    assert np.array_equal(image, render_tactip_frame(scene, 1))  # seeded
+    assert image[0, 0, 0] < 15  # outside the window
+    cx, cy = scene.centre_xy
+    centre = image[int(cy) - 20 : int(cy) + 20, int(cx) - 20 : int(cx) + 20, 0]
+    assert np.percentile(centre, 95) > 150 and np.median(centre) < 110
+    with pytest.raises(InputError, match="mode"):
+        TacTipScene(mode="movie")  # type: ignore[arg-type]

@@ -104,6 +104,9 @@ def test_redetected_points_are_measured_from_the_reference(affine):
     assert tracks.added > 10
     new = tracks.ids >= 30  # re-detected ones get new numbers
     assert new.sum() == tracks.added
+    # the cover's own edge makes corners too (not pins, off by about 0.6 px): the pins'
+    new &= tracks.current_xy[:, 0] > 110
+    assert new.sum() > 10
     error = np.linalg.norm(tracks.displacement_px[new] - np.array([3.0, 1.0]), axis=1)
     assert np.percentile(error, 95) < 0.1
 

@@ -997,10 +997,9 @@ def _tactip_rest(scene: TacTipScene) -> FloatArray:
         ys = np.full(xs.shape, r * row)
         points.append(np.column_stack([xs, ys]))
     grid = np.concatenate(points)
-    grid = grid[np.hypot(grid[:, 0], grid[:, 1]) <= reach]
-    grid += np.array([cx, cy])
-    grid.flags.writeable = False
-    return grid
+    kept: FloatArray = np.asarray(grid[np.hypot(grid[:, 0], grid[:, 1]) <= reach] + [cx, cy])
+    kept.flags.writeable = False
+    return kept
 
 
 def tactip_pin_centres(scene: TacTipScene, index: int) -> FloatArray:
@@ -1028,7 +1027,7 @@ def render_tactip_frame(scene: TacTipScene, index: int) -> NDArray[np.uint8]:
     radius = scene.pin_radius_fraction * scene.pitch_px
     coverage = _coverage_image(centres, height, width, radius, max(0.3, 0.1 * radius))
     if scene.blur_px > 0:
-        coverage = cv2.GaussianBlur(coverage, (0, 0), scene.blur_px)
+        coverage = np.asarray(cv2.GaussianBlur(coverage, (0, 0), scene.blur_px), np.float32)
     cx, cy = scene.centre_xy
     ys, xs = np.mgrid[0:height, 0:width].astype(np.float32)
     r = np.hypot(xs - cx, ys - cy) / np.float32(scene.window_radius_px)

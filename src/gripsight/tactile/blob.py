@@ -197,9 +197,7 @@ def global_shift(
         count = int(near.sum())
         if count == 0:
             break
-        shift = np.median(detected_xy[index[near]] - reference_xy[near], axis=0).astype(
-            np.float64
-        )
+        shift = np.median(detected_xy[index[near]] - reference_xy[near], axis=0).astype(np.float64)
     return shift, count
 
 
@@ -331,7 +329,9 @@ class BlobTracker:
         )
         if np.linalg.norm(self._step) > 0.5:
             other, other_count = global_shift(
-                reference, detected, start_px=self._step.astype(np.float64),
+                reference,
+                detected,
+                start_px=self._step.astype(np.float64),
                 gate_px=self.shift_gate_px,
             )
             # A pin apart, the images cannot tell; a continuous stream can (as in LK).
@@ -339,7 +339,9 @@ class BlobTracker:
             continuous = bool(self._steps) and max(self._steps) <= 0.25 * 2 * self.shift_gate_px
             if other_count > count or (apart and continuous and other_count >= 0.9 * count):
                 shift, count = other, other_count
-        matches = assign_markers(reference + shift, detected, max_match_px=gate)
+        matches = assign_markers(
+            (reference + shift).astype(np.float32), detected, max_match_px=gate
+        )
         found = matches >= 0
         # Once more after a similarity fitted to the pairs (rotation, dilation).
         fit = _fit_similarity(reference[found], detected[matches[found]])

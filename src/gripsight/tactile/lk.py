@@ -53,6 +53,7 @@ __all__ = [
     "filter_field",
     "reference_pitch_px",
     "pyramid_levels",
+    "fit_similarity",
     "LKTracker",
 ]
 
@@ -322,6 +323,41 @@ def track_points(
     return current, _accepted(error, params)
 
 
+def fit_similarity(
+    reference_xy: Points, current_xy: Points, *, threshold_px: float
+) -> tuple[float, float, float, float] | None:
+    """The similarity that best moves the reference points onto the current ones.
+
+    ``cv2.estimateAffinePartial2D`` with RANSAC (inliers within ``threshold_px``):
+    translation, rotation and uniform scale. The translation is given at the centroid
+    of the reference points, so that it is the field's shift there and does not depend
+    on where the image origin is.
+
+    Returns
+    -------
+    (dx_px, dy_px, rotation_deg, scale) or None
+        ``rotation_deg`` positive turning +x towards +y (clockwise as displayed);
+        ``scale`` above 1 where the field spreads (a deeper press). None for fewer than
+        three points or no fit.
+    """
+    if len(reference_xy) < 3:
+        return None
+    matrix, _ = cv2.estimateAffinePartial2D(
+        np.ascontiguousarray(reference_xy, dtype=np.float32),
+        np.ascontiguousarray(current_xy, dtype=np.float32),
+        method=cv2.RANSAC,
+        ransacReprojThreshold=threshold_px,
+    )
+    if matrix is None:
+        return None
+    centre = np.asarray(reference_xy, dtype=np.float64).mean(axis=0)
+    moved = matrix[:, :2] @ centre + matrix[:, 2]
+    dx, dy = moved - centre
+    angle = math.degrees(math.atan2(matrix[1, 0], matrix[0, 0]))
+    scale = math.hypot(matrix[0, 0], matrix[1, 0])
+    return float(dx), float(dy), float(angle), float(scale)
+
+
 def pyramid_levels(pitch_px: float, params: LKParams) -> int:
     """Pyramid levels for a marker array of ``pitch_px``: at most ``params.max_level``,
     and so few that the coarsest keeps the pitch at ``params.min_level_pitch_px`` or more.
@@ -438,8 +474,12 @@ class LKTracker:
         self._cur_ok = self._prev_ok.copy()
         self._prev_median = np.zeros(2, dtype=np.float64)
         self.initial_points = len(corners)
-        self.pitch_px = self.params.pitch_px or reference_pitch_px(reference, corners, self.mask)
-        self.params = replace(self._given, max_level=pyramid_levels(self.pitch_px, self._given))
+        lattice = self._given.pitch_px or estimate_pitch_px(reference, self.mask)
+        self.pitch_px = self._given.pitch_px or reference_pitch_px(reference, corners, self.mask)
+        # Fewer levels only on a marker array; other textures keep the whole pyramid.
+        if lattice:
+            levels = pyramid_levels(self.pitch_px, self._given)
+            self.params = replace(self._given, max_level=levels)
         return self.tracks()
 
     def tracks(self, lost: int = 0, added: int = 0) -> PointTracks:
@@ -519,7 +559,9 @@ class LKTracker:
         if params.max_neighbour_fraction <= 0 or field.ok.sum() < 3 or field.ok.all():
             return field
         displacement = field.current - self._ref_xy
-        median = neighbour_median(self._ref_xy, displacement, field.ok, neighbours=params.neighbours)
+        median = neighbour_median(
+            self._ref_xy, displacement, field.ok, neighbours=params.neighbours
+        )
         retry = ~field.ok & np.all(np.isfinite(median), axis=1)
         if not retry.any():
             return field
@@ -556,9 +598,7 @@ class LKTracker:
         elif median is None:
             self._steps = []
         self._prev_median = median
-        self._prev_xy = np.where(field.ok[:, None], field.current, self._prev_xy).astype(
-            np.float32
-        )
+        self._prev_xy = np.where(field.ok[:, None], field.current, self._prev_xy).astype(np.float32)
         self._prev_ok = self._prev_ok | field.ok
         self._cur_ok = field.ok
         self._prev_xy[field.ok] = field.current[field.ok]

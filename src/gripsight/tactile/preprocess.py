@@ -166,9 +166,9 @@ def estimate_pitch_px(image: GreyImage, mask: BoolImage | None = None) -> float 
 
     Examples
     --------
-    >>> ys, xs = np.mgrid[0:96, 0:96]
-    >>> grid = ((np.cos(2 * np.pi * xs / 8) + np.cos(2 * np.pi * ys / 8)) * 60 + 128)
-    >>> round(estimate_pitch_px(grid.astype(np.uint8)))
+    >>> dots = np.zeros((96, 96), dtype=np.uint8)
+    >>> dots[4::8, 4::8] = 255
+    >>> round(estimate_pitch_px(cv2.GaussianBlur(dots, (0, 0), 1.5)))
     8
     """
     values = image.astype(np.float32)

@@ -19,7 +19,7 @@ from gripsight.errors import InputError
 from gripsight.events import TACTILE_METHODS, TactileEvent, TactileMethod
 from gripsight.frames import Frame
 from gripsight.tactile.blob import BlobTracker, MarkerMatches
-from gripsight.tactile.lk import LKTracker, PointTracks
+from gripsight.tactile.lk import LKTracker, PointTracks, fit_similarity
 from gripsight.tactile.preprocess import normalise_contrast, preprocess_tactile, region_mask
 
 __all__ = ["TactileAnalysis", "TactileTracker", "mean_brightness", "check_methods"]
@@ -63,6 +63,21 @@ class TactileAnalysis:
     image: NDArray[np.uint8]
     lk: PointTracks | None
     blob: MarkerMatches | None
+
+
+def _fit_values(
+    method: str, reference_xy: NDArray[np.float32], current_xy: NDArray[np.float32], gate: float
+) -> dict[str, float]:
+    fit = fit_similarity(reference_xy, current_xy, threshold_px=gate)
+    if fit is None:
+        return {}
+    dx, dy, angle, scale = fit
+    return {
+        f"{method}_fit_dx_px": dx,
+        f"{method}_fit_dy_px": dy,
+        f"{method}_rotation_deg": angle,
+        f"{method}_scale": scale,
+    }
 
 
 class TactileTracker:
@@ -158,6 +173,14 @@ class TactileTracker:
         """Measure ``frame`` against the reference frame."""
         return self.analyse(frame).event
 
+    def _gate(self) -> float:
+        """RANSAC inlier distance of the fitted similarity: a third of the pitch."""
+        if self._lk is not None and self._lk.pitch_px > 0:
+            return self._lk.pitch_px / 3.0
+        if self._blob is not None and self._blob.shift_gate_px > 0:
+            return 2.0 * self._blob.shift_gate_px / 3.0
+        return 3.0
+
     def _event(
         self,
         frame: Frame,
@@ -177,11 +200,13 @@ class TactileTracker:
                     lk_median_dx_px=float(median[0]),
                     lk_median_dy_px=float(median[1]),
                 )
+                values.update(_fit_values("lk", lk.reference_xy, lk.current_xy, self._gate()))
         if blob is not None:
             values["blob_points"] = len(blob)
             if len(blob):
                 median = np.median(blob.displacement_px.astype(np.float64), axis=0)
                 values.update(blob_dx_px=float(median[0]), blob_dy_px=float(median[1]))
+                values.update(_fit_values("blob", blob.reference_xy, blob.current_xy, self._gate()))
         measured = brightness is not None or any(
             values.get(k) for k in ("lk_points", "blob_points")
         )
