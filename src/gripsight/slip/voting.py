@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gripsight.config import SlipParams
+
 __all__ = [
     "Vote",
     "vote_slip",
@@ -16,6 +18,8 @@ __all__ = [
     "vote_and_direction",
     "is_horizontal",
 ]
+
+_DEFAULTS = SlipParams()
 
 
 @dataclass(frozen=True)
@@ -44,8 +48,8 @@ class Vote:
 def vote_slip(
     magnitude_px: NDArray[np.float32],
     *,
-    majority: float = 0.5,
-    min_magnitude_px: float = 0.0,
+    majority: float = _DEFAULTS.majority,
+    min_magnitude_px: float = _DEFAULTS.min_magnitude_px,
 ) -> Vote:
     """Majority vote of the pixels whose flow magnitude is above ``min_magnitude_px``.
 
@@ -110,7 +114,7 @@ def flow_direction(
     dy_px: NDArray[np.float32],
     magnitude_px: NDArray[np.float32],
     *,
-    max_pixels: int = 10_000,
+    max_pixels: int = _DEFAULTS.direction_pixels,
 ) -> Direction | None:
     """Mean direction of the ``max_pixels`` largest flow vectors, as unit vectors.
 
@@ -156,9 +160,9 @@ def _direction(cos: NDArray[np.floating[Any]], sin: NDArray[np.floating[Any]]) -
 def vote_and_direction(
     flow_px: NDArray[np.float32],
     *,
-    majority: float = 0.5,
-    min_magnitude_px: float = 0.0,
-    max_pixels: int = 10_000,
+    majority: float = _DEFAULTS.majority,
+    min_magnitude_px: float = _DEFAULTS.min_magnitude_px,
+    max_pixels: int = _DEFAULTS.direction_pixels,
 ) -> tuple[Vote, Direction | None]:
     """:func:`vote_slip` and :func:`flow_direction` of the voting pixels, in one pass.
 
@@ -199,7 +203,9 @@ def vote_and_direction(
     return Vote(kth, n), _direction(cos, sin)
 
 
-def is_horizontal(direction_deg: float, band_deg: float = 25.0) -> bool:
+def is_horizontal(
+    direction_deg: float, band_deg: float = _DEFAULTS.horizontal_band_deg
+) -> bool:
     """True when ``direction_deg`` lies within ``±band_deg`` of the horizontal (either way).
 
     S0 §2.3.4: the gripper squeezes a compliant object sideways, so flow within ±25° of
