@@ -13,19 +13,22 @@ paper, see ``docs/slip.md``). Values marked *gripsight* are ours, where the pape
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import tomli_w
 
+from gripsight.csvtable import check_regular_file
 from gripsight.errors import ConfigError
 
 __all__ = [
+    "Range",
     "BackgroundParams",
     "FingerParams",
     "MorphologyParams",
@@ -60,11 +63,61 @@ CalibrationPairs = tuple[tuple[float, float], ...]
 
 
 @dataclass(frozen=True)
+class Range:
+    """The values a numeric key may take, declared beside its field.
+
+    ``threshold_px: Annotated[float, Range(ge=0)] = 2.25``: the configuration loader
+    refuses a value outside the range with a :class:`~gripsight.errors.ConfigError`
+    naming the key and the range. Every float key must also be finite (TOML's ``inf``
+    and ``nan`` are refused), ranged or not.
+
+    Examples
+    --------
+    >>> Range(gt=0, le=1).describe()
+    'in (0, 1]'
+    >>> Range(ge=3).allows(2)
+    False
+    """
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+
+    def allows(self, value: float) -> bool:
+        """Whether ``value`` lies in the range."""
+        return not (
+            (self.ge is not None and not value >= self.ge)
+            or (self.gt is not None and not value > self.gt)
+            or (self.le is not None and not value <= self.le)
+            or (self.lt is not None and not value < self.lt)
+        )
+
+    def describe(self) -> str:
+        """The range as text: ``>= 0``, ``in (0, 1]``, ``in [0, 255]``."""
+        low = self.ge if self.ge is not None else self.gt
+        high = self.le if self.le is not None else self.lt
+        if low is not None and high is not None:
+            left = "[" if self.ge is not None else "("
+            right = "]" if self.le is not None else ")"
+            return f"in {left}{_number(low)}, {_number(high)}{right}"
+        if low is not None:
+            return f"{'>=' if self.ge is not None else '>'} {_number(low)}"
+        if high is not None:
+            return f"{'<=' if self.le is not None else '<'} {_number(high)}"
+        return "any value"
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+@dataclass(frozen=True)
 class BackgroundParams:
     """Depth background removal (S0 §2.2)."""
 
     #: Keep pixels nearer than this. S0 §2.2: 0.30 m (the RealSense D435 minimum range).
-    max_depth_m: float = 0.30
+    max_depth_m: Annotated[float, Range(gt=0)] = 0.30
     #: Count pixels with no depth reading as near. S0 §2.2 relies on the D435 reporting 0
     #: for everything nearer than its minimum range, so "no reading" means "near".
     no_reading_as_near: bool = True
@@ -92,17 +145,17 @@ class FingerParams:
     #: mass before the spline is evaluated (a larger grasp force on a heavier object
     #: closes the fingers further). 0 = off. *gripsight* form of the correction; S0
     #: gives no formula.
-    closure_per_kg: float = 0.0
+    closure_per_kg: Annotated[float, Range(ge=0)] = 0.0
 
 
 @dataclass(frozen=True)
 class MorphologyParams:
     """Dilate -> erode -> dilate clean-up of the object mask (S0 §2.2). Sizes: *gripsight*."""
 
-    kernel_px: int = 5
-    dilate_iterations: int = 2
-    erode_iterations: int = 4
-    restore_iterations: int = 2
+    kernel_px: Annotated[int, Range(ge=1)] = 5
+    dilate_iterations: Annotated[int, Range(ge=0)] = 2
+    erode_iterations: Annotated[int, Range(ge=0)] = 4
+    restore_iterations: Annotated[int, Range(ge=0)] = 2
 
     def __post_init__(self) -> None:
         _check(self.kernel_px >= 1, "slip.morphology.kernel_px", ">= 1", self.kernel_px)
@@ -116,9 +169,9 @@ class EllipseParams:
     #: bottom centre before fitting, so the ellipse is a half-dome (S0 Fig. 4).
     half_dome: bool = True
     #: A contour counts as touching the bottom when it reaches this many rows from it.
-    bottom_margin_px: int = 2
+    bottom_margin_px: Annotated[int, Range(ge=0)] = 2
     #: Smallest contour area that counts as an object (*gripsight*).
-    min_area_px: float = 200.0
+    min_area_px: Annotated[float, Range(ge=0)] = 200.0
 
 
 @dataclass(frozen=True)
@@ -131,20 +184,20 @@ class FlowParams:
     #: docs/slip.md, Speed). The Farneback values below apply to Farneback only.
     method: Literal["farneback", "dis"] = "dis"
     dis_preset: Literal["ultrafast", "fast", "medium"] = "ultrafast"
-    pyr_scale: float = 0.5
-    levels: int = 3
-    winsize_px: int = 15
-    iterations: int = 3
-    poly_n: int = 5
-    poly_sigma: float = 1.2
+    pyr_scale: Annotated[float, Range(gt=0, lt=1)] = 0.5
+    levels: Annotated[int, Range(ge=1)] = 3
+    winsize_px: Annotated[int, Range(ge=3)] = 15
+    iterations: Annotated[int, Range(ge=1)] = 3
+    poly_n: Annotated[int, Range(ge=5, le=7)] = 5
+    poly_sigma: Annotated[float, Range(gt=0)] = 1.2
     #: Compute flow only inside the bounding box of the object mask, grown by
     #: ``crop_margin_px`` (*gripsight*). Outside the mask both frames are black, so the
     #: flow inside changes little; ``false`` runs Farneback on the full frame as in S0.
     crop_to_mask: bool = True
-    crop_margin_px: int = 24
+    crop_margin_px: Annotated[int, Range(ge=0)] = 24
     #: Compute flow on frames resized by this factor (*gripsight*; 1.0 = full size as in
     #: S0). Magnitudes are reported in full-size pixels whatever the factor.
-    scale: float = 1.0
+    scale: Annotated[float, Range(gt=0, le=1)] = 1.0
 
     def __post_init__(self) -> None:
         _check(0 < self.scale <= 1, "slip.flow.scale", "in (0, 1]", self.scale)
@@ -162,9 +215,9 @@ class FilterParams:
     camera frame, so only ``cutoff_hz / sample_rate_hz`` matters (see ``docs/slip.md``).
     """
 
-    order: int = 1
-    cutoff_hz: float = 20.0
-    sample_rate_hz: float = 1000.0
+    order: Annotated[int, Range(ge=1)] = 1
+    cutoff_hz: Annotated[float, Range(gt=0)] = 20.0
+    sample_rate_hz: Annotated[float, Range(gt=0)] = 1000.0
     enabled: bool = True
 
     def __post_init__(self) -> None:
@@ -185,10 +238,10 @@ class StabiliseParams:
     mode: Literal["auto", "on", "off"] = "auto"
     #: Template ``[x, y, width, height]`` in pixels on the first frame (a patch of the
     #: gripper). Empty: a centred patch of ``template_size_px`` at the image bottom.
-    template_box_px: tuple[int, ...] = ()
-    template_size_px: int = 64
+    template_box_px: tuple[Annotated[int, Range(ge=0)], ...] = ()
+    template_size_px: Annotated[int, Range(ge=1)] = 64
     #: How far the template may move between frames (*gripsight*).
-    search_margin_px: int = 48
+    search_margin_px: Annotated[int, Range(ge=0)] = 48
     #: S0 §2.4: second order, 1000 Hz sampling, 10 Hz cutoff on the track.
     filter: FilterParams = field(
         default_factory=lambda: FilterParams(order=2, cutoff_hz=10.0, sample_rate_hz=1000.0)
@@ -211,23 +264,23 @@ class SlipParams:
     #: S0 optimises it on its dataset and does not publish the value. 2.25 px is
     #: *gripsight*'s default for DIS, fitted for accuracy on a synthetic 640x480
     #: evaluation set; the ``paper`` preset (Farneback) uses 1.0 px. See docs/slip.md.
-    threshold_px: float = 2.25
+    threshold_px: Annotated[float, Range(ge=0)] = 2.25
     #: S0 Algorithm 1: MAJORITY = 0.5.
-    majority: float = 0.5
+    majority: Annotated[float, Range(gt=0, le=1)] = 0.5
     #: Pixels at or below this magnitude do not vote. S0 Algorithm 1 drops exactly zero
     #: (0.0); S0 §4.2 proposes a higher floor.
-    min_magnitude_px: float = 0.0
+    min_magnitude_px: Annotated[float, Range(ge=0)] = 0.0
     #: S0 §2.3.4: flow within ±25° of horizontal is the gripper's squeeze, not slip.
-    horizontal_band_deg: float = 25.0
+    horizontal_band_deg: Annotated[float, Range(ge=0, lt=90)] = 25.0
     #: What the band is tested on. ``mean``: the mean direction of S0 Algorithm 2.
     #: ``axis``: the mean axis of motion, sign ignored (*gripsight*): also rejects a
     #: symmetric squeeze whose left and right halves move apart, where the mean
     #: direction of S0 is undefined.
     horizontal_test: Literal["mean", "axis"] = "mean"
     #: S0 Algorithm 2: MAX_CALCULATIONS = 10,000 largest magnitudes give the direction.
-    direction_pixels: int = 10_000
+    direction_pixels: Annotated[int, Range(ge=1)] = 10_000
     #: S0 §2.3.5: the current frame against 1, 2, 4 and 8 frames back.
-    layers: tuple[int, ...] = (1, 2, 4, 8)
+    layers: tuple[Annotated[int, Range(ge=1)], ...] = (1, 2, 4, 8)
     #: Stop at the first layer (in ``layers`` order) that fires, skipping the rest of
     #: that frame's flows (*gripsight*). The frame's verdict is the same; its magnitude
     #: and direction come from the first firing layer instead of the strongest, and a
@@ -272,12 +325,12 @@ class LabRange:
     real gripper.
     """
 
-    l_min: int = 70
-    l_max: int = 200
-    a_min: int = 162
-    a_max: int = 190
-    b_min: int = 166
-    b_max: int = 202
+    l_min: Annotated[int, Range(ge=0, le=255)] = 70
+    l_max: Annotated[int, Range(ge=0, le=255)] = 200
+    a_min: Annotated[int, Range(ge=0, le=255)] = 162
+    a_max: Annotated[int, Range(ge=0, le=255)] = 190
+    b_min: Annotated[int, Range(ge=0, le=255)] = 166
+    b_max: Annotated[int, Range(ge=0, le=255)] = 202
 
     def __post_init__(self) -> None:
         for channel in ("l", "a", "b"):
@@ -308,10 +361,10 @@ class LabCalibrationParams:
     few mislabelled mask pixels cannot stretch it (*gripsight*).
     """
 
-    low_percentile: float = 1.0
-    high_percentile: float = 99.0
+    low_percentile: Annotated[float, Range(ge=0, le=100)] = 1.0
+    high_percentile: Annotated[float, Range(ge=0, le=100)] = 99.0
     #: Added below the low and above the high percentile, 8-bit Lab units (*gripsight*).
-    margin: int = 2
+    margin: Annotated[int, Range(ge=0)] = 2
 
     def __post_init__(self) -> None:
         _check(
@@ -333,28 +386,28 @@ class GraspParams:
     #: S2 §3: a pixel is a depth edge when its depth jumps by more than this to one of
     #: its 8 neighbours: "0.01 depth units (approximately 1 cm)". Pixels bordering
     #: missing depth are edges too (S2 §3, Fig. 7).
-    depth_threshold_m: float = 0.01
+    depth_threshold_m: Annotated[float, Range(gt=0)] = 0.01
     #: S2 §3: contact points are between two objects "separated by less than 5 cm".
-    contact_threshold_m: float = 0.05
+    contact_threshold_m: Annotated[float, Range(gt=0)] = 0.05
     #: Two surfaces within this many pixels of each other may touch: bridges the
     #: one-pixel gaps in the depth at object borders (*gripsight*; 1 = the 8 immediate
     #: neighbours, as S2 Algorithm 1).
-    contact_radius_px: int = 2
+    contact_radius_px: Annotated[int, Range(ge=1)] = 2
     #: A contour starts at the image bottom (S2 §3, Fig. 7) when it reaches this many
     #: rows from it (*gripsight*).
-    bottom_margin_px: int = 2
+    bottom_margin_px: Annotated[int, Range(ge=0)] = 2
     #: An object is contained between the fingers (S2 §3) when at least this fraction
     #: of its pixels lies inside the convex hull of the gripper (*gripsight*).
-    min_inside_fraction: float = 0.5
+    min_inside_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
     #: Objects smaller than this (depth specks) are ignored (*gripsight*).
-    min_object_pixels: int = 30
+    min_object_pixels: Annotated[int, Range(ge=1)] = 30
     #: Fewer gripper pixels than this: the frame is not valid, "no gripper pixels"
     #: (*gripsight*).
-    min_gripper_pixels: int = 50
+    min_gripper_pixels: Annotated[int, Range(ge=1)] = 50
     #: ``held`` when at least this many contact points lie between the fingers. S2
     #: Algorithm 1 reports their presence (1); 20 is *gripsight*'s default, calibrated
     #: on the synthetic head-camera scenes at 640 x 480 (see the grasp tests).
-    min_contact_points: int = 20
+    min_contact_points: Annotated[int, Range(ge=1)] = 20
     #: Also compute the Lab mask and the raw contact points outside the arm contour's
     #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
     #: either way; ``false`` computes them only where they can change it.
@@ -404,11 +457,11 @@ class RegionParams:
     #: ``"none"`` uses the whole image.
     shape: Literal["none", "rectangle", "circle"] = "none"
     #: Rectangle: ``[x0, y0, x1, y1]`` in pixels, x1 and y1 exclusive.
-    box_px: tuple[int, ...] = ()
+    box_px: tuple[Annotated[int, Range(ge=0)], ...] = ()
     #: Circle: ``[cx, cy]`` in pixels; empty for the image centre.
-    centre_px: tuple[float, ...] = ()
+    centre_px: tuple[Annotated[float, Range(ge=0)], ...] = ()
     #: Circle radius in pixels; 0 for the largest circle inside the image.
-    radius_px: float = 0.0
+    radius_px: Annotated[float, Range(ge=0)] = 0.0
 
     def __post_init__(self) -> None:
         if self.shape == "rectangle":
@@ -434,15 +487,15 @@ class TactilePreprocessParams:
 
     #: Brightening, ``grey * gain + offset`` clipped to 0..255. S1 §2.3 brightened the
     #: fibrescope's frames without giving the amount; 1 and 0 leave them unchanged.
-    brighten_gain: float = 1.0
-    brighten_offset: float = 0.0
+    brighten_gain: Annotated[float, Range(gt=0)] = 1.0
+    brighten_offset: Annotated[float, Range(ge=-255, le=255)] = 0.0
     #: S1 §2.3 compares grey-level and binary images; grey levels tracked better (§3).
     binary: bool = False
     #: S1 §2.3: 100 for the webcam, 50 for the fibrescope. A pixel above it is white.
-    threshold: int = 100
+    threshold: Annotated[int, Range(ge=0, le=255)] = 100
     #: S1 §2.3: opening then closing with a k x k kernel of ones, 4 for the webcam and
     #: 2 for the fibrescope.
-    kernel_px: int = 4
+    kernel_px: Annotated[int, Range(ge=1)] = 4
     region: RegionParams = field(default_factory=RegionParams)
     #: The trackers see each grey frame with its region standardised to mean 128 and
     #: standard deviation 40, so a camera's exposure changes do not read as motion
@@ -469,18 +522,18 @@ class LKParams:
     """
 
     #: Shi-Tomasi corners detected on the reference frame.
-    max_corners: int = 300
-    quality_level: float = 0.01
-    min_distance_px: float = 7.0
-    block_size_px: int = 7
+    max_corners: Annotated[int, Range(ge=1)] = 300
+    quality_level: Annotated[float, Range(gt=0, lt=1)] = 0.01
+    min_distance_px: Annotated[float, Range(ge=0)] = 7.0
+    block_size_px: Annotated[int, Range(ge=3)] = 7
     #: Lucas-Kanade window, pixels.
-    win_size_px: int = 21
+    win_size_px: Annotated[int, Range(ge=3)] = 21
     #: Pyramid levels above the full image. A marker array is periodic: on a level
     #: coarser than its pitch, neighbouring markers alias and points lock onto the wrong
     #: one (3, OpenCV's sample value, did so on 20 px arrays); 2 did not (*gripsight*).
-    max_level: int = 2
-    max_iterations: int = 30
-    epsilon: float = 0.01
+    max_level: Annotated[int, Range(ge=0)] = 2
+    max_iterations: Annotated[int, Range(ge=1)] = 30
+    epsilon: Annotated[float, Range(gt=0)] = 0.01
     #: Start each frame's search at the points' positions in the previous frame rather
     #: than at the reference positions, so large slow motion stays within the window
     #: (*gripsight*; S1 starts from the reference).
@@ -488,11 +541,11 @@ class LKParams:
     #: Forward-backward check: a point tracked to the frame and back must land within
     #: this many pixels of where it started, or it is dropped as lost (*gripsight*;
     #: 0 turns the check off and keeps what LK's status keeps, as S1).
-    fb_max_error_px: float = 0.5
+    fb_max_error_px: Annotated[float, Range(ge=0)] = 0.5
     #: When fewer than this fraction of the reference's points remain, new corners are
     #: found in the current frame and tracked back to the reference (*gripsight*; 0 never
     #: re-detects).
-    redetect_fraction: float = 0.5
+    redetect_fraction: Annotated[float, Range(ge=0, lt=1)] = 0.5
 
     def __post_init__(self) -> None:
         _check(self.max_corners >= 1, "tactile.lk.max_corners", ">= 1", self.max_corners)
@@ -528,18 +581,18 @@ class BlobParams:
     #: Marker polarity: ``"dark"`` markers on a bright skin (GelSight), ``"bright"`` pins
     #: on a dark skin (TacTip, S1's pillow), ``"auto"`` decided from the reference frame.
     marker: Literal["auto", "dark", "bright"] = "auto"
-    min_threshold: float = 10.0
-    max_threshold: float = 220.0
-    threshold_step: float = 10.0
+    min_threshold: Annotated[float, Range(ge=0, le=255)] = 10.0
+    max_threshold: Annotated[float, Range(ge=0, le=255)] = 220.0
+    threshold_step: Annotated[float, Range(gt=0)] = 10.0
     #: Marker area in pixels (*gripsight*: OpenCV's minimum of 25 misses small markers).
-    min_area_px: float = 8.0
-    max_area_px: float = 5000.0
-    min_circularity: float = 0.6
+    min_area_px: Annotated[float, Range(gt=0)] = 8.0
+    max_area_px: Annotated[float, Range(gt=0)] = 5000.0
+    min_circularity: Annotated[float, Range(ge=0, le=1)] = 0.6
     #: A marker is matched to the nearest blob within this distance of where it is
     #: expected (*gripsight*); 0 for 0.45 times the markers' spacing on the reference
     #: frame (the median distance to the nearest neighbour), so that a marker is never
     #: matched to its neighbour.
-    max_match_px: float = 0.0
+    max_match_px: Annotated[float, Range(ge=0)] = 0.0
 
     def __post_init__(self) -> None:
         _check(
@@ -573,9 +626,9 @@ class TactileSlipParams:
 
     #: A frame's slip score is the speed of the markers' coherent motion: the median
     #: displacement over this many frames, in pixels.
-    window_frames: int = 5
+    window_frames: Annotated[int, Range(ge=1)] = 5
     #: The sequence slips when the score exceeds this many pixels.
-    threshold_px: float = 2.0
+    threshold_px: Annotated[float, Range(gt=0)] = 2.0
 
     def __post_init__(self) -> None:
         _check(self.window_frames >= 1, "tactile.slip.window_frames", ">= 1", self.window_frames)
@@ -591,13 +644,15 @@ class TactileEvaluationParams:
     euler_sequence: str = "zxy"
     #: S1 Eq. 4: the robot frame to the pillow frame, Rot(x, 180 deg) x Rot(z, -90 deg),
     #: row by row.
-    frame_rotation: tuple[float, ...] = (0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
+    frame_rotation: tuple[Annotated[float, Range(ge=-1, le=1)], ...] = (
+        0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0
+    )
     #: ``estimate:truth`` pairs to correlate; S1 §3: LK's and the blobs' x displacement
     #: against the rotation about the pillow's y axis, brightness against z. Prefix an
     #: estimate with ``-`` when it should fall as the truth rises.
     pairs: tuple[str, ...] = ("lk_dx_px:ry_deg", "blob_dx_px:ry_deg", "brightness:tz_m")
     #: Lags searched each way, seconds (S1 §3 saw about 2 s of hysteresis).
-    max_lag_s: float = 3.0
+    max_lag_s: Annotated[float, Range(ge=0)] = 3.0
 
     def __post_init__(self) -> None:
         _check(
@@ -622,7 +677,7 @@ class TactileParams:
 
     #: The frame every displacement is measured from (S1 §2.4.1: "the reference frame
     #: was the first frame of the video").
-    reference_frame: int = 0
+    reference_frame: Annotated[int, Range(ge=0)] = 0
     preprocess: TactilePreprocessParams = field(default_factory=TactilePreprocessParams)
     lk: LKParams = field(default_factory=LKParams)
     blob: BlobParams = field(default_factory=BlobParams)
@@ -860,16 +915,27 @@ def load_config(
 
 
 def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:
-    """The tables of a TOML file; ``ConfigError`` naming the file and ``what`` it is."""
+    """The tables of a TOML file; ``ConfigError`` naming the file and ``what`` it is.
+
+    Only a regular file is opened: a folder, a FIFO or a device is refused first, so
+    that a pipe nobody writes to cannot hang the reader.
+    """
+    check_regular_file(path, what, error=ConfigError)
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError as err:
         raise ConfigError(f"{path}: no such {what}") from err
     except OSError as err:
-        raise ConfigError(f"{path}: cannot read: {err.strerror}") from err
+        raise ConfigError(f"{path}: cannot read: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: expected UTF-8 TOML text, got undecodable bytes at byte {err.start}"
+        ) from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    except RecursionError as err:
+        raise ConfigError(f"{path}: not valid TOML: arrays or tables nested too deeply") from err
 
 
 def apply_overrides(config: Config, overrides: Iterable[str]) -> Config:
@@ -905,7 +971,7 @@ def _merge_override(data: dict[str, Any], item: str) -> None:
         raise ConfigError(f"--set {item!r}: expected key=value, e.g. slip.threshold_px=1.5")
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         value = raw.strip()
     node = data
     parts = key.split(".")
@@ -925,15 +991,23 @@ def _build(cls: type[T], data: Mapping[str, Any], prefix: str) -> T:
     if unknown:
         known = ", ".join(sorted(fields))
         raise ConfigError(f"unknown key {prefix}{unknown[0]} (known here: {known})")
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     kwargs: dict[str, Any] = {}
     for name, value in data.items():
         kwargs[name] = _coerce(hints[name], value, f"{prefix}{name}")
     return cls(**kwargs)
 
 
-def _coerce(hint: Any, value: Any, key: str) -> Any:
+def _coerce(hint: Any, value: Any, key: str, within: Range | None = None) -> Any:
     origin = typing.get_origin(hint)
+    if origin is Annotated:
+        base, *extras = typing.get_args(hint)
+        ranges = [extra for extra in extras if isinstance(extra, Range)]
+        bounds = ranges[0] if ranges else None
+        coerced = _coerce(base, value, key, bounds)
+        if bounds is not None and not bounds.allows(coerced):
+            raise ConfigError(f"{key}: expected {bounds.describe()}, got {coerced!r}")
+        return coerced
     if dataclasses.is_dataclass(hint) and isinstance(hint, type):
         return _build(hint, value, f"{key}.")
     if origin is Literal:
@@ -963,6 +1037,9 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{key}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            limits = f" {within.describe()}" if within is not None else ""
+            raise ConfigError(f"{key}: expected a finite number{limits}, got {value!r}")
         return float(value)
     if hint is str:
         if not isinstance(value, str):

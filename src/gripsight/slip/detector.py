@@ -33,6 +33,9 @@ __all__ = [
 
 Box = tuple[int, int, int, int]
 
+#: OpenCV's DIS optical flow refuses images narrower or lower than this (pixels).
+DIS_MIN_SIDE_PX = 12
+
 
 @dataclass(frozen=True)
 class ObjectMask:
@@ -222,6 +225,19 @@ def _full_size_flow(
     return np.asarray(cv2.bitwise_and(flow, flow, mask=region.mask_u8), dtype=np.float32)
 
 
+def _grow_box(box: Box, min_side_px: int, shape: tuple[int, int]) -> Box:
+    """``box`` widened (and heightened) to ``min_side_px`` where the image allows."""
+    x, y, w, h = box
+    height, width = shape
+    if w < min_side_px:
+        w = min(min_side_px, width)
+        x = max(0, min(x, width - w))
+    if h < min_side_px:
+        h = min(min_side_px, height)
+        y = max(0, min(y, height - h))
+    return x, y, w, h
+
+
 def _given_object(mask: NDArray[np.bool_], shape: tuple[int, ...]) -> ObjectMask:
     if mask.shape != shape or mask.dtype != np.bool_:
         raise InputError(
@@ -298,9 +314,11 @@ class SlipDetector:
             d: StreamingLowpass(params.filter) for d in params.layers if d > 1
         }
         self._last_input: dict[int, float] = {}
+        self._size: tuple[int, int] | None = None
 
     def reset(self) -> None:
         """Forget every past frame (call between grasps)."""
+        self._size = None
         self._history.clear()
         self._reset_filters()
         if self._stabiliser is not None:
@@ -335,6 +353,17 @@ class SlipDetector:
             ellipse masks for this frame. None: S0's masks (S0 §2.2).
         """
         params = self.params
+        # A frame of another size cannot be compared with the ones before it: the
+        # stream starts again from this frame.
+        size = (frame.height, frame.width)
+        first = "first frame"
+        if self._size is not None and size != self._size:
+            first = (
+                f"frame size changed from {self._size[1]}x{self._size[0]} "
+                f"to {size[1]}x{size[0]}"
+            )
+            self.reset()
+        self._size = size
         grey = to_grey(frame.colour)
         if self._stabiliser is not None:
             frame, grey = self._stabiliser.update(frame, grey)
@@ -347,7 +376,7 @@ class SlipDetector:
         else:
             obj = _given_object(object_mask, frame.colour.shape[:2])
         if not history:
-            return self._invalid(frame, "first frame", obj)
+            return self._invalid(frame, first, obj)
         if obj.mask is None:
             self._reset_filters()
             return self._invalid(frame, obj.reason or "no object pixels", obj)
@@ -356,6 +385,16 @@ class SlipDetector:
             self._reset_filters()
             return self._invalid(frame, "no object pixels", obj)
         box = mask_box(mask, params=params.flow)
+        if params.flow.method == "dis":
+            box = _grow_box(box, DIS_MIN_SIDE_PX, (int(mask.shape[0]), int(mask.shape[1])))
+            if min(box[2], box[3]) < DIS_MIN_SIDE_PX:
+                self._reset_filters()
+                return self._invalid(
+                    frame,
+                    f"frame too small for DIS flow ({grey.shape[1]}x{grey.shape[0]} px, "
+                    f"needs {DIS_MIN_SIDE_PX}x{DIS_MIN_SIDE_PX})",
+                    obj,
+                )
         x, y, w, h = box
         region = _Region.of(mask[y : y + h, x : x + w], box)
         current = region.masked(grey)  # once per frame, shared by every layer

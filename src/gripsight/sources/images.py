@@ -11,6 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gripsight.csvtable import check_regular_file
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import ColourImage, Frame
 from gripsight.sources.base import SourceInfo
@@ -49,7 +50,11 @@ def natural_sort_key(name: str) -> tuple[tuple[int, int, str], ...]:
 
 
 def read_bytes(path: Path) -> bytes:
-    """Read a whole file, turning operating-system errors into :class:`SourceError`."""
+    """Read a whole file, turning operating-system errors into :class:`SourceError`.
+
+    Only a regular file is opened (a folder, FIFO or device is refused first).
+    """
+    check_regular_file(path, "file", error=SourceError)
     try:
         return path.read_bytes()
     except FileNotFoundError as err:

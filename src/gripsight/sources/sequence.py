@@ -19,7 +19,7 @@ from typing import Any, cast
 import cv2
 import numpy as np
 
-from gripsight.csvtable import Rows, cell_float, parse_csv
+from gripsight.csvtable import Rows, cell_float, file_kind, parse_csv
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import ColourImage, DepthImage, Frame, GripperState, Intrinsics
 from gripsight.sources.base import (
@@ -66,6 +66,7 @@ KNOWN_KEYS: frozenset[str] = frozenset(
 class _GripperRow:
     stamp_s: float
     state: GripperState
+    line: int
 
 
 # --------------------------------------------------------------------------- json
@@ -245,8 +246,21 @@ def _load_gripper(path: Path, frames: int | None) -> dict[int, _GripperRow]:
             state = GripperState(left_closure=left, right_closure=right, object_mass_kg=mass_kg)
         except InputError as err:
             raise SourceError(f"{path}: line {line}: {err}") from err
-        result[frame] = _GripperRow(stamp_s=stamp_s, state=state)
+        result[frame] = _GripperRow(stamp_s=stamp_s, state=state, line=line)
+    _check_stamps(path, result)
     return result
+
+
+def _check_stamps(path: Path, rows: Mapping[int, _GripperRow]) -> None:
+    """``SourceError`` unless ``stamp_s`` strictly increases with the frame number."""
+    ordered = sorted(rows.items())
+    for (before, earlier), (frame, row) in zip(ordered, ordered[1:], strict=False):
+        if not row.stamp_s > earlier.stamp_s:
+            raise SourceError(
+                f"{path}: line {row.line}: stamp_s: expected later than frame {before}'s "
+                f"{earlier.stamp_s:g} s (line {earlier.line}), got {row.stamp_s:g} s "
+                f"for frame {frame}"
+            )
 
 
 def _load_labels(path: Path, frames: int | None) -> dict[int, dict[str, int]]:
@@ -343,11 +357,16 @@ def _rgb_frame_paths(folder: Path, frames: int | None) -> tuple[Path, ...]:
             f"{folder}: expected numbered colour frames (000000.png, ...), found none"
         )
     count = len(by_index) if frames is None else frames
-    missing = [index for index in range(count) if index not in by_index]
-    if missing:
+    # Only the files on disk are looked at: sequence.json may claim any count.
+    present = sorted(index for index in by_index if index < count)
+    if len(present) < count:
+        first_missing = next(
+            (at for at, index in enumerate(present) if index != at), len(present)
+        )
+        said = "" if frames is None else " as sequence.json says"
         raise SourceError(
-            f"{folder}: expected frames 000000 to {count - 1:06d}, "
-            f"missing {len(missing)} starting at {missing[0]:06d}"
+            f"{folder}: expected frames 000000 to {count - 1:06d}{said}, "
+            f"missing {count - len(present)} starting at {first_missing:06d}"
         )
     extra = sorted(index for index in by_index if index >= count)
     if extra:
@@ -356,6 +375,50 @@ def _rgb_frame_paths(folder: Path, frames: int | None) -> tuple[Path, ...]:
             f"got {len(by_index)} (extra from {extra[0]:06d})"
         )
     return tuple(by_index[index] for index in range(count))
+
+
+def _is_folder(path: Path, what: str) -> bool:
+    """Whether ``path`` is a folder; ``SourceError`` when it is something else."""
+    if path.is_dir():
+        return True
+    if path.exists():
+        mode = path.stat().st_mode
+        raise SourceError(f"{path}: expected a folder of {what}, got {file_kind(mode)}")
+    return False
+
+
+def _first_size(paths: tuple[Path, ...] | None) -> tuple[int | None, int | None]:
+    """``(width, height)`` of the first colour frame."""
+    if not paths:
+        return None, None
+    colour = read_colour_image(paths[0])
+    return int(colour.shape[1]), int(colour.shape[0])
+
+
+def _check_intrinsics_size(
+    json_path: Path,
+    intrinsics: Intrinsics,
+    size: tuple[int | None, int | None],
+    video: Path | None,
+) -> None:
+    width, height = size
+    if width is None or height is None or width <= 0 or height <= 0:
+        return
+    if (intrinsics.width, intrinsics.height) != (width, height):
+        colour = video.name if video is not None else "rgb/ frames"
+        raise SourceError(
+            f"{json_path}: intrinsics: expected width x height {width}x{height} like the "
+            f"{colour}, got {intrinsics.width}x{intrinsics.height}"
+        )
+
+
+def _check_onset(json_path: Path, label: SequenceLabel, frames: int | None) -> None:
+    onset = label.onset_frame
+    if onset is not None and frames is not None and onset >= frames:
+        raise SourceError(
+            f"{json_path}: label.onset_frame: expected a frame before the sequence's end "
+            f"(< {frames} frames), got {onset}"
+        )
 
 
 # --------------------------------------------------------------------------- source
@@ -405,7 +468,7 @@ class SequenceSource:
         json_path = folder / "sequence.json"
         if not folder.is_dir():
             raise SourceError(f"{folder}: expected a sequence folder, got no such folder")
-        if not json_path.is_file():
+        if not json_path.exists():
             raise SourceError(f"{json_path}: no such file; a sequence folder needs one")
         document = _load_json(json_path)
 
@@ -446,8 +509,8 @@ class SequenceSource:
         extra = {key: value for key, value in document.items() if key not in KNOWN_KEYS}
 
         rgb_dir = folder / "rgb"
-        videos = [folder / name for name in SEQUENCE_VIDEO_NAMES if (folder / name).is_file()]
-        has_rgb_dir = rgb_dir.is_dir()
+        videos = [folder / name for name in SEQUENCE_VIDEO_NAMES if (folder / name).exists()]
+        has_rgb_dir = _is_folder(rgb_dir, "colour frames")
         if has_rgb_dir and videos:
             raise SourceError(
                 f"{folder}: expected either rgb/ or one video file, got both "
@@ -480,17 +543,24 @@ class SequenceSource:
             )
         # Row frame numbers are only range-checked against a count that is exact.
         exact_frames = frames if self._rgb_paths is not None or self._video_exact else None
+        _check_onset(json_path, label, exact_frames)
+        if intrinsics is not None:
+            size = (width, height) if self._video is not None else _first_size(self._rgb_paths)
+            _check_intrinsics_size(json_path, intrinsics, size, videos[0] if videos else None)
 
         gripper_path = folder / "gripper.csv"
         labels_path = folder / "labels.csv"
+        # exists(), not is_file(): a folder or FIFO by these names is refused when read.
         self._gripper = (
-            _load_gripper(gripper_path, exact_frames) if gripper_path.is_file() else {}
+            _load_gripper(gripper_path, exact_frames) if gripper_path.exists() else {}
         )
-        self._labels = _load_labels(labels_path, exact_frames) if labels_path.is_file() else {}
+        self._labels = _load_labels(labels_path, exact_frames) if labels_path.exists() else {}
 
         self._folder = folder
         self._depth_dir = folder / "depth"
-        has_depth = self._depth_dir.is_dir() and any(self._depth_dir.glob("*.png"))
+        has_depth = _is_folder(self._depth_dir, "depth frames") and any(
+            self._depth_dir.glob("*.png")
+        )
         self.info = SourceInfo(
             path=folder,
             fps=float(fps),

@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gripsight.csvtable import check_regular_file
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import ColourImage, Frame
 from gripsight.sources.base import SourceInfo
@@ -25,8 +26,7 @@ CONTAINER_COUNT_SLACK_FRAMES = 1
 
 
 def _open_capture(path: Path) -> cv2.VideoCapture:
-    if not path.is_file():
-        raise SourceError(f"{path}: no such file")
+    check_regular_file(path, "file", error=SourceError)
     capture = cv2.VideoCapture(os.fspath(path))
     if not capture.isOpened():
         capture.release()

@@ -8,6 +8,7 @@ markers against the reference frame, mean pixel brightness.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -106,6 +107,9 @@ class TactileTracker:
         self._lk: LKTracker | None = None
         self._blob: BlobTracker | None = None
         self._reference_index: int | None = None
+        #: Why frames of the current size cannot be measured (a region that does not
+        #: fit them), after a size change.
+        self._unusable: str | None = None
 
     @property
     def reference_index(self) -> int | None:
@@ -122,15 +126,37 @@ class TactileTracker:
         self._blob = BlobTracker(self.params.blob, mask=mask) if "blob" in self.methods else None
 
     def analyse(self, frame: Frame) -> TactileAnalysis:
-        """Measure ``frame`` and return its event with the points behind it."""
+        """Measure ``frame`` and return its event with the points behind it.
+
+        A frame of another size than the one before cannot be measured against the
+        reference: tracking starts again with it as the new reference frame, and its
+        event is not valid (``reason`` says the size changed).
+        """
         shape = (int(frame.colour.shape[0]), int(frame.colour.shape[1]))
+        restarted: str | None = None
         if self._shape is None:
             self._prepare(shape)
         elif shape != self._shape:
-            raise InputError(
-                f"frame {frame.index}: expected size {self._shape[1]}x{self._shape[0]}, "
-                f"got {shape[1]}x{shape[0]}"
+            restarted = (
+                f"frame size changed from {self._shape[1]}x{self._shape[0]} to "
+                f"{shape[1]}x{shape[0]}: new reference frame"
             )
+            self.reset()
+            try:
+                self._prepare(shape)
+            except InputError as err:  # the region does not fit frames of this size
+                self._shape, self._unusable = shape, f"{restarted}; {err}"
+        if self._unusable is not None:
+            grey = np.zeros(shape, dtype=np.uint8)
+            event = TactileEvent(frame.index, frame.stamp_s, False, self._unusable)
+            return TactileAnalysis(event, grey, None, None)
+        analysis = self._measure(frame)
+        if restarted is None:
+            return analysis
+        event = dataclasses.replace(analysis.event, valid=False, reason=restarted)
+        return dataclasses.replace(analysis, event=event)
+
+    def _measure(self, frame: Frame) -> TactileAnalysis:
         preprocess = self.params.preprocess
         image = preprocess_tactile(frame.colour, params=preprocess, mask=self._mask)
         brightness = mean_brightness(image, self._mask) if "brightness" in self.methods else None
