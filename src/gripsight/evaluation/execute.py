@@ -31,10 +31,14 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     The name is the folder's path relative to ``dataset`` (``"."`` when ``dataset`` is
     itself a sequence), sorted.
 
+    Symbolic links to folders are followed, but each folder must be reached once: a link
+    back to a folder above it (a loop) or a second way to the same folder would count
+    its sequences more than once, and is refused.
+
     Raises
     ------
     SourceError
-        ``dataset`` is not a folder, or holds no sequence.
+        ``dataset`` is not a folder, holds no sequence, or reaches a folder twice.
     """
     root = Path(dataset)
     if not root.exists():
@@ -42,7 +46,16 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     if not root.is_dir():
         raise SourceError(f"{root}: expected a dataset folder, got a file")
     found = []
+    seen: dict[tuple[int, int], Path] = {}
     for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
+        here = Path(dirpath)
+        status = here.stat()
+        first = seen.setdefault((status.st_dev, status.st_ino), here)
+        if first != here:
+            how = "a symbolic link loop back to" if first in here.parents else "the same folder as"
+            raise SourceError(
+                f"{here}: {how} {first}; each folder of a dataset must be reached once"
+            )
         dirnames.sort()
         if SEQUENCE_FILE in filenames:
             folder = Path(dirpath)
