@@ -285,7 +285,9 @@ class SlipDetector:
 
     Holds only state: the last ``max(layers)`` grey frames, one low-pass filter per extra
     layer, and the stabiliser for an external camera. All computation is in the pure
-    functions of this package.
+    functions of this package. A frame of another size than the one before starts the
+    stream again (as :meth:`reset`): its event is not valid, with the reason "frame size
+    changed from WxH to WxH".
 
     Parameters
     ----------
