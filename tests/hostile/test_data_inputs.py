@@ -308,12 +308,19 @@ def test_a_dataset_with_a_symlink_loop_is_refused(tmp_path: Path) -> None:
     )
 
 
-def test_a_folder_reached_twice_through_a_link_is_refused(tmp_path: Path) -> None:
+def test_a_loop_deeper_down_is_refused_naming_the_link(tmp_path: Path) -> None:
+    dataset = tmp_path / "dataset"
+    write_sequence(dataset / "a" / "b" / "seq")
+    (dataset / "a" / "b" / "up").symlink_to(dataset / "a", target_is_directory=True)
+    with pytest.raises(SourceError, match=r"b/up: a symbolic link loop back to .*/dataset/a;"):
+        find_sequences(dataset)
+
+
+def test_two_links_to_one_sequence_give_two_names(tmp_path: Path) -> None:
     dataset = tmp_path / "dataset"
     write_sequence(dataset / "a" / "seq")
     (dataset / "b").symlink_to(dataset / "a", target_is_directory=True)
-    with pytest.raises(SourceError, match="the same folder as"):
-        find_sequences(dataset)
+    assert [name for _, name in find_sequences(dataset)] == ["a/seq", "b/seq"]
 
 
 def test_a_link_to_a_folder_outside_is_followed_once(tmp_path: Path) -> None:

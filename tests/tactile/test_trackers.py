@@ -143,8 +143,8 @@ def test_reference_frame_and_errors(affine):
         TactileTracker(methods=["flow"])
     with pytest.raises(InputError, match="set_reference"):
         LKTracker().update(np.zeros((10, 10), np.uint8))
-    with pytest.raises(InputError, match="size"):
-        tracker.update(type(frames[0])(np.zeros((10, 10, 3), np.uint8), None, 1.0, 3))
+    resized = tracker.update(type(frames[0])(np.zeros((10, 10, 3), np.uint8), None, 1.0, 3))
+    assert not resized.valid and resized.reason is not None and "size changed" in resized.reason
 
 
 def test_blob_matching_radius_is_respected(affine):

@@ -31,14 +31,14 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     The name is the folder's path relative to ``dataset`` (``"."`` when ``dataset`` is
     itself a sequence), sorted.
 
-    Symbolic links to folders are followed, but each folder must be reached once: a link
-    back to a folder above it (a loop) or a second way to the same folder would count
-    its sequences more than once, and is refused.
+    Symbolic links to folders are followed (several links to one sequence give several
+    names), but a link back to a folder above it, a loop that would repeat that folder's
+    sequences under ever longer names, is refused.
 
     Raises
     ------
     SourceError
-        ``dataset`` is not a folder, holds no sequence, or reaches a folder twice.
+        ``dataset`` is not a folder, holds no sequence, or holds a symbolic link loop.
     """
     root = Path(dataset)
     if not root.exists():
@@ -46,16 +46,17 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     if not root.is_dir():
         raise SourceError(f"{root}: expected a dataset folder, got a file")
     found = []
-    seen: dict[tuple[int, int], Path] = {}
+    identity: dict[Path, tuple[int, int]] = {}
     for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
         here = Path(dirpath)
         status = here.stat()
-        first = seen.setdefault((status.st_dev, status.st_ino), here)
-        if first != here:
-            how = "a symbolic link loop back to" if first in here.parents else "the same folder as"
-            raise SourceError(
-                f"{here}: {how} {first}; each folder of a dataset must be reached once"
-            )
+        identity[here] = (status.st_dev, status.st_ino)
+        for above in here.parents:
+            if above in identity and identity[above] == identity[here]:
+                raise SourceError(
+                    f"{here}: a symbolic link loop back to {above}; a dataset's folders "
+                    "must not contain themselves"
+                )
         dirnames.sort()
         if SEQUENCE_FILE in filenames:
             folder = Path(dirpath)
