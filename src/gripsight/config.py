@@ -2,9 +2,10 @@
 
 The defaults live only here, in the dataclass fields below. A TOML file names the fields
 it changes, section by section (``[slip]``, ``[slip.flow]``, ...); ``--set key=value``
-overrides one field by its dotted path (``slip.threshold_px=1.5``). Unknown keys and values
-of the wrong type are refused with a :class:`~gripsight.errors.ConfigError` that names the
-file and the key.
+overrides one field by its dotted path (``slip.threshold_px=1.5``). Unknown keys, values
+of the wrong type, numbers that are not finite and numbers outside the :class:`Range`
+declared beside their field are refused with a :class:`~gripsight.errors.ConfigError`
+that names the file, the key and what it allows.
 
 Where a default comes from a paper, the comment names the section (S0 = the slip detection
 paper, see ``docs/slip.md``). Values marked *gripsight* are ours, where the paper is silent.
@@ -1006,7 +1007,8 @@ def _coerce(hint: Any, value: Any, key: str, within: Range | None = None) -> Any
         bounds = ranges[0] if ranges else None
         coerced = _coerce(base, value, key, bounds)
         if bounds is not None and not bounds.allows(coerced):
-            raise ConfigError(f"{key}: expected {bounds.describe()}, got {coerced!r}")
+            kind = "an integer " if base is int else ""
+            raise ConfigError(f"{key}: expected {kind}{bounds.describe()}, got {coerced!r}")
         return coerced
     if dataclasses.is_dataclass(hint) and isinstance(hint, type):
         return _build(hint, value, f"{key}.")
