@@ -31,10 +31,14 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     The name is the folder's path relative to ``dataset`` (``"."`` when ``dataset`` is
     itself a sequence), sorted.
 
+    Symbolic links to folders are followed (several links to one sequence give several
+    names), but a link back to a folder above it, a loop that would repeat that folder's
+    sequences under ever longer names, is refused.
+
     Raises
     ------
     SourceError
-        ``dataset`` is not a folder, or holds no sequence.
+        ``dataset`` is not a folder, holds no sequence, or holds a symbolic link loop.
     """
     root = Path(dataset)
     if not root.exists():
@@ -42,7 +46,17 @@ def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
     if not root.is_dir():
         raise SourceError(f"{root}: expected a dataset folder, got a file")
     found = []
+    identity: dict[Path, tuple[int, int]] = {}
     for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
+        here = Path(dirpath)
+        status = here.stat()
+        identity[here] = (status.st_dev, status.st_ino)
+        for above in here.parents:
+            if above in identity and identity[above] == identity[here]:
+                raise SourceError(
+                    f"{here}: a symbolic link loop back to {above}; a dataset's folders "
+                    "must not contain themselves"
+                )
         dirnames.sort()
         if SEQUENCE_FILE in filenames:
             folder = Path(dirpath)
