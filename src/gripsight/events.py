@@ -16,7 +16,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SlipEvent:
     """The slip detector's verdict on one frame.
 
@@ -69,10 +69,19 @@ class SlipEvent:
     @classmethod
     def invalid(cls, frame: int, stamp_s: float, reason: str) -> SlipEvent:
         """A frame that cannot be judged."""
-        return cls(frame, stamp_s, False, None, None, None, False, reason)
+        return cls(
+            frame=frame,
+            stamp_s=stamp_s,
+            slip=False,
+            magnitude_px=None,
+            direction_deg=None,
+            layer=None,
+            valid=False,
+            reason=reason,
+        )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GraspEvent:
     """The grasp monitor's verdict on one frame.
 
@@ -131,7 +140,7 @@ class GraspEvent:
 GraspState = Literal["holding", "slipping", "lost", "empty", "unknown"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class WatchEvent:
     """The joined verdict on one frame.
 
@@ -209,7 +218,7 @@ _TACTILE_COLUMNS: dict[str, tuple[str, ...]] = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TactileEvent:
     """What the tactile trackers measured on one frame, against the reference frame.
 

@@ -132,9 +132,7 @@ class _RerunFrames(Generic[A]):
         if not self._camera_logged and self._intrinsics is not None:
             self._rerun.log_camera(self._intrinsics)
         self._camera_logged = True
-        seen, record = (
-            (analysis, analysis.event) if self._parts is None else self._parts(analysis)
-        )
+        seen, record = (analysis, analysis.event) if self._parts is None else self._parts(analysis)
         self._rerun.log_frame(frame)
         self._rerun.log_analysis(self._kind, seen)
         self._rerun.log_event(record, kind=self._kind)
@@ -188,7 +186,7 @@ def _frame_sinks(
     return sinks
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SlipSummary:
     """What a run of the slip detector over one source found.
 
@@ -282,7 +280,7 @@ def run_slip(
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GraspSummary:
     """What a run of the grasp monitor over one source found.
 
@@ -377,7 +375,7 @@ def run_grasp(
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class WatchSummary:
     """What watching one source found: frames per state and the frames it changed at."""
 
@@ -457,7 +455,7 @@ def run_watch(
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TactileSummary:
     """What a run of the tactile trackers over one source measured.
 
@@ -595,8 +593,7 @@ def run_tactile(
             source,
             tracker,
             event_sinks=lambda: [
-                _TactileRows(sink, methods)
-                for sink in _event_sinks(events_path, csv_path, columns)
+                _TactileRows(sink, methods) for sink in _event_sinks(events_path, csv_path, columns)
             ],
             frame_sinks=lambda: _frame_sinks(
                 source,

@@ -316,7 +316,7 @@ def test_ransac_refuses_bad_inputs():
 
 def _motion(seed):
     rotation, translation = _random_motion(np.random.default_rng(seed), 180.0, 0.5)
-    return RigidMotion(rotation, translation)
+    return RigidMotion(rotation=rotation, translation_m=translation)
 
 
 def test_composition_and_inverse_follow_matrix_algebra():
@@ -351,7 +351,7 @@ def test_inverse_keeps_the_fit_quality():
 def test_euler_deg_matches_scipy(sequence):
     angles = np.array([12.5, -20.0, 33.0])
     rotation = Rotation.from_euler(sequence, angles, degrees=True).as_matrix()
-    motion = RigidMotion(rotation, np.zeros(3))
+    motion = RigidMotion(rotation=rotation, translation_m=np.zeros(3))
     np.testing.assert_allclose(motion.euler_deg(sequence), angles, atol=1e-9)
     reference = Rotation.from_matrix(_motion(5).rotation).as_euler(sequence, degrees=True)
     np.testing.assert_allclose(_motion(5).euler_deg(sequence), reference, atol=1e-12)
@@ -369,13 +369,13 @@ def test_euler_deg_of_a_fitted_motion_about_x():
 
 def test_rigid_motion_refuses_bad_fields():
     with pytest.raises(InputError, match=r"rotation: expected shape \(3, 3\), got \(2, 2\)"):
-        RigidMotion(np.eye(2), np.zeros(3))
+        RigidMotion(rotation=np.eye(2), translation_m=np.zeros(3))
     with pytest.raises(InputError, match=r"translation_m: expected shape \(3,\), got \(4,\)"):
-        RigidMotion(np.eye(3), np.zeros(4))
+        RigidMotion(rotation=np.eye(3), translation_m=np.zeros(4))
     with pytest.raises(InputError, match=r"rotation: expected a proper rotation .* det -1"):
-        RigidMotion(np.diag([1.0, 1.0, -1.0]), np.zeros(3))
+        RigidMotion(rotation=np.diag([1.0, 1.0, -1.0]), translation_m=np.zeros(3))
     with pytest.raises(InputError, match=r"rotation: expected a proper rotation"):
-        RigidMotion(2.0 * np.eye(3), np.zeros(3))
+        RigidMotion(rotation=2.0 * np.eye(3), translation_m=np.zeros(3))
     with pytest.raises(InputError, match=r"sequence: expected three of x, y, z"):
         RigidMotion.identity().euler_deg("xq")
     with pytest.raises(InputError, match=r"points: expected shape \(N, 3\), got \(3,\)"):

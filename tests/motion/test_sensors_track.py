@@ -174,7 +174,9 @@ def test_track_rows_name_angles_by_axis() -> None:
     rotation = Rotation.from_euler("xyz", [10.0, 20.0, 30.0], degrees=True).as_matrix()
     from gripsight.motion.registration import RigidMotion
 
-    step = RigidMotion(rotation, np.array([0.01, 0.02, 0.03]), 0.0, 3)
+    step = RigidMotion(
+        rotation=rotation, translation_m=np.array([0.01, 0.02, 0.03]), residual_rms_m=0.0, points=3
+    )
     poses = compose_track([step])
     xyz = track_rows(poses, [step], euler_sequence="xyz")[1]
     assert (xyz.rx_deg, xyz.ry_deg, xyz.rz_deg) == pytest.approx((10.0, 20.0, 30.0))
@@ -287,8 +289,15 @@ def test_motion_calibrate_command(tmp_path: Path) -> None:
         for s in sensors:
             lines.append(f"{s.name},{known[0]},{known[1]},{known[0] * 0.8},{known[1] * 1.25}")
     (tmp_path / "run.csv").write_text("\n".join(lines) + "\n")
-    result = gripsight("motion", "calibrate", tmp_path / "run.csv", "--geometry",
-                       tmp_path / "sensors.toml", "-o", tmp_path / "calibrated.toml")
+    result = gripsight(
+        "motion",
+        "calibrate",
+        tmp_path / "run.csv",
+        "--geometry",
+        tmp_path / "sensors.toml",
+        "-o",
+        tmp_path / "calibrated.toml",
+    )
     assert result.returncode == 0, result.stderr
     assert "scale x 1.2500  y 0.8000" in result.stdout
     calibrated = read_geometry(tmp_path / "calibrated.toml")

@@ -67,16 +67,51 @@ def test_slip_and_held_as_std_msgs_bool() -> None:
     held = held_message(WATCH)
     assert held == BoolMessage(True)
     assert cdr_round_trip(to_rosbags_message(held, STORE), BoolMessage.MSGTYPE).data is True
-    unknown = WatchEvent(0, 0.0, "unknown", None, False, None, None, 0, "no depth")
+    unknown = WatchEvent(
+        frame=0,
+        stamp_s=0.0,
+        state="unknown",
+        held=None,
+        slip=False,
+        direction_deg=None,
+        magnitude_px=None,
+        contact_points=0,
+        reason="no depth",
+    )
     assert held_message(unknown) is None
-    assert held_message(GraspEvent(0, 0.0, False, 0, 0, False, "no depth")) is None
-    assert held_message(GraspEvent(0, 0.0, True, 40, 900, True)) == BoolMessage(True)
+    assert (
+        held_message(
+            GraspEvent(
+                frame=0,
+                stamp_s=0.0,
+                held=False,
+                contact_points=0,
+                gripper_pixels=0,
+                valid=False,
+                reason="no depth",
+            )
+        )
+        is None
+    )
+    assert held_message(
+        GraspEvent(
+            frame=0, stamp_s=0.0, held=True, contact_points=40, gripper_pixels=900, valid=True
+        )
+    ) == BoolMessage(True)
     with pytest.raises(InputError, match="expected a GraspEvent or WatchEvent"):
         held_message(SLIP)  # type: ignore[arg-type]
 
 
 def test_non_finite_numbers_become_null() -> None:
-    event = SlipEvent(0, 0.0, False, math.nan, math.inf, None, True)
+    event = SlipEvent(
+        frame=0,
+        stamp_s=0.0,
+        slip=False,
+        magnitude_px=math.nan,
+        direction_deg=math.inf,
+        layer=None,
+        valid=True,
+    )
     fields = json.loads(event_to_string_data(event))
     assert fields["magnitude_px"] is None and fields["direction_deg"] is None
 

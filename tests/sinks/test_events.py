@@ -10,8 +10,18 @@ from gripsight.sinks.events import CsvSink, JsonLinesSink
 
 EVENTS = [
     SlipEvent.invalid(0, 0.0, "first frame"),
-    SlipEvent(1, 0.033, False, 0.25, 91.5, None, True),
-    SlipEvent(2, 0.066, True, 2.5, 88.0, 4, True),
+    SlipEvent(
+        frame=1,
+        stamp_s=0.033,
+        slip=False,
+        magnitude_px=0.25,
+        direction_deg=91.5,
+        layer=None,
+        valid=True,
+    ),
+    SlipEvent(
+        frame=2, stamp_s=0.066, slip=True, magnitude_px=2.5, direction_deg=88.0, layer=4, valid=True
+    ),
 ]
 
 
@@ -29,8 +39,16 @@ def test_jsonl_has_the_event_keys_and_is_flushed_per_line(tmp_path: Path) -> Non
     assert not partial.exists()
     rows = [json.loads(line) for line in path.read_text().splitlines()]
     assert [list(r) for r in rows] == [list(SlipEvent.FIELDS)] * 3
-    assert rows[2] == {"frame": 2, "stamp_s": 0.066, "slip": True, "magnitude_px": 2.5,
-                       "direction_deg": 88.0, "layer": 4, "valid": True, "reason": None}
+    assert rows[2] == {
+        "frame": 2,
+        "stamp_s": 0.066,
+        "slip": True,
+        "magnitude_px": 2.5,
+        "direction_deg": 88.0,
+        "layer": 4,
+        "valid": True,
+        "reason": None,
+    }
     assert rows[0]["magnitude_px"] is None
 
 

@@ -74,7 +74,7 @@ def valid_depth(depth: NDArray[np.floating]) -> BoolImage:
     return out
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class DepthEdges:
     """The depth edges of one frame, with what the contact test reuses.
 
@@ -144,7 +144,7 @@ def depth_edges(
     # A 3 x 3 window holding both valid and missing pixels: a border of missing depth.
     border = cv2.dilate(valid_u8, _NEIGHBOURS) != cv2.erode(valid_u8, _NEIGHBOURS)
     edges: BoolImage = (up > t) | (down > t) | border
-    return DepthEdges(valid, edges, low, high)
+    return DepthEdges(valid=valid, edges=edges, nearest_fill=low, farthest_fill=high)
 
 
 def contact_points(

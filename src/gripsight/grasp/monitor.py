@@ -42,7 +42,7 @@ BoolImage = NDArray[np.bool_]
 _DEFAULT = GraspParams()
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class GraspStatus:
     """S2's verdict on one RGB-D frame, with the images that led to it.
 
@@ -171,7 +171,9 @@ def assess_grasp(
     """
     colour = check_colour(colour)
     if depth is None:
-        return GraspStatus(False, 0, 0, False, "no depth")
+        return GraspStatus(
+            held=False, contact_points=0, gripper_pixels=0, valid=False, reason="no depth"
+        )
     depth32 = _check_depth(depth, colour.shape[:2])
     full = params.full_frame_masks
     lab_full = segment_lab(rgb_to_lab(colour), lab_range=params.gripper_lab) if full else None
@@ -188,7 +190,17 @@ def assess_grasp(
 
     def invalid(reason: str, arm: BoolImage | None = None) -> GraspStatus:
         raw = contact_map(None) if full else None
-        return GraspStatus(False, 0, 0, False, reason, lab_full, cues.edges, arm, raw)
+        return GraspStatus(
+            held=False,
+            contact_points=0,
+            gripper_pixels=0,
+            valid=False,
+            reason=reason,
+            lab_mask=lab_full,
+            edges=cues.edges,
+            arm=arm,
+            contact_map=raw,
+        )
 
     if not cues.valid.any():
         return invalid("no depth readings")
@@ -200,8 +212,16 @@ def assess_grasp(
     if box is None or gripper_pixels < params.min_gripper_pixels:
         raw = contact_map(None) if full else None
         return GraspStatus(
-            False, 0, gripper_pixels, False, "no gripper pixels", lab_mask, cues.edges, arm,
-            raw, gripper,
+            held=False,
+            contact_points=0,
+            gripper_pixels=gripper_pixels,
+            valid=False,
+            reason="no gripper pixels",
+            lab_mask=lab_mask,
+            edges=cues.edges,
+            arm=arm,
+            contact_map=raw,
+            gripper=gripper,
         )
     raw = contact_map(None if full else grow_box(box, params.contact_radius_px, colour.shape))
     free = cues.valid & ~cues.edges & ~gripper

@@ -34,7 +34,7 @@ ColourImage = NDArray[np.uint8]
 BoolImage = NDArray[np.bool_]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SeparationReport:
     """How well a Lab range separates the gripper from the background on masked images.
 
@@ -129,9 +129,7 @@ def _check_pairs(
     if len(images) == 0:
         raise InputError("images: expected at least one calibration image, got none")
     if len(images) != len(masks):
-        raise InputError(
-            f"masks: expected one mask per image ({len(images)}), got {len(masks)}"
-        )
+        raise InputError(f"masks: expected one mask per image ({len(images)}), got {len(masks)}")
     out: list[BoolImage] = []
     for i, (image, mask) in enumerate(zip(images, masks, strict=True)):
         check_colour(image, f"images[{i}]")

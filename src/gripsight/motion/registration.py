@@ -54,7 +54,7 @@ _REFINE_ROUNDS = 10
 _DEFAULTS = VisionMotionParams()  # the one place RANSAC's defaults are set
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class RigidMotion:
     """A rigid motion ``q = R p + t`` from an earlier state to a later one.
 
@@ -83,7 +83,9 @@ class RigidMotion:
     Examples
     --------
     >>> import numpy as np
-    >>> turn = RigidMotion(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), np.zeros(3))
+    >>> turn = RigidMotion(
+    ...     rotation=np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), translation_m=np.zeros(3)
+    ... )
     >>> turn.apply(np.array([[1.0, 0.0, 0.0]])).round(12).tolist()
     [[0.0, 1.0, 0.0]]
     >>> turn.euler_deg().round(6).tolist()
@@ -142,7 +144,7 @@ class RigidMotion:
         ----------
         S3, "Detection of object's continuous track": the track starts at the first state.
         """
-        return cls(np.eye(3), np.zeros(3), 0.0, 0)
+        return cls(rotation=np.eye(3), translation_m=np.zeros(3), residual_rms_m=0.0, points=0)
 
     def as_matrix(self) -> NDArray[np.float64]:
         """The homogeneous ``earlier2later`` transform.
@@ -204,7 +206,9 @@ class RigidMotion:
             raise InputError(f"other: expected a RigidMotion, got {type(other).__name__}")
         rotation = self.rotation @ other.rotation
         translation = self.rotation @ other.translation_m + self.translation_m
-        return RigidMotion(rotation, translation, float("nan"), 0)
+        return RigidMotion(
+            rotation=rotation, translation_m=translation, residual_rms_m=float("nan"), points=0
+        )
 
     def __matmul__(self, other: object) -> RigidMotion:
         if not isinstance(other, RigidMotion):
@@ -226,7 +230,10 @@ class RigidMotion:
         """
         rotation = self.rotation.T
         return RigidMotion(
-            rotation, -(rotation @ self.translation_m), self.residual_rms_m, self.points
+            rotation=rotation,
+            translation_m=-(rotation @ self.translation_m),
+            residual_rms_m=self.residual_rms_m,
+            points=self.points,
         )
 
     def euler_deg(self, sequence: str = "xyz") -> NDArray[np.float64]:
@@ -355,7 +362,9 @@ def estimate_rigid_motion(
                 f"{name}: expected at least 3 non-collinear points, got {used} {shape}"
             )
     rotation, translation, residual = _fit(source, target, w, method)
-    return RigidMotion(rotation, translation, residual, used)
+    return RigidMotion(
+        rotation=rotation, translation_m=translation, residual_rms_m=residual, points=used
+    )
 
 
 def ransac_rigid_motion(
@@ -489,7 +498,12 @@ def ransac_rigid_motion(
             break
         mask = grown
         rotation, translation, residual = _fit_subset(source, target, mask, method)
-    motion = RigidMotion(rotation, translation, residual, int(np.count_nonzero(mask)))
+    motion = RigidMotion(
+        rotation=rotation,
+        translation_m=translation,
+        residual_rms_m=residual,
+        points=int(np.count_nonzero(mask)),
+    )
     return motion, mask.copy()
 
 

@@ -69,7 +69,12 @@ def _refine(
     rotation = Rotation.from_rotvec(result.x[:3]).as_matrix()
     projected = result.fun[: 2 * len(sensors)].reshape(len(sensors), 2)
     residual = float(np.sqrt(np.mean(np.sum(projected**2, axis=1))))
-    return RigidMotion(rotation, np.asarray(result.x[3:], dtype=np.float64), residual, len(sensors))
+    return RigidMotion(
+        rotation=rotation,
+        translation_m=np.asarray(result.x[3:], dtype=np.float64),
+        residual_rms_m=residual,
+        points=len(sensors),
+    )
 
 
 def state_motion(
@@ -130,7 +135,7 @@ def sensor_track(
     return steps, compose_track(steps)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TrackRow:
     """One row of a track table: the pose at ``state`` relative to state 0."""
 
@@ -172,5 +177,16 @@ def track_rows(
         residual = 0.0 if k == 0 else float(steps[k - 1].residual_rms_m)
         rx, ry, rz = (float(v) for v in angles)
         tx, ty, tz = (float(v) for v in t)
-        rows.append(TrackRow(k, rx, ry, rz, tx, ty, tz, residual))
+        rows.append(
+            TrackRow(
+                state=k,
+                rx_deg=rx,
+                ry_deg=ry,
+                rz_deg=rz,
+                tx_m=tx,
+                ty_m=ty,
+                tz_m=tz,
+                residual_m=residual,
+            )
+        )
     return rows

@@ -60,7 +60,7 @@ DepthImage = NDArray[np.float32]
 PixelPoints = NDArray[np.float32]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class VisionStep:
     """The object's motion between two frames, as the camera sees it.
 
@@ -661,10 +661,10 @@ class VisionMotionTracker:
                 step = dataclasses.replace(
                     measured,
                     motion=RigidMotion(
-                        change.rotation,
-                        change.translation_m,
-                        measured.motion.residual_rms_m,
-                        measured.motion.points,
+                        rotation=change.rotation,
+                        translation_m=change.translation_m,
+                        residual_rms_m=measured.motion.residual_rms_m,
+                        points=measured.motion.points,
                     ),
                 )
                 self.object_pose = pose

@@ -36,7 +36,7 @@ Box = tuple[int, int, int, int]
 DIS_MIN_SIDE_PX = 12
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ObjectMask:
     """Where the grasped object is on one frame.
 
@@ -75,7 +75,7 @@ def find_object(
     elif params.background.missing_depth == "whole-frame":
         near = np.ones(frame.colour.shape[:2], dtype=bool)
     else:
-        return ObjectMask(None, None, (None, None), "no depth")
+        return ObjectMask(ellipse=None, mask=None, finger_x_px=(None, None), reason="no depth")
     model = fingers if fingers is not None else FingerModel.from_params(params.fingers)
     finger_x: tuple[float | None, float | None] = (None, None)
     if model.calibrated and frame.gripper is not None:
@@ -84,11 +84,11 @@ def find_object(
     cleaned = clean_mask(near, params=params.morphology)
     ellipse = fit_object_ellipse(cleaned, params=params.ellipse)
     if ellipse is None:
-        return ObjectMask(None, None, finger_x, "no object pixels")
+        return ObjectMask(ellipse=None, mask=None, finger_x_px=finger_x, reason="no object pixels")
     mask = ellipse_mask(ellipse, cleaned.shape)
     if not mask.any():
-        return ObjectMask(None, None, finger_x, "no object pixels")
-    return ObjectMask(ellipse, mask, finger_x)
+        return ObjectMask(ellipse=None, mask=None, finger_x_px=finger_x, reason="no object pixels")
+    return ObjectMask(ellipse=ellipse, mask=mask, finger_x_px=finger_x)
 
 
 def mask_box(mask: NDArray[np.bool_], *, params: FlowParams = FlowParams()) -> Box:
@@ -244,11 +244,13 @@ def _given_object(mask: NDArray[np.bool_], shape: tuple[int, ...]) -> ObjectMask
             f"got {mask.dtype} {mask.shape}"
         )
     if not mask.any():
-        return ObjectMask(None, None, (None, None), "no object pixels")
-    return ObjectMask(None, mask, (None, None))
+        return ObjectMask(
+            ellipse=None, mask=None, finger_x_px=(None, None), reason="no object pixels"
+        )
+    return ObjectMask(ellipse=None, mask=mask, finger_x_px=(None, None))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LayerResult:
     """One temporal layer on one frame.
 
@@ -265,7 +267,7 @@ class LayerResult:
     fired: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SlipAnalysis:
     """Everything the detector saw on one frame: the event and what led to it."""
 
@@ -311,9 +313,7 @@ class SlipDetector:
         stabilise = mode == "on" or (mode == "auto" and camera == "external")
         self._stabiliser = Stabiliser(params.stabilise) if stabilise else None
         self._history: deque[NDArray[np.uint8]] = deque(maxlen=max(params.layers))
-        self._filters = {
-            d: StreamingLowpass(params.filter) for d in params.layers if d > 1
-        }
+        self._filters = {d: StreamingLowpass(params.filter) for d in params.layers if d > 1}
         self._last_input: dict[int, float] = {}
         self._size: tuple[int, int] | None = None
 
@@ -360,8 +360,7 @@ class SlipDetector:
         first = "first frame"
         if self._size is not None and size != self._size:
             first = (
-                f"frame size changed from {self._size[1]}x{self._size[0]} "
-                f"to {size[1]}x{size[0]}"
+                f"frame size changed from {self._size[1]}x{self._size[0]} to {size[1]}x{size[0]}"
             )
             self.reset()
         self._size = size
@@ -417,8 +416,7 @@ class SlipDetector:
                 self._last_input[distance] = magnitude
                 magnitude = float(lowpass.step(magnitude)[0])
             horizontal = direction is not None and is_horizontal(
-                direction.axis_deg if params.horizontal_test == "axis"
-                else direction.direction_deg,
+                direction.axis_deg if params.horizontal_test == "axis" else direction.direction_deg,
                 params.horizontal_band_deg,
             )
             fired = (
@@ -429,8 +427,13 @@ class SlipDetector:
             )
             layers.append(
                 LayerResult(
-                    distance, vote.magnitude_px, magnitude, vote.voters, direction,
-                    horizontal, fired,
+                    distance=distance,
+                    raw_magnitude_px=vote.magnitude_px,
+                    magnitude_px=magnitude,
+                    voters=vote.voters,
+                    direction=direction,
+                    horizontal=horizontal,
+                    fired=fired,
                 )
             )
         eligible = [r for r in layers if r.direction is not None and not r.horizontal]
@@ -449,9 +452,15 @@ class SlipDetector:
             valid=True,
         )
         flow = _full_size_flow(flows[decisive.distance], region, scale)
-        return SlipAnalysis(event, obj, tuple(layers), flow, box, scale)
+        return SlipAnalysis(
+            event=event, object=obj, layers=tuple(layers), flow=flow, flow_box=box, flow_scale=scale
+        )
 
     def _invalid(self, frame: Frame, reason: str, obj: ObjectMask | None) -> SlipAnalysis:
         return SlipAnalysis(
-            SlipEvent.invalid(frame.index, frame.stamp_s, reason), obj, (), None, None
+            event=SlipEvent.invalid(frame.index, frame.stamp_s, reason),
+            object=obj,
+            layers=(),
+            flow=None,
+            flow_box=None,
         )

@@ -13,7 +13,6 @@ from gripsight.frames import CameraPlacement, Frame, Intrinsics
 __all__ = ["CameraPlacement", "SequenceLabel", "ObjectInfo", "SourceInfo", "Source"]
 
 
-
 @dataclass(frozen=True)
 class SequenceLabel:
     """Sequence-level ground truth (``sequence.json`` ``label``)."""
@@ -33,7 +32,7 @@ class ObjectInfo:
     compliant: bool | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SourceInfo:
     """What a source knows about its recording before the first frame is read.
 

@@ -240,7 +240,7 @@ def _fit_similarity(source: Points, target: Points) -> NDArray[np.float64] | Non
     return None if matrix is None else np.asarray(matrix, dtype=np.float64)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class MarkerMatches:
     """The reference markers found in the current frame.
 
@@ -314,7 +314,12 @@ class BlobTracker:
         self.match_radius_px = self.params.max_match_px or _AUTO_MATCH_FRACTION * spacing
         self.shift_gate_px = _AUTO_MATCH_FRACTION * spacing
         ids = np.arange(len(self._ref_xy), dtype=np.int64)
-        return MarkerMatches(ids, self._ref_xy.copy(), self._ref_xy.copy(), len(self._ref_xy))
+        return MarkerMatches(
+            ids=ids,
+            reference_xy=self._ref_xy.copy(),
+            current_xy=self._ref_xy.copy(),
+            markers=len(self._ref_xy),
+        )
 
     def update(self, image: GreyImage) -> MarkerMatches:
         """Find the reference markers in ``image``."""
@@ -359,4 +364,9 @@ class BlobTracker:
         else:
             self._steps = []
         self._last_xy[ids] = current
-        return MarkerMatches(ids, reference[ids].copy(), current.copy(), len(reference))
+        return MarkerMatches(
+            ids=ids,
+            reference_xy=reference[ids].copy(),
+            current_xy=current.copy(),
+            markers=len(reference),
+        )

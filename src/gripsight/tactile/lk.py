@@ -62,7 +62,7 @@ BoolImage = NDArray[np.bool_]
 Points = NDArray[np.float32]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class PointTracks:
     """Points followed from the reference frame to the current one.
 
@@ -486,7 +486,11 @@ class LKTracker:
         """The points measured on the last frame."""
         ok = self._cur_ok
         return PointTracks(
-            self._ids[ok].copy(), self._ref_xy[ok].copy(), self._prev_xy[ok].copy(), lost, added
+            ids=self._ids[ok].copy(),
+            reference_xy=self._ref_xy[ok].copy(),
+            current_xy=self._prev_xy[ok].copy(),
+            lost=lost,
+            added=added,
         )
 
     def _in_region(self, xy: Points) -> NDArray[np.bool_]:

@@ -86,11 +86,11 @@ class TactileSlipDetector:
         magnitude, direction, _ = motion
         fired = magnitude > self.params.slip.threshold_px
         return SlipEvent(
-            frame.index,
-            frame.stamp_s,
-            fired,
-            magnitude,
-            direction,
-            self.params.slip.window_frames if fired else None,
-            True,
+            frame=frame.index,
+            stamp_s=frame.stamp_s,
+            slip=fired,
+            magnitude_px=magnitude,
+            direction_deg=direction,
+            layer=self.params.slip.window_frames if fired else None,
+            valid=True,
         )

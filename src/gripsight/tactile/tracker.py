@@ -44,7 +44,7 @@ def check_methods(methods: Iterable[str]) -> tuple[TactileMethod, ...]:
     return tuple(m for m in TACTILE_METHODS if m in chosen)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class TactileAnalysis:
     """A frame's event with what produced it, for pictures and further analysis.
 
@@ -163,8 +163,10 @@ class TactileTracker:
                 self._shape, self._unusable = shape, f"{restarted}; {err}"
         if self._unusable is not None:
             grey = np.zeros(shape, dtype=np.uint8)
-            event = TactileEvent(frame.index, frame.stamp_s, False, self._unusable)
-            return TactileAnalysis(event, grey, None, None)
+            event = TactileEvent(
+                frame=frame.index, stamp_s=frame.stamp_s, valid=False, reason=self._unusable
+            )
+            return TactileAnalysis(event=event, image=grey, lk=None, blob=None)
         analysis = self._measure(frame)
         if restarted is None:
             return analysis
@@ -180,20 +182,22 @@ class TactileTracker:
         if self._reference_index is None:
             if frame.index < self.params.reference_frame:
                 event = TactileEvent(
-                    frame.index,
-                    frame.stamp_s,
-                    False,
-                    "before the reference frame",
+                    frame=frame.index,
+                    stamp_s=frame.stamp_s,
+                    valid=False,
+                    reason="before the reference frame",
                     brightness=brightness,
                 )
-                return TactileAnalysis(event, image, None, None)
+                return TactileAnalysis(event=event, image=image, lk=None, blob=None)
             self._reference_index = frame.index
             lk = self._lk.set_reference(image) if self._lk is not None else None
             blob = self._blob.set_reference(image) if self._blob is not None else None
         else:
             lk = self._lk.update(image) if self._lk is not None else None
             blob = self._blob.update(image) if self._blob is not None else None
-        return TactileAnalysis(self._event(frame, lk, blob, brightness), image, lk, blob)
+        return TactileAnalysis(
+            event=self._event(frame, lk, blob, brightness), image=image, lk=lk, blob=blob
+        )
 
     def update(self, frame: Frame) -> TactileEvent:
         """Measure ``frame`` against the reference frame."""
@@ -237,10 +241,10 @@ class TactileTracker:
             values.get(k) for k in ("lk_points", "blob_points")
         )
         return TactileEvent(
-            frame.index,
-            frame.stamp_s,
-            bool(measured),
-            None if measured else "no points",
+            frame=frame.index,
+            stamp_s=frame.stamp_s,
+            valid=bool(measured),
+            reason=None if measured else "no points",
             brightness=brightness,
             **values,  # type: ignore[arg-type]
         )
