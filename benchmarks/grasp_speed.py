@@ -25,7 +25,7 @@ import gripsight.grasp.monitor as monitor_module
 from gripsight.config import GraspParams
 from gripsight.frames import Frame
 from gripsight.grasp.monitor import assess_grasp
-from gripsight.sources.synthetic_head import HeadScene, render_head_view
+from gripsight.synthetic.head import HeadScene, render_head_view
 
 #: S2 §4: 160 ms per 640x480 image.
 PAPER_MS = 160.0

@@ -1,7 +1,7 @@
 """The RGB-D motion path at 0.3 m, 1 m and 2.5 m with depth noise growing with z², and on
 the built-in demo sample.
 
-Distance scenes: the exact plate renderer of ``gripsight.sources.synthetic_rigid``, the
+Distance scenes: the exact plate renderer of ``gripsight.synthetic.rigid``, the
 plate (8 x 6 cm at 0.3 m) and its texture scaled with the distance so that it fills the
 same part of the image, a textured background twice as far, 640 x 480. Over 20 steps the
 plate turns 3° about (0.6, 0.8, 0) through its centre and moves 10 cm along
@@ -34,8 +34,8 @@ from scipy.spatial.transform import Rotation
 
 from gripsight.frames import Frame
 from gripsight.motion.vision import VisionMotionTracker
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
-from gripsight.sources.synthetic_rigid import (
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
+from gripsight.synthetic.rigid import (
     RigidScene,
     SyntheticRigidSource,
     object2camera_from,

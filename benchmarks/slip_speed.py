@@ -35,7 +35,7 @@ from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.slip import confusions, optimize_threshold
 from gripsight.frames import Frame
 from gripsight.slip.detector import SlipDetector
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, finger_calibration
 
 PAPER = "paper-literal (--paper)"
 

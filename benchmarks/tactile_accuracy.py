@@ -1,6 +1,6 @@
 """Shear recovered from synthetic TacTip-like presses and videos, against plain OpenCV.
 
-Each set is written by :class:`~gripsight.sources.synthetic_tactile.TacTipSource`:
+Each set is written by :class:`~gripsight.synthetic.tactile.TacTipSource`:
 several hundred bright pins on a hexagonal array in a circular window (blur, light
 falling off to the rim, noise), moved by a known shear of up to 0.45 of the pitch with a
 small rotation and press dilation. ``presses``: every frame an independent press at its
@@ -34,7 +34,7 @@ from scipy.stats import spearmanr
 from gripsight.config import TactileParams, preset_config
 from gripsight.frames import Frame
 from gripsight.sources import open_source
-from gripsight.sources.synthetic_tactile import TacTipScene, TacTipSource
+from gripsight.synthetic.tactile import TacTipScene, TacTipSource
 from gripsight.tactile.preprocess import to_grey
 from gripsight.tactile.tracker import TactileTracker
 

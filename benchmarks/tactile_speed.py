@@ -22,7 +22,7 @@ import cv2
 from gripsight.config import TactileParams, preset_config
 from gripsight.frames import Frame
 from gripsight.sources import open_source
-from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
 from gripsight.tactile.tracker import TactileTracker
 
 CLIP = (

@@ -19,7 +19,7 @@ import tomli_w
 
 from gripsight.config import Config, FingerParams, SlipParams, config_to_dict
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic import (
+from gripsight.synthetic.grasp import (
     GraspScene,
     Squeeze,
     SyntheticGraspSource,

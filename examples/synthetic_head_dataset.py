@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,

@@ -24,7 +24,7 @@ import numpy as np
 
 from gripsight.evaluation.trajectory import Trajectory, write_trajectory
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic_tactile import (
+from gripsight.synthetic.tactile import (
     MarkerPolarity,
     SyntheticTactileSource,
     TactileScene,

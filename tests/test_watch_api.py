@@ -18,7 +18,7 @@ from gripsight.sources.calibration import (
     read_calibration,
     resolve_gripper_colour,
 )
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,

@@ -13,7 +13,7 @@ import cv2
 from gripsight.config import FingerParams, SlipParams
 from gripsight.slip.detector import SlipDetector
 from gripsight.slip.draw import draw_slip
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, finger_calibration
 
 HERE = Path(__file__).resolve().parent
 WANTED = {40: "demo_lift_no_slip.png", 100: "demo_slip.png"}
@@ -24,7 +24,7 @@ def grasp_figure() -> None:
     from gripsight.config import GraspParams
     from gripsight.grasp.draw import draw_grasp
     from gripsight.grasp.monitor import assess_grasp
-    from gripsight.sources.synthetic_head import HeadScene, render_head_view
+    from gripsight.synthetic.head import HeadScene, render_head_view
 
     frame = render_head_view(HeadScene(seed=1, grasp_frame=0), 6).frame
     params = dataclasses.replace(GraspParams(), full_frame_masks=True)
@@ -38,7 +38,7 @@ def grasp_figure() -> None:
 def tactile_figure() -> None:
     """A synthetic pin array at the peak of its rotation, tracked as `gripsight tactile --video`."""
     from gripsight.config import TactileParams
-    from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+    from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
     from gripsight.tactile.draw import draw_tactile
     from gripsight.tactile.tracker import TactileTracker
 

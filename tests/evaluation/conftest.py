@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic import GraspScene, SyntheticGraspSource
+from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource
 
 #: name -> (textured, slip onset or None)
 CASES = {

@@ -24,7 +24,7 @@ from gripsight.evaluation.slip import (
 )
 from gripsight.sinks.sequence import SequenceWriter
 from gripsight.sources.base import SequenceLabel
-from gripsight.sources.synthetic import GraspScene, SyntheticGraspSource, finger_calibration
+from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource, finger_calibration
 
 pytest.importorskip("matplotlib")
 

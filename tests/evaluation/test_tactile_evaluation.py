@@ -16,7 +16,7 @@ from gripsight.evaluation.slip import Skipped
 from gripsight.evaluation.tactile import TactileRun, run_tactile_task
 from gripsight.evaluation.trajectory import Trajectory, write_trajectory
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic_tactile import (
+from gripsight.synthetic.tactile import (
     SyntheticTactileSource,
     TactileScene,
     robot_trajectory,

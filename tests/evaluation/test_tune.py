@@ -26,7 +26,7 @@ from gripsight.evaluation.tune import (
     tune,
 )
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic import (
+from gripsight.synthetic.grasp import (
     GraspScene,
     Squeeze,
     SyntheticGraspSource,

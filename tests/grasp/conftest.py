@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from gripsight.sources.synthetic_head import HeadScene, HeadView, render_head_view
+from gripsight.synthetic.head import HeadScene, HeadView, render_head_view
 
 
 def step_depth(

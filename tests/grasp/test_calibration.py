@@ -13,7 +13,7 @@ from gripsight.errors import ConfigError, SourceError
 from gripsight.grasp import assess_grasp
 from gripsight.sinks.calibration import calibration_toml, write_calibration
 from gripsight.sources.calibration import calibrate_folder, load_calibration_folder
-from gripsight.sources.synthetic_head import HeadScene, render_calibration_images, render_head_view
+from gripsight.synthetic.head import HeadScene, render_calibration_images, render_head_view
 
 
 def _write_folder(

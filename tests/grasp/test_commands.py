@@ -17,7 +17,7 @@ from gripsight.config import load_config
 from gripsight.events import GraspEvent, WatchEvent
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.sources.sequence import SequenceSource
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,

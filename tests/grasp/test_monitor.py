@@ -11,7 +11,7 @@ from gripsight.config import GraspParams, LabRange
 from gripsight.errors import InputError
 from gripsight.frames import Frame
 from gripsight.grasp import GraspEvent, GraspMonitor, assess_grasp
-from gripsight.sources.synthetic_head import HeadScene, SyntheticHeadSource, render_head_view
+from gripsight.synthetic.head import HeadScene, SyntheticHeadSource, render_head_view
 
 from .conftest import view
 

@@ -16,7 +16,7 @@ from gripsight.grasp.segment import (
     segment_lab,
     separation_report,
 )
-from gripsight.sources.synthetic_head import GRIPPER_RGB, render_calibration_images
+from gripsight.synthetic.head import GRIPPER_RGB, render_calibration_images
 
 
 def _images_and_masks(**kwargs: object) -> tuple[list[np.ndarray], list[np.ndarray]]:

@@ -41,7 +41,7 @@ from gripsight.grasp.monitor import GraspMonitor
 from gripsight.sinks.sequence import SequenceWriter
 from gripsight.slip.detector import SlipDetector
 from gripsight.sources.sequence import SequenceSource
-from gripsight.sources.synthetic_head import HeadScene, render_head_view
+from gripsight.synthetic.head import HeadScene, render_head_view
 from gripsight.tactile.tracker import TactileTracker
 
 FPS = 30.0

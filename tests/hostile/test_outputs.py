@@ -19,13 +19,13 @@ from gripsight.events import SlipEvent
 from gripsight.runner import run_slip
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.sources.sequence import SequenceSource
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
+from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,
 )
-from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
 
 FRAMES = 10
 SCENE = dataclasses.replace(

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gripsight.sinks.sequence import SequenceWriter
-from gripsight.sources.synthetic_rigid import (
+from gripsight.synthetic.rigid import (
     RigidScene,
     SyntheticRigidSource,
     object2camera_from,

@@ -1,6 +1,6 @@
 """The object's motion from RGB-D frames: back-projection, per-step and composed motion.
 
-Ground truth comes from the exact plate renderer of ``gripsight.sources.synthetic_rigid``:
+Ground truth comes from the exact plate renderer of ``gripsight.synthetic.rigid``:
 the motion between frames ``k-1`` and ``k`` relative to the camera is
 ``poses[k] @ inv(poses[k-1])``.
 """
@@ -25,7 +25,7 @@ from gripsight.motion.vision import (
     object_mask_from_depth,
 )
 from gripsight.sources.base import Source
-from gripsight.sources.synthetic_rigid import (
+from gripsight.synthetic.rigid import (
     RigidScene,
     SyntheticRigidSource,
     object2camera_from,

@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 from gripsight.config import VisionMotionParams
 from gripsight.frames import Frame
 from gripsight.motion.vision import VisionMotionTracker, depth_edges, depth_noise_std_m
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, object_offset_px
-from gripsight.sources.synthetic_rigid import (
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, object_offset_px
+from gripsight.synthetic.rigid import (
     RigidScene,
     SyntheticRigidSource,
     object2camera_from,

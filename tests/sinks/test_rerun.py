@@ -25,13 +25,13 @@ from gripsight.frames import Frame
 from gripsight.runner import run_slip
 from gripsight.sinks.rerun import RerunSink, RerunUnavailable
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
-from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
+from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,
 )
-from gripsight.sources.synthetic_tactile import SyntheticTactileSource, TactileScene
+from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
 
 FRAMES = 12
 #: The built-in sample, made small: grasped at 2, lifted at 4, slipping from 6 to 11.

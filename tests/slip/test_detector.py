@@ -226,7 +226,7 @@ def _synthetic_params(scene: object) -> SlipParams:
     import dataclasses
 
     from gripsight.config import FingerParams
-    from gripsight.sources.synthetic import finger_calibration
+    from gripsight.synthetic.grasp import finger_calibration
 
     left, right = finger_calibration(scene)  # type: ignore[arg-type]
     return dataclasses.replace(
@@ -237,7 +237,7 @@ def _synthetic_params(scene: object) -> SlipParams:
 def test_wrist_lift_off_a_textured_table_is_not_slip() -> None:
     import dataclasses
 
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
 
     scene = dataclasses.replace(demo_scene(), frames=70, slip_onset_frame=None)
     source = SyntheticGraspSource(scene)
@@ -261,7 +261,7 @@ def test_wrist_lift_off_a_textured_table_is_not_slip() -> None:
 
 
 def test_demo_sample_slip_is_found_at_its_onset() -> None:
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
 
     scene = demo_scene()
     source = SyntheticGraspSource(scene)
@@ -315,7 +315,7 @@ def test_demo_slip_with_dis_at_half_size() -> None:
     import dataclasses
 
     from gripsight.config import FlowParams
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
 
     scene = demo_scene()
     params = dataclasses.replace(
@@ -330,7 +330,7 @@ def test_demo_slip_with_dis_at_half_size() -> None:
 def test_early_stop_keeps_the_verdicts_and_skips_layers_after_the_first_firing() -> None:
     import dataclasses
 
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
 
     scene = demo_scene()
     every = _synthetic_params(scene)
@@ -362,7 +362,7 @@ def test_default_detector_finds_the_demo_slip_and_nothing_before() -> None:
     import dataclasses
 
     from gripsight.config import FingerParams
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, finger_calibration
 
     scene = demo_scene()
     left, right = finger_calibration(scene)

@@ -7,7 +7,7 @@ import pytest
 from numpy.typing import NDArray
 
 from gripsight.frames import Frame
-from gripsight.sources.synthetic_tactile import (
+from gripsight.synthetic.tactile import (
     move_points,
     pin_centres,
     render_pin_array,

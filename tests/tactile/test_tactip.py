@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gripsight.config import TactileParams
-from gripsight.sources.synthetic_tactile import TacTipScene, TacTipSource
+from gripsight.synthetic.tactile import TacTipScene, TacTipSource
 from gripsight.tactile import TactileTracker
 from gripsight.tactile.lk import filter_field, fit_similarity
 from gripsight.tactile.preprocess import estimate_pitch_px, to_grey

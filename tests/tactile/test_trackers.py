@@ -5,7 +5,7 @@ import pytest
 
 from gripsight.config import BlobParams, LKParams, TactileParams, TactilePreprocessParams
 from gripsight.errors import InputError
-from gripsight.sources.synthetic_tactile import move_points
+from gripsight.synthetic.tactile import move_points
 from gripsight.tactile import BlobTracker, LKTracker, TactileTracker, marker_polarity, to_grey
 
 from .conftest import motion_frames, pins, render

@@ -223,7 +223,7 @@ def _cmd_slip(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from gripsight.sources.synthetic import SyntheticGraspSource, demo_scene, finger_calibration
+    from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, finger_calibration
 
     config = load_args_config(args)
     scene = demo_scene()

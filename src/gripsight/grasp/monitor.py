@@ -164,7 +164,7 @@ def assess_grasp(
 
     Examples
     --------
-    >>> from gripsight.sources.synthetic_head import HeadScene, render_head_view
+    >>> from gripsight.synthetic.head import HeadScene, render_head_view
     >>> frame = render_head_view(HeadScene(grasp_frame=0), 0).frame
     >>> assess_grasp(frame.colour, frame.depth).held
     True

@@ -457,7 +457,7 @@ def estimate_frame_motion(
 
     Examples
     --------
-    >>> from gripsight.sources.synthetic_rigid import (
+    >>> from gripsight.synthetic.rigid import (
     ...     RigidScene, object2camera_from, render_rigid_view)
     >>> scene = RigidScene()
     >>> a = render_rigid_view(scene, object2camera_from((0.0, 0.0, 0.3))).to_frame(0, 0.0)
@@ -585,7 +585,7 @@ class VisionMotionTracker:
 
     Examples
     --------
-    >>> from gripsight.sources.synthetic_rigid import (
+    >>> from gripsight.synthetic.rigid import (
     ...     RigidScene, SyntheticRigidSource, object2camera_from, rigid_motion_poses)
     >>> poses = rigid_motion_poses(object2camera_from((0.0, 0.0, 0.3)), frames=3,
     ...     rotation_deg_per_frame=(0.0, 0.0, 0.0), translation_m_per_frame=(0.0, 0.001, 0.0))

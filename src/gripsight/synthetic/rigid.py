@@ -29,7 +29,7 @@ sensors, with a ground truth for :mod:`gripsight.motion.vision`.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -41,6 +41,7 @@ from scipy.spatial.transform import Rotation
 from gripsight.errors import InputError
 from gripsight.frames import Frame, Intrinsics
 from gripsight.sources.base import ObjectInfo, SourceInfo
+from gripsight.synthetic.source import SceneSource
 
 __all__ = [
     "RigidScene",
@@ -423,7 +424,7 @@ def render_rigid_view(scene: RigidScene, object2camera: ArrayLike, *, index: int
     )
 
 
-class SyntheticRigidSource:
+class SyntheticRigidSource(SceneSource):
     """The textured plate rendered at a sequence of poses, as an eye-in-hand source.
 
     Parameters
@@ -450,7 +451,7 @@ class SyntheticRigidSource:
         stack.setflags(write=False)
         self.scene = scene
         self.poses: NDArray[np.float64] = stack
-        self.info = SourceInfo(
+        info = SourceInfo(
             path=None,
             fps=scene.fps,
             frames=len(stack),
@@ -467,13 +468,11 @@ class SyntheticRigidSource:
             ),
             extra={"generator": "synthetic-rigid", "seed": scene.seed},
         )
+        super().__init__(info)
 
-    def __len__(self) -> int:
-        return len(self.poses)
-
-    def __iter__(self) -> Iterator[Frame]:
-        for index in range(len(self.poses)):
-            yield self.render(index).to_frame(index, index / self.scene.fps)
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index`` without its ground truth."""
+        return self.render(index).to_frame(index, index / self.scene.fps)
 
     def render(self, index: int) -> RigidView:
         """Frame ``index`` with its ground truth (see :func:`render_rigid_view`)."""

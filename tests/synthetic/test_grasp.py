@@ -13,7 +13,7 @@ from scipy.interpolate import CubicSpline
 from gripsight.errors import InputError
 from gripsight.frames import Frame
 from gripsight.sources.base import Source
-from gripsight.sources.synthetic import (
+from gripsight.synthetic.grasp import (
     GraspScene,
     Squeeze,
     SyntheticGraspSource,

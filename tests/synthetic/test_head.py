@@ -8,7 +8,7 @@ import pytest
 from gripsight.errors import InputError
 from gripsight.grasp.segment import rgb_to_lab
 from gripsight.sources.base import Source
-from gripsight.sources.synthetic_head import (
+from gripsight.synthetic.head import (
     GRIPPER_RGB,
     HeadScene,
     SyntheticHeadSource,

@@ -25,7 +25,6 @@ spline, ellipse, half-dome) and the optical-flow majority vote this scene exerci
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import cv2
@@ -35,6 +34,7 @@ from numpy.typing import NDArray
 from gripsight.errors import InputError
 from gripsight.frames import Frame, GripperState, Intrinsics
 from gripsight.sources.base import ObjectInfo, SequenceLabel, SourceInfo
+from gripsight.synthetic.source import SceneSource
 
 __all__ = [
     "GraspScene",
@@ -774,7 +774,7 @@ def _draw_fingers(
     np.copyto(depth[top:], assets.finger_rows[:, None], where=mask.view(np.bool_))
 
 
-class SyntheticGraspSource:
+class SyntheticGraspSource(SceneSource):
     """A generated RGB-D grasp sequence with known slip, as a frame source.
 
     Parameters
@@ -806,7 +806,7 @@ class SyntheticGraspSource:
         self.scene = scene if scene is not None else GraspScene()
         s = self.scene
         sx, sy = _scale(s)
-        self.info = SourceInfo(
+        info = SourceInfo(
             path=None,
             fps=s.fps,
             frames=s.frames,
@@ -836,14 +836,12 @@ class SyntheticGraspSource:
             ),
             extra={"generator": "synthetic", "seed": s.seed},
         )
+        super().__init__(info)
         self._assets: _Assets | None = None
 
-    def __len__(self) -> int:
-        return self.scene.frames
-
-    def __iter__(self) -> Iterator[Frame]:
-        for index in range(self.scene.frames):
-            yield self.render(index)
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index``: :meth:`render`."""
+        return self.render(index)
 
     def render(self, index: int) -> Frame:
         """Generate frame ``index`` (random access; same result every time).

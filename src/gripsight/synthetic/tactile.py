@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -52,6 +51,7 @@ from scipy.spatial.transform import Rotation
 from gripsight.errors import InputError
 from gripsight.frames import Frame
 from gripsight.sources.base import ObjectInfo, SourceInfo
+from gripsight.synthetic.source import SceneSource
 
 __all__ = [
     "MarkerPolarity",
@@ -757,7 +757,7 @@ def render_tactile_frame(scene: TactileScene, index: int) -> NDArray[np.uint8]:
     )
 
 
-class SyntheticTactileSource:
+class SyntheticTactileSource(SceneSource):
     """A generated tactile-sensor sequence with known marker motion, as a source.
 
     Frames carry colour only (``depth=None``), ``stamp_s = index / fps``.
@@ -780,7 +780,7 @@ class SyntheticTactileSource:
         self.scene = scene if scene is not None else TactileScene()
         s = self.scene
         height, width = s.size_px
-        self.info = SourceInfo(
+        info = SourceInfo(
             path=None,
             fps=s.fps,
             frames=s.frames,
@@ -796,13 +796,11 @@ class SyntheticTactileSource:
             ),
             extra={"generator": "synthetic-tactile", "seed": s.seed, "marker": s.marker},
         )
+        super().__init__(info)
 
-    def __len__(self) -> int:
-        return self.scene.frames
-
-    def __iter__(self) -> Iterator[Frame]:
-        for index in range(self.scene.frames):
-            yield self.frame(index)
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index``: :meth:`frame`."""
+        return self.frame(index)
 
     def frame(self, index: int) -> Frame:
         """Frame ``index`` (see :func:`render_tactile_frame`)."""
@@ -1044,7 +1042,7 @@ def render_tactip_frame(scene: TacTipScene, index: int) -> NDArray[np.uint8]:
     return np.repeat(out[..., None], 3, axis=2)
 
 
-class TacTipSource:
+class TacTipSource(SceneSource):
     """TacTip-like presses or a video with known shear, as a source (see :class:`TacTipScene`).
 
     Frames carry colour only; ``stamp_s`` is the underlying frame's time at 25 fps (in a
@@ -1065,7 +1063,7 @@ class TacTipSource:
             if self.scene.mode == "video"
             else np.arange(self.scene.frames, dtype=np.int64)
         )
-        self.info = SourceInfo(
+        info = SourceInfo(
             path=None,
             fps=self.fps,
             frames=self.scene.frames,
@@ -1081,13 +1079,11 @@ class TacTipSource:
             ),
             extra={"generator": "synthetic-tactip", "seed": self.scene.seed},
         )
+        super().__init__(info)
 
-    def __len__(self) -> int:
-        return self.scene.frames
-
-    def __iter__(self) -> Iterator[Frame]:
-        for index in range(self.scene.frames):
-            yield self.frame(index)
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index``: :meth:`frame`."""
+        return self.frame(index)
 
     def frame(self, index: int) -> Frame:
         """Frame ``index`` (see :func:`render_tactip_frame`)."""

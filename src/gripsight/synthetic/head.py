@@ -29,7 +29,6 @@ borders, contours from the image bottom and contact points between the fingers.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import cv2
@@ -39,6 +38,7 @@ from numpy.typing import NDArray
 from gripsight.errors import InputError
 from gripsight.frames import Frame, Intrinsics
 from gripsight.sources.base import ObjectInfo, SequenceLabel, SourceInfo
+from gripsight.synthetic.source import SceneSource
 
 __all__ = [
     "HeadScene",
@@ -518,7 +518,7 @@ def render_calibration_images(
     return pairs
 
 
-class SyntheticHeadSource:
+class SyntheticHeadSource(SceneSource):
     """A generated head-camera grasp sequence with known ``held`` labels, as a source.
 
     Parameters
@@ -537,7 +537,7 @@ class SyntheticHeadSource:
         self.scene = scene if scene is not None else HeadScene()
         s = self.scene
         sx, sy = s.width / _REF_WIDTH_PX, s.height / _REF_HEIGHT_PX
-        self.info = SourceInfo(
+        info = SourceInfo(
             path=None,
             fps=s.fps,
             frames=s.frames,
@@ -554,13 +554,11 @@ class SyntheticHeadSource:
                               compliant=False),
             extra={"generator": "synthetic-head", "seed": s.seed},
         )
+        super().__init__(info)
 
-    def __len__(self) -> int:
-        return self.scene.frames
-
-    def __iter__(self) -> Iterator[Frame]:
-        for index in range(self.scene.frames):
-            yield render_head_view(self.scene, index).frame
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index`` without its ground truth."""
+        return render_head_view(self.scene, index).frame
 
     def render(self, index: int) -> HeadView:
         """Frame ``index`` with its ground truth (see :func:`render_head_view`)."""

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from gripsight.errors import InputError
 from gripsight.frames import Frame
 from gripsight.sources.base import Source
-from gripsight.sources.synthetic_tactile import (
+from gripsight.synthetic.tactile import (
     PILLOW_FROM_ROBOT,
     MarkerPolarity,
     SyntheticTactileSource,
@@ -416,7 +416,7 @@ def test_source_rejects_a_wrong_scene() -> None:
 
 
 def test_tactip_window_holds_the_pins_it_says() -> None:
-    from gripsight.sources.synthetic_tactile import TacTipScene, tactip_pin_centres
+    from gripsight.synthetic.tactile import TacTipScene, tactip_pin_centres
 
     scene = TacTipScene(pitch_px=10.0, pins=331, frames=2)
     centres = tactip_pin_centres(scene, 0)
@@ -431,7 +431,7 @@ def test_tactip_window_holds_the_pins_it_says() -> None:
 
 
 def test_tactip_presses_move_the_pins_by_the_known_shear() -> None:
-    from gripsight.sources.synthetic_tactile import (
+    from gripsight.synthetic.tactile import (
         TacTipScene,
         tactip_motion,
         tactip_pin_centres,
@@ -454,7 +454,7 @@ def test_tactip_presses_move_the_pins_by_the_known_shear() -> None:
 
 
 def test_tactip_video_is_smooth_and_skips_frames() -> None:
-    from gripsight.sources.synthetic_tactile import TacTipScene, TacTipSource
+    from gripsight.synthetic.tactile import TacTipScene, TacTipSource
 
     plain = TacTipSource(TacTipScene(mode="video", frames=30, seed=2))
     skipping = TacTipSource(TacTipScene(mode="video", frames=30, seed=2, skip_probability=0.6))
@@ -467,7 +467,7 @@ def test_tactip_video_is_smooth_and_skips_frames() -> None:
 
 
 def test_tactip_frames_are_bright_pins_on_dark_in_a_black_window() -> None:
-    from gripsight.sources.synthetic_tactile import TacTipScene, render_tactip_frame
+    from gripsight.synthetic.tactile import TacTipScene, render_tactip_frame
 
     scene = TacTipScene(pitch_px=12.0, frames=2, seed=1)
     image = render_tactip_frame(scene, 1)
