@@ -2,6 +2,10 @@
 
 import sys
 
-from gripsight.cli.main import main
+try:
+    from gripsight.cli.main import main
+except KeyboardInterrupt:  # Ctrl-C while the command is still starting
+    print("gripsight: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

@@ -2,10 +2,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -192,29 +196,64 @@ def test_real_tactile_videos_without_depth_are_evaluated(tmp_path: Path) -> None
     assert summary["frames"] > 400
 
 
+def write_endless_sequence(folder: Path, base: Path, frames: int = 100_000) -> None:
+    """A sequence of ``frames`` colour frames (links to ``base``'s first one): far more
+    work than any test waits for, so that it is still running when Ctrl-C comes."""
+    (folder / "rgb").mkdir(parents=True)
+    document = json.loads((base / "sequence.json").read_text())
+    document["frames"] = frames
+    (folder / "sequence.json").write_text(json.dumps(document))
+    first = (base / "rgb" / "000000.png").resolve()
+    for i in range(frames):
+        os.symlink(first, folder / "rgb" / f"{i:06d}.png")
+
+
+def start_evaluate(dataset: Path, out: Path, workers: str) -> subprocess.Popen[str]:
+    """``gripsight evaluate DATASET --json OUT`` in a session of its own, so that a test's
+    Ctrl-C (``os.killpg``) reaches every process of it, as a terminal's does."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "gripsight", "evaluate", str(dataset), "--workers", workers,
+         "--json", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+
+
+def wait_for_json(path: Path, proc: subprocess.Popen[str], finished: int) -> dict[str, Any]:
+    """The run's JSON once it says ``finished`` sequences are done (polled: the command
+    writes the file when it starts and after every sequence, whole, by renaming)."""
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        if path.exists():
+            summary: dict[str, Any] = json.loads(path.read_text())
+            assert summary["interrupted"] is False
+            if summary["sequences_finished"] >= finished:
+                return summary
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"{path}: not {finished} sequences finished after 300 s")
+
+
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(dataset: Path, tmp_path: Path,
                                                       workers: str) -> None:
-    import os
-    import signal
-    import time
-
-    many = tmp_path / "many"
-    for i in range(40):
-        (many / f"s{i:02d}").parent.mkdir(parents=True, exist_ok=True)
-        os.symlink(dataset / "textured" / "slip", many / f"s{i:02d}")
+    data = tmp_path / "data"
+    data.mkdir()
+    for i in range(4):
+        os.symlink(dataset / "textured" / "slip", data / f"s{i}")
+    write_endless_sequence(data / "z-endless", dataset / "textured" / "slip")
     out = tmp_path / "partial.json"
-    proc = subprocess.Popen(
-        # --paper (full-frame Farneback) keeps 40 sequences busy for longer than 6 s.
-        [sys.executable, "-m", "gripsight", "evaluate", str(many), "--workers", workers,
-         "--json", str(out), "--paper"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    time.sleep(6.0)
-    proc.send_signal(signal.SIGINT)
+    proc = start_evaluate(data, out, workers)
+    partial = wait_for_json(out, proc, 4)  # the four short ones; the endless one runs
+    assert partial["sequences_total"] == 5 and partial["sequences"] == 4
+    os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
-    assert "interrupted" in stdout
+    assert stderr == ""  # no traceback from this process or its workers
+    assert "interrupted    4 of 5 sequences finished" in stdout
     summary = json.loads(out.read_text())
-    assert 0 < summary["sequences"] < 40
-    assert summary["overall"]["tp"] == summary["sequences"]  # every finished one counted
+    assert summary["interrupted"] is True
+    assert summary["sequences_finished"] == 4 and summary["sequences_total"] == 5
+    assert [p["sequence"] for p in summary["per_sequence"]] == ["s0", "s1", "s2", "s3"]
+    overall = summary["overall"]
+    assert overall["tp"] + overall["fn"] == 4  # every finished one counted (all slip)

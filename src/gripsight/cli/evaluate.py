@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +26,7 @@ from gripsight.evaluation.slip import (
     summarise,
 )
 
-__all__ = ["add_evaluate_parser", "format_table"]
+__all__ = ["add_evaluate_parser", "format_table", "check_scaleout_options", "with_run_state"]
 
 _DESCRIPTION = """\
 Run the slip detector over every sequence of DATASET (every folder below it holding a
@@ -160,13 +162,61 @@ def format_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+#: ``summary_of(results, seconds)``: a task's JSON summary of the results so far.
+SummaryOf = Callable[[RunResults, float], dict[str, Any]]
+
+
+def check_scaleout_options(args: argparse.Namespace) -> None:
+    """``--workers``: 1 or more (a usage error before any data is read)."""
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: expected 1 or more, got {args.workers}")
+
+
+def with_run_state(summary: dict[str, Any], results: RunResults) -> dict[str, Any]:
+    """``summary`` led by ``interrupted``, ``sequences_finished`` and ``sequences_total``."""
+    return {
+        "interrupted": results.interrupted,
+        "sequences_finished": results.finished,
+        "sequences_total": results.total,
+        **summary,
+    }
+
+
+def _rewrite_every(total: int) -> int:
+    # Each rewrite summarises every finished sequence: about 200 of them per run.
+    return max(1, total // 200)
+
+
 def _run_task(
-    args: argparse.Namespace, params: Any, runner: SequenceRunner
+    args: argparse.Namespace, params: Any, runner: SequenceRunner, summary_of: SummaryOf
 ) -> tuple[RunResults, float]:
     """Run ``runner`` over the dataset's sequences with a progress bar; the results and
-    the seconds taken. ``SourceError`` when no sequence could be evaluated."""
+    the seconds taken.
+
+    With ``--json`` the file is written when the run starts and rewritten as sequences
+    finish, so that it always holds the run so far.
+
+    Raises
+    ------
+    SourceError
+        No sequence could be evaluated.
+    KeyboardInterrupt
+        Ctrl-C came before any sequence could be evaluated.
+    """
     sequences = find_sequences(args.dataset)
     start = time.perf_counter()
+    every = _rewrite_every(len(sequences))
+
+    def save(results: RunResults) -> None:
+        if args.json is not None:
+            summary = summary_of(results, time.perf_counter() - start)
+            _write_json(args.json, with_run_state(summary, results))
+
+    def saved(results: RunResults) -> None:
+        if results.finished % every == 0:
+            save(results)
+
+    save(RunResults(total=len(sequences)))
     with progress_bar(len(sequences), "sequences", enabled=not args.quiet) as update:
         results = run_dataset(
             sequences,
@@ -175,12 +225,31 @@ def _run_task(
             dask_address=args.dask_address,
             progress=update,
             runner=runner,
+            on_result=saved,
         )
     seconds = time.perf_counter() - start
     if not results.runs:
+        if results.interrupted:
+            save(results)
+            raise KeyboardInterrupt
         reasons = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
         raise SourceError(f"{args.dataset}: nothing could be evaluated ({reasons})")
     return results, seconds
+
+
+def _print_run(args: argparse.Namespace, results: RunResults, evaluated: int, frames: str,
+               seconds: float) -> None:
+    print(
+        f"dataset        {args.dataset}: {evaluated} sequences evaluated, "
+        f"{len(results.skipped)} skipped, {frames}, {seconds:.1f} s"
+    )
+    if results.interrupted:
+        print(
+            f"interrupted    {results.finished} of {results.total} sequences finished; "
+            "the numbers cover those only"
+        )
+    for s in results.skipped:
+        print(f"skipped        {s.sequence}: {s.reason}")
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
@@ -193,24 +262,21 @@ def run_evaluate(args: argparse.Namespace) -> int:
         raise UsageError("--calibration applies to --task grasp only")
     if args.task == "tactile":
         return run_evaluate_tactile(args)
+    check_scaleout_options(args)
     config = load_args_config(args)
     detector = args.detector
-    if detector == "tactile":
-        results, seconds = _run_task(args, config.tactile, run_tactile_sequence)
-    else:
-        results, seconds = _run_task(args, config.slip, run_sequence)
-    summary = summarise(results.runs, results.skipped, config, seconds=seconds, detector=detector)
-    print(
-        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
-        f"{len(results.skipped)} skipped, {summary['frames']} frames, {seconds:.1f} s"
-    )
-    if results.interrupted:
-        print(
-            f"interrupted    {summary['sequences'] + len(results.skipped)} of "
-            f"{results.total} sequences finished; the numbers cover those only"
+
+    def summary_of(results: RunResults, seconds: float) -> dict[str, Any]:
+        return summarise(
+            results.runs, results.skipped, config, seconds=seconds, detector=detector
         )
-    for s in results.skipped:
-        print(f"skipped        {s.sequence}: {s.reason}")
+
+    if detector == "tactile":
+        results, seconds = _run_task(args, config.tactile, run_tactile_sequence, summary_of)
+    else:
+        results, seconds = _run_task(args, config.slip, run_sequence, summary_of)
+    summary = summary_of(results, seconds)
+    _print_run(args, results, summary["sequences"], f"{summary['frames']} frames", seconds)
     print(format_table(summary))
     optimized: dict[str, float] = {}
     if args.optimize is not None:
@@ -249,7 +315,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )
         print(format_table(at))
     if args.json is not None:
-        _write_json(args.json, summary)
+        _write_json(args.json, with_run_state(summary, results))
         print(f"json written   {args.json}")
     if args.report is not None:
         from gripsight.evaluation.report import write_report
@@ -260,11 +326,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def _write_json(path: Path, summary: dict[str, Any]) -> None:
+    # Beside it and renamed over it: a reader (or a Ctrl-C) never sees half a file.
+    part = path.with_name(f".{path.name}.part")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(_finite(summary), indent=2) + "\n", encoding="utf-8")
+        part.write_text(json.dumps(_finite(summary), indent=2) + "\n", encoding="utf-8")
+        os.replace(part, path)
     except OSError as err:
-        raise SourceError(f"{path}: cannot write: {err.strerror}") from err
+        raise SourceError(f"{path}: cannot write: {err.strerror or err}") from err
 
 
 def _finite(value: Any) -> Any:
@@ -287,6 +356,7 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
 
     if args.optimize is not None or args.report is not None:
         raise UsageError("--optimize and --report apply to --task slip only")
+    check_scaleout_options(args)
     config = load_args_config(args)
     given = args.calibration is not None
     if given:
@@ -296,18 +366,22 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
         use_sequence_calibration=not given,
         require_calibration=not given and config.grasp.gripper_lab == LabRange(),
     )
-    results, seconds = _run_task(args, task, run_grasp_task)
     config = dataclasses.replace(config, grasp=task.params)
-    summary = summarise_grasp(results.runs, results.skipped, config, seconds=seconds)
+
+    def summary_of(results: RunResults, seconds: float) -> dict[str, Any]:
+        return summarise_grasp(results.runs, results.skipped, config, seconds=seconds)
+
+    results, seconds = _run_task(args, task, run_grasp_task, summary_of)
+    summary = summary_of(results, seconds)
     o = summary["overall"]
-    print(
-        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
-        f"{len(results.skipped)} skipped, {summary['frames']} frames "
-        f"({summary['labelled_frames']} labelled, {summary['invalid_frames']} not judged), "
-        f"{seconds:.1f} s"
+    _print_run(
+        args,
+        results,
+        summary["sequences"],
+        f"{summary['frames']} frames ({summary['labelled_frames']} labelled, "
+        f"{summary['invalid_frames']} not judged)",
+        seconds,
     )
-    for s in results.skipped:
-        print(f"skipped        {s.sequence}: {s.reason}")
     print(
         "\n".join(
             [
@@ -331,7 +405,7 @@ def run_evaluate_grasp(args: argparse.Namespace) -> int:
             f"{row['ms_per_frame']:>10.2f}  {row['calibration']}"
         )
     if args.json is not None:
-        _write_json(args.json, summary)
+        _write_json(args.json, with_run_state(summary, results))
         print(f"json written   {args.json}")
     return 130 if results.interrupted else 0
 
@@ -367,18 +441,18 @@ def run_evaluate_tactile(args: argparse.Namespace) -> int:
 
     if args.optimize is not None:
         raise UsageError("--optimize applies to --task slip only")
+    check_scaleout_options(args)
     config = load_args_config(args)
-    results, seconds = _run_task(args, config.tactile, run_tactile_task)
-    summary = summarise_tactile(results.runs, results.skipped, config, seconds=seconds)
-    print(
-        f"dataset        {args.dataset}: {summary['sequences']} sequences evaluated, "
-        f"{len(results.skipped)} skipped, {summary['frames']} frames, {seconds:.1f} s"
-    )
-    for s in results.skipped:
-        print(f"skipped        {s.sequence}: {s.reason}")
+
+    def summary_of(results: RunResults, seconds: float) -> dict[str, Any]:
+        return summarise_tactile(results.runs, results.skipped, config, seconds=seconds)
+
+    results, seconds = _run_task(args, config.tactile, run_tactile_task, summary_of)
+    summary = summary_of(results, seconds)
+    _print_run(args, results, summary["sequences"], f"{summary['frames']} frames", seconds)
     print(format_tactile_table(summary))
     if args.json is not None:
-        _write_json(args.json, summary)
+        _write_json(args.json, with_run_state(summary, results))
         print(f"json written   {args.json}")
     if args.report is not None:
         from gripsight.evaluation.tactile_report import write_tactile_report

@@ -8,27 +8,31 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from gripsight import __version__
-from gripsight.cli.common import (
-    add_config_options,
-    add_rerun_options,
-    debug_parent,
-    load_args_config,
-    progress_bar,
-    rerun_sink_from_args,
-    run_handler,
-)
-from gripsight.cli.evaluate import add_evaluate_parser
-from gripsight.cli.grasp import add_grasp_parsers
-from gripsight.cli.info import add_info_parsers
-from gripsight.cli.motion import add_motion_parser
-from gripsight.cli.simulate import add_simulate_parser
-from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
-from gripsight.cli.tactile import add_tactile_parser
-from gripsight.cli.tune import add_tune_parser
-from gripsight.config import Config, config_to_toml
-from gripsight.runner import SlipSummary, run_slip
-from gripsight.sources.base import Source
+try:  # Ctrl-C while the command is still starting: one line, as later on
+    from gripsight import __version__
+    from gripsight.cli.common import (
+        add_config_options,
+        add_rerun_options,
+        debug_parent,
+        load_args_config,
+        progress_bar,
+        rerun_sink_from_args,
+        run_handler,
+    )
+    from gripsight.cli.evaluate import add_evaluate_parser
+    from gripsight.cli.grasp import add_grasp_parsers
+    from gripsight.cli.info import add_info_parsers
+    from gripsight.cli.motion import add_motion_parser
+    from gripsight.cli.simulate import add_simulate_parser
+    from gripsight.cli.sources import SOURCE_HELP, add_source_options, open_args_source
+    from gripsight.cli.tactile import add_tactile_parser
+    from gripsight.cli.tune import add_tune_parser
+    from gripsight.config import Config, config_to_toml
+    from gripsight.runner import SlipSummary, run_slip
+    from gripsight.sources.base import Source
+except KeyboardInterrupt:  # pragma: no cover - tested in a subprocess
+    print("gripsight: interrupted", file=sys.stderr)
+    raise SystemExit(130) from None
 
 __all__ = ["main", "build_parser"]
 
@@ -280,13 +284,17 @@ def _cmd_ros2(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gripsight`` command; returns the exit status."""
-    parser = build_parser()
-    items = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if items[:1] == ["ros2"] and "--ros-args" in items:  # everything after it is rclpy's
-        at = items.index("--ros-args")
-        items, ros_args = items[:at], items[at:]
-    args = parser.parse_args(items)
+    try:
+        parser = build_parser()
+        items = list(sys.argv[1:] if argv is None else argv)
+        ros_args: list[str] = []
+        if items[:1] == ["ros2"] and "--ros-args" in items:  # everything after it is rclpy's
+            at = items.index("--ros-args")
+            items, ros_args = items[:at], items[at:]
+        args = parser.parse_args(items)
+    except KeyboardInterrupt:
+        print("gripsight: interrupted", file=sys.stderr)
+        return 130
     args.ros_args = ros_args
     if not hasattr(args, "handler"):
         parser.print_help(sys.stderr)

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gripsight.cli.common import progress_bar
-from gripsight.errors import UsageError
+from gripsight.errors import InputError, SourceError, UsageError
+
+if TYPE_CHECKING:
+    from gripsight.simulate.generate import SimulationParams
 
 __all__ = ["add_simulate_parser"]
 
@@ -113,18 +118,60 @@ def _parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripsight.simulate.generate import SimulationParams, TrialResult, simulate_dataset
+#: The library's names of what the options set.
+_FLAGS = {"size": "--size", "duration_s": "--duration-s", "fps": "--fps"}
 
+
+def _check_options(args: argparse.Namespace) -> SimulationParams:
+    """The simulation the options ask for; ``UsageError`` for an option that makes no
+    sense or an output folder that has files, before anything is simulated or written."""
+    from gripsight.simulate.generate import SimulationParams
+    from gripsight.simulate.scenario import draw_trial
+
+    for flag, value, least in (("--trials", args.trials, 1), ("--workers", args.workers, 1),
+                               ("--seed", args.seed, 0)):
+        if value < least:
+            raise UsageError(f"{flag}: expected {least} or more, got {value}")
+    if not args.fps > 0:
+        raise UsageError(f"--fps: expected a number > 0, got {args.fps}")
+    for flag, value in (("--fps", args.fps), ("--duration-s", args.duration_s)):
+        if not math.isfinite(value):
+            raise UsageError(f"{flag}: expected a finite number, got {value}")
     width, height = _parse_size(args.size)
     cameras = ("wrist", "head") if args.camera == "both" else (args.camera,)
-    params = SimulationParams(
-        width=width,
-        height=height,
-        cameras=cameras,  # type: ignore[arg-type]
-        duration_s=args.duration_s,
-        fps=args.fps,
-    )
+    try:
+        params = SimulationParams(
+            width=width,
+            height=height,
+            cameras=cameras,  # type: ignore[arg-type]
+            duration_s=args.duration_s,
+            fps=args.fps,
+        )
+        # The trial limits (a trial must be long enough to close, lift and hold).
+        draw_trial(args.seed, 0, kind=args.kind, duration_s=params.duration_s, fps=params.fps)
+    except InputError as err:
+        name, _, problem = str(err).partition(": ")
+        raise UsageError(f"{_FLAGS[name]}: {problem}" if name in _FLAGS else str(err)) from None
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: expected a folder for the dataset, got a file")
+    try:
+        has_files = out.is_dir() and any(out.iterdir())
+    except OSError as err:
+        raise SourceError(f"{out}: cannot list folder: {err.strerror or err}") from err
+    if has_files and not args.overwrite:
+        raise UsageError(
+            f"{out}: expected an empty or missing folder, got one with files "
+            "(pass --overwrite to write into it)"
+        )
+    return params
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from gripsight.simulate.generate import TrialResult, simulate_dataset
+
+    params = _check_options(args)
+    cameras = params.cameras
     started = time.perf_counter()
     done: list[TrialResult] = []
     frames_per_trial = round(params.duration_s * params.fps)

@@ -14,6 +14,7 @@ from typing import Any
 
 from gripsight.cli.common import add_scaleout_options, run_handler
 from gripsight.config import load_config
+from gripsight.errors import UsageError
 from gripsight.evaluation.metrics import OBJECTIVES
 from gripsight.evaluation.tune import (
     DEFAULT_STORAGE_FILE,
@@ -209,6 +210,12 @@ def run_tune(args: argparse.Namespace) -> int:
 
     Returns 0, or 130 when Ctrl-C stopped the search early (the best so far is printed).
     """
+    if args.trials < 1:
+        raise UsageError(f"--trials: expected 1 or more, got {args.trials}")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: expected 0 or more, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: expected 1 or more, got {args.workers}")
     base = load_config(args.config, args.overrides, preset=args.preset)
     space = SearchSpace(flow_method=args.flow_methods, flow_scale=args.flow_scales)
     bar = _Bar(args.trials, enabled=not args.quiet)

@@ -9,8 +9,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,11 +20,17 @@ from typing import Any
 from gripsight.errors import GripsightError, SourceError, UsageError
 from gripsight.evaluation.slip import Skipped, run_sequence
 
-__all__ = ["find_sequences", "RunResults", "run_dataset", "default_workers"]
+__all__ = ["find_sequences", "RunResults", "run_dataset", "run_guarded", "default_workers"]
 
 SEQUENCE_FILE = "sequence.json"
 
 Progress = Callable[[int, int], None]
+
+#: Why the sequences a dead worker process held were not evaluated.
+WORKER_DIED = (
+    "not evaluated: a worker process died while it held this sequence (killed by the "
+    "system, perhaps for memory)"
+)
 
 
 def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
@@ -73,6 +81,11 @@ class RunResults:
     interrupted: bool = False
     total: int = 0
 
+    @property
+    def finished(self) -> int:
+        """Sequences done so far, evaluated or skipped."""
+        return len(self.runs) + len(self.skipped)
+
     def add(self, result: Any) -> None:
         """Keep one result."""
         if isinstance(result, Skipped):
@@ -99,6 +112,7 @@ def run_dataset(
     dask_address: str | None = None,
     progress: Progress | None = None,
     runner: SequenceRunner = run_sequence,
+    on_result: Callable[[RunResults], None] | None = None,
 ) -> RunResults:
     """Run a task (by default the slip detector) over ``sequences``.
 
@@ -118,35 +132,42 @@ def run_dataset(
     runner : callable
         The per-sequence function: :func:`~gripsight.evaluation.slip.run_sequence`, or
         :func:`~gripsight.evaluation.grasp.run_grasp_sequence` for the grasp task.
+    on_result : callable or None
+        ``on_result(results)`` after every sequence, with the results so far (unsorted).
 
     Returns
     -------
     RunResults
-        Ctrl-C stops the run: what finished is kept and ``interrupted`` is set.
+        A sequence that fails (a ``GripsightError``, ``OSError`` or ``MemoryError`` in
+        it, or its worker process dies) is one :class:`Skipped`; the others still count.
+        Ctrl-C stops the run at once: what finished is kept, the sequences still running
+        are dropped (their worker processes are ended) and ``interrupted`` is set.
     """
     results = RunResults(total=len(sequences))
-    done = 0
 
     def keep(result: Any) -> None:
-        nonlocal done
         results.add(result)
-        done += 1
         if progress is not None:
-            progress(done, len(sequences))
+            progress(results.finished, len(sequences))
+        if on_result is not None:
+            on_result(results)
 
+    n = default_workers() if workers is None else workers
+    if dask_address is None and n < 1:
+        raise UsageError(f"--workers: expected 1 or more, got {n}")
     try:
-        if dask_address is not None:
-            for result in _on_dask(sequences, params, dask_address, runner):
-                keep(result)
+        if dask_address is None and (n == 1 or len(sequences) <= 1):
+            for path, name in sequences:
+                keep(run_guarded(runner, path, name, params))
         else:
-            n = default_workers() if workers is None else workers
-            if n < 1:
-                raise UsageError(f"--workers: expected 1 or more, got {n}")
-            if n == 1 or len(sequences) == 1:
-                for path, name in sequences:
-                    keep(runner(path, name, params))
-            else:
-                for result in _in_processes(sequences, params, n, runner):
+            elsewhere = (
+                _on_dask(sequences, params, dask_address, runner)
+                if dask_address is not None
+                else _in_processes(sequences, params, n, runner)
+            )
+            # closing: a Ctrl-C in keep() ends the workers now, not when collected.
+            with closing(elsewhere):
+                for result in elsewhere:
                     keep(result)
     except KeyboardInterrupt:
         results.interrupted = True
@@ -154,39 +175,96 @@ def run_dataset(
     return results
 
 
+def run_guarded(
+    runner: SequenceRunner, path: str | Path, name: str, params: Any, *, single_thread: bool = False
+) -> Any:
+    """``runner(path, name, params)``, with a failure of this one sequence as a ``Skipped``.
+
+    Top level, so that it runs the same in a worker process or on Dask. Runners return
+    ``Skipped`` for data they cannot read; this also catches what escapes them: a
+    ``GripsightError`` or ``OSError``, and ``MemoryError`` (a sequence that claims more
+    frames than memory holds).
+    """
+    try:
+        return runner(path, name, params, single_thread=single_thread)
+    except MemoryError as err:
+        return Skipped(name, f"out of memory{f' ({err})' if str(err) else ''}")
+    except (GripsightError, OSError) as err:
+        return Skipped(name, str(err))
+
+
 def _in_processes(
     sequences: list[tuple[Path, str]], params: Any, workers: int, runner: SequenceRunner
-) -> Iterator[Any]:
-    # "spawn": a forked child inherits OpenCV's thread pool in an unknown state and can
-    # deadlock in its first parallel call.
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(sequences)),
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_ignore_interrupts,
-    )
-    futures: set[Future[Any]] = {
-        pool.submit(runner, path, name, params, single_thread=True)
-        for path, name in sequences
-    }
+) -> Generator[Any, None, None]:
+    before = {p.pid for p in multiprocessing.active_children()}
+    futures: dict[Future[Any], str] = {}
+    pool: ProcessPoolExecutor | None = None
+    finished = False
     try:
-        while futures:
-            finished, futures = wait(futures, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield future.result()
+        # The workers start (and import) with Ctrl-C held back; see _ignore_interrupts.
+        with _interrupts_held():
+            # "spawn": a forked child inherits OpenCV's thread pool in an unknown state and
+            # can deadlock in its first parallel call.
+            pool = ProcessPoolExecutor(
+                max_workers=min(workers, len(sequences)),
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_ignore_interrupts,
+            )
+            for path, name in sequences:
+                job = pool.submit(run_guarded, runner, path, name, params, single_thread=True)
+                futures[job] = name
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=lambda f: futures[f]):
+                try:
+                    yield future.result()
+                except BrokenProcessPool:
+                    yield Skipped(futures[future], WORKER_DIED)
+        finished = True
     finally:
-        for future in futures:
-            future.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            for future in futures:
+                future.cancel()
+            if not finished:
+                # Ctrl-C (or an error here): the running sequences are not waited for.
+                for process in multiprocessing.active_children():
+                    if process.pid not in before:
+                        process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Block SIGINT in this thread for the block: processes started in it inherit the
+    block, and a Ctrl-C that comes meanwhile is delivered here when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    # The first process multiprocessing starts also starts its resource tracker, which
+    # unblocks SIGINT in this thread when it is up: start it before blocking.
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _ignore_interrupts() -> None:
-    # Ctrl-C goes to the whole process group: let the parent alone decide to stop.
+    # Ctrl-C goes to the whole process group: let the parent alone decide to stop (it
+    # ends the workers). A worker starts with SIGINT blocked (see _interrupts_held), so
+    # one that came while it imported is still pending: ignoring it discards it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _on_dask(
     sequences: list[tuple[Path, str]], params: Any, address: str, runner: SequenceRunner
-) -> Iterator[Any]:
+) -> Generator[Any, None, None]:
     try:
         from distributed import Client, as_completed
     except ImportError as err:
@@ -199,7 +277,9 @@ def _on_dask(
         raise GripsightError(f"--dask {address}: cannot reach the scheduler: {err}") from err
     try:
         futures = [
-            client.submit(runner, str(path), name, params, single_thread=True, pure=False)
+            client.submit(
+                run_guarded, runner, str(path), name, params, single_thread=True, pure=False
+            )
             for path, name in sequences
         ]
         try:
