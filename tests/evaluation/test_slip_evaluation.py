@@ -61,11 +61,21 @@ def test_threshold_search_matches_brute_force() -> None:
         scores = rng.gamma(2.0, 0.8 if label else 0.5, size=30)
         scores[rng.random(30) < 0.1] = math.nan
         runs.append(fake_run(f"s{i:02d}", label, list(scores), textured=bool(i % 3)))
+    # Brute force on a fine grid: which sequences fire at each threshold, from the raw
+    # scores; each distinct pattern of predictions is then scored once.
     grid = np.linspace(0.0, 12.0, 24001)
+    scores = np.array([r.scores_px for r in runs])
+    with np.errstate(invalid="ignore"):
+        fired = (scores[None, :, :] > grid[:, None, None]).any(axis=2)
+    labels = [bool(r.label_slip) for r in runs]
+    patterns = np.unique(fired, axis=0)
     for objective in ("accuracy", "recall2"):
         threshold, value = optimize_threshold(runs, objective)  # type: ignore[arg-type]
-        brute = max(objective_value(confusions(runs, t)["overall"], objective)  # type: ignore[arg-type]
-                    for t in grid)
+        brute = max(
+            objective_value(Confusion.from_pairs(zip(labels, map(bool, p), strict=True)),
+                            objective)  # type: ignore[arg-type]
+            for p in patterns
+        )
         assert value == pytest.approx(brute)
         assert objective_value(confusions(runs, threshold)["overall"], objective) == value  # type: ignore[arg-type]
 
@@ -196,9 +206,9 @@ def test_real_tactile_videos_without_depth_are_evaluated(tmp_path: Path) -> None
     assert summary["frames"] > 400
 
 
-def write_endless_sequence(folder: Path, base: Path, frames: int = 100_000) -> None:
-    """A sequence of ``frames`` colour frames (links to ``base``'s first one): far more
-    work than any test waits for, so that it is still running when Ctrl-C comes."""
+def write_endless_sequence(folder: Path, base: Path, frames: int = 20_000) -> None:
+    """A sequence of ``frames`` colour frames (links to ``base``'s first one): hundreds
+    of times the work of a test sequence, so that it is still running when Ctrl-C comes."""
     (folder / "rgb").mkdir(parents=True)
     document = json.loads((base / "sequence.json").read_text())
     document["frames"] = frames
@@ -234,14 +244,21 @@ def wait_for_json(path: Path, proc: subprocess.Popen[str], finished: int) -> dic
     raise AssertionError(f"{path}: not {finished} sequences finished after 300 s")
 
 
+@pytest.fixture(scope="module")
+def endless(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("endless") / "sequence"
+    write_endless_sequence(folder, dataset / "textured" / "slip")
+    return folder
+
+
 @pytest.mark.parametrize("workers", ["1", "2"])
-def test_ctrl_c_stops_cleanly_and_keeps_what_finished(dataset: Path, tmp_path: Path,
-                                                      workers: str) -> None:
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(dataset: Path, endless: Path,
+                                                      tmp_path: Path, workers: str) -> None:
     data = tmp_path / "data"
     data.mkdir()
     for i in range(4):
         os.symlink(dataset / "textured" / "slip", data / f"s{i}")
-    write_endless_sequence(data / "z-endless", dataset / "textured" / "slip")
+    os.symlink(endless, data / "z-endless")
     out = tmp_path / "partial.json"
     proc = start_evaluate(data, out, workers)
     partial = wait_for_json(out, proc, 4)  # the four short ones; the endless one runs

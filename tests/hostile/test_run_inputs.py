@@ -68,6 +68,13 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+@pytest.fixture(scope="module")
+def endless(small: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("endless") / "sequence"
+    write_endless_sequence(folder, small / "a")
+    return folder
+
+
 def gripsight(*args: str | Path, env: dict[str, str] | None = None,
               console_script: bool = False) -> subprocess.CompletedProcess[str]:
     entry = ["-c", CONSOLE_SCRIPT] if console_script else ["-m", "gripsight"]
@@ -117,11 +124,12 @@ def test_ctrl_c_while_a_worker_imports_is_ignored_there(small: Path, tmp_path: P
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
-def test_ctrl_c_before_any_sequence_finished_is_130(small: Path, tmp_path: Path,
+def test_ctrl_c_before_any_sequence_finished_is_130(endless: Path, tmp_path: Path,
                                                     workers: str) -> None:
     data = tmp_path / "data"
-    write_endless_sequence(data / "x", small / "a")
-    write_endless_sequence(data / "y", small / "a")
+    data.mkdir()
+    os.symlink(endless, data / "x")
+    os.symlink(endless, data / "y")
     out = tmp_path / "e.json"
     proc = start_evaluate(data, out, workers)
     started = wait_for_json(out, proc, 0)

@@ -256,5 +256,10 @@ def test_the_command_writes_a_dataset_and_says_what_it_holds(
     assert f"labels            {slips} slip, {2 - slips} no slip" in printed
     assert "gripsight evaluate" in printed and "--task grasp" in printed
     assert sorted(p.name for p in (out / "head").iterdir()) == ["trial-0000", "trial-0001"]
-    assert main(["simulate", str(out), "--trials", "1", "--quiet"]) == 1
+    # Not into a folder with files without --overwrite: a usage mistake, in one line.
+    assert main(["simulate", str(out), "--trials", "1", "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        f"gripsight: error: {out}: expected an empty or missing folder, got one with files "
+        "(pass --overwrite to write into it)\n"
+    )
     assert main(["simulate", str(tmp_path / "x"), "--size", "big"]) == 2
