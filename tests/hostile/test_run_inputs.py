@@ -159,18 +159,19 @@ def test_one_sequence_out_of_memory_is_skipped_alone(small: Path, tmp_path: Path
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "MALLOC_ARENA_MAX": "2"}
-    for workers in ("1", "2"):
-        out = tmp_path / f"{workers}.json"
-        result = subprocess.run(
-            [sys.executable, "-m", "gripsight", "evaluate", str(data), "--workers", workers,
-             "--json", str(out)], capture_output=True, text=True, timeout=600, env=env,
-            preexec_fn=limit_memory,
-        )
-        assert result.returncode == 0, result.stderr
-        summary = json.loads(out.read_text())
-        assert [s["sequence"] for s in summary["skipped"]] == ["huge"], workers
-        assert [p["sequence"] for p in summary["per_sequence"]] == ["a", "b"], workers
-        assert summary["sequences_finished"] == summary["sequences_total"] == 3
+    # In worker processes (in this one, the same guard is run by the test below).
+    out = tmp_path / "e.json"
+    result = subprocess.run(
+        [sys.executable, "-m", "gripsight", "evaluate", str(data), "--workers", "2",
+         "--json", str(out)], capture_output=True, text=True, timeout=600, env=env,
+        preexec_fn=limit_memory,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "skipped        huge: " in result.stdout
+    summary = json.loads(out.read_text())
+    assert [s["sequence"] for s in summary["skipped"]] == ["huge"]
+    assert [p["sequence"] for p in summary["per_sequence"]] == ["a", "b"]
+    assert summary["sequences_finished"] == summary["sequences_total"] == 3
 
 
 def test_memory_error_in_one_sequence_keeps_the_others(small: Path) -> None:

@@ -15,6 +15,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from gripsight.errors import GripsightError, SourceError, UsageError
@@ -236,8 +237,13 @@ def _in_processes(
 
 @contextmanager
 def _interrupts_held() -> Iterator[None]:
-    """Block SIGINT in this thread for the block: processes started in it inherit the
-    block, and a Ctrl-C that comes meanwhile is delivered here when the block ends."""
+    """Hold Ctrl-C back for the block, and deliver it when the block ends.
+
+    Processes started in the block inherit SIGINT blocked (see :func:`_ignore_interrupts`).
+    This thread blocks it too, and, as another thread of this process may still take the
+    signal, Python's handler only notes it meanwhile: a process is never left half
+    started (its start-up data half written) by a KeyboardInterrupt.
+    """
     if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
         yield
         return
@@ -246,11 +252,21 @@ def _interrupts_held() -> Iterator[None]:
     from multiprocessing import resource_tracker
 
     resource_tracker.ensure_running()
+    came: list[FrameType | None] = []
+    installed = True
+    try:
+        handler = signal.signal(signal.SIGINT, lambda signum, frame: came.append(frame))
+    except ValueError:  # not the main thread: Ctrl-C is not delivered here anyway
+        installed = False
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        if installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler if handler is None else handler)
+            if came and callable(handler):
+                handler(signal.SIGINT, came[0])
 
 
 def _ignore_interrupts() -> None:
