@@ -19,12 +19,6 @@ from gripsight.cli.common import (
 from gripsight.errors import SourceError, UsageError
 from gripsight.evaluation.execute import RunResults, SequenceRunner, find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES
-from gripsight.evaluation.slip import (
-    optimize_threshold,
-    run_sequence,
-    run_tactile_sequence,
-    summarise,
-)
 
 __all__ = ["add_evaluate_parser", "format_table", "check_scaleout_options", "with_run_state"]
 
@@ -263,6 +257,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.task == "tactile":
         return run_evaluate_tactile(args)
     check_scaleout_options(args)
+    from gripsight.evaluation.slip import (
+        optimize_threshold,
+        run_sequence,
+        run_tactile_sequence,
+        summarise,
+    )
+
     config = load_args_config(args)
     detector = args.detector
 

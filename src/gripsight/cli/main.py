@@ -7,6 +7,7 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 try:  # Ctrl-C while the command is still starting: one line, as later on
     from gripsight import __version__
@@ -30,11 +31,13 @@ try:  # Ctrl-C while the command is still starting: one line, as later on
     from gripsight.cli.tune import add_tune_parser
     from gripsight.config import Config, config_to_toml
     from gripsight.errors import SourceError, UsageError
-    from gripsight.runner import SlipSummary, run_slip
-    from gripsight.sources.base import Source
 except KeyboardInterrupt:  # pragma: no cover - tested in a subprocess
     print("gripsight: interrupted", file=sys.stderr)
     raise SystemExit(130) from None
+
+if TYPE_CHECKING:  # the detectors are imported when a command runs, not to parse it
+    from gripsight.runner import SlipSummary
+    from gripsight.sources.base import Source
 
 __all__ = ["main", "build_parser", "DEMO_CONFIG_NAME"]
 
@@ -205,6 +208,8 @@ def _print_summary(summary: SlipSummary, args: argparse.Namespace) -> None:
 
 def _run(source: Source, config: Config, args: argparse.Namespace) -> SlipSummary:
     with progress_bar(source.info.frames, "frames", enabled=not args.quiet) as update:
+        from gripsight.runner import run_slip
+
         return run_slip(
             source,
             config.slip,

@@ -19,9 +19,9 @@ from types import FrameType
 from typing import Any
 
 from gripsight.errors import GripsightError, SourceError, UsageError
-from gripsight.evaluation.slip import Skipped, run_sequence
 
-__all__ = ["find_sequences", "RunResults", "run_dataset", "run_guarded", "default_workers"]
+__all__ = [
+    "Skipped","find_sequences", "RunResults", "run_dataset", "run_guarded", "default_workers"]
 
 SEQUENCE_FILE = "sequence.json"
 
@@ -83,6 +83,14 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+@dataclass(frozen=True)
+class Skipped:
+    """A sequence that could not be evaluated, and why."""
+
+    sequence: str
+    reason: str
+
+
 @dataclass
 class RunResults:
     """What a dataset run produced; ``interrupted`` when Ctrl-C stopped it early.
@@ -126,7 +134,7 @@ def run_dataset(
     workers: int | None = None,
     dask_address: str | None = None,
     progress: Progress | None = None,
-    runner: SequenceRunner = run_sequence,
+    runner: SequenceRunner | None = None,
     on_result: Callable[[RunResults], None] | None = None,
 ) -> RunResults:
     """Run a task (by default the slip detector) over ``sequences``.
@@ -144,8 +152,9 @@ def run_dataset(
         installed. Overrides ``workers``.
     progress : callable or None
         ``progress(done, total)`` after every sequence.
-    runner : callable
-        The per-sequence function: :func:`~gripsight.evaluation.slip.run_sequence`, or
+    runner : callable or None
+        The per-sequence function: :func:`~gripsight.evaluation.slip.run_sequence` (the
+        default, when None), or
         :func:`~gripsight.evaluation.grasp.run_grasp_sequence` for the grasp task.
     on_result : callable or None
         ``on_result(results)`` after every sequence, with the results so far (unsorted).
@@ -158,6 +167,10 @@ def run_dataset(
         Ctrl-C stops the run at once: what finished is kept, the sequences still running
         are dropped (their worker processes are ended) and ``interrupted`` is set.
     """
+    if runner is None:
+        from gripsight.evaluation.slip import run_sequence
+
+        runner = run_sequence
     results = RunResults(total=len(sequences))
 
     def keep(result: Any) -> None:

@@ -26,6 +26,7 @@ import numpy as np
 
 from gripsight.config import Config, SlipParams, TactileParams, config_to_dict
 from gripsight.errors import GripsightError
+from gripsight.evaluation.execute import Skipped
 from gripsight.evaluation.metrics import Confusion, Objective, objective_value
 from gripsight.events import SlipEvent
 from gripsight.frames import Frame
@@ -52,14 +53,6 @@ __all__ = [
 GRASP_CLOSED_FRACTION = 0.95
 #: A closure that changes by less than this over the whole sequence never closed.
 _MIN_CLOSURE_RISE = 0.01
-
-
-@dataclass(frozen=True)
-class Skipped:
-    """A sequence that could not be evaluated, and why."""
-
-    sequence: str
-    reason: str
 
 
 @dataclass(frozen=True)

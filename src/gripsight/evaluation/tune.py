@@ -49,10 +49,11 @@ from gripsight.config import Config, FlowParams, SlipParams, config_to_dict, loa
 from gripsight.errors import ConfigError, GripsightError, InputError, UsageError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES, Confusion, Objective
-from gripsight.evaluation.slip import SequenceRun, confusions, optimize_threshold
 
 if TYPE_CHECKING:
     import optuna
+
+    from gripsight.evaluation.slip import SequenceRun
 
 __all__ = [
     "SearchSpace",
@@ -515,6 +516,8 @@ def _evaluate_runs(
     if not runs:
         why = "; ".join(f"{s.sequence}: {s.reason}" for s in results.skipped[:3])
         raise GripsightError(f"no sequence could be evaluated ({why})")
+    from gripsight.evaluation.slip import confusions, optimize_threshold
+
     threshold, value = optimize_threshold(runs, objective)
     return TrialOutcome(
         value=value,

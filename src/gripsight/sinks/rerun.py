@@ -38,14 +38,14 @@ from numpy.typing import NDArray
 from gripsight.errors import InputError, SourceError, UsageError
 from gripsight.events import GraspEvent, SlipEvent, TactileEvent, WatchEvent
 from gripsight.frames import Frame, Intrinsics
-from gripsight.fusion import WatchAnalysis
-from gripsight.grasp.monitor import GraspAnalysis, GraspStatus
 from gripsight.sinks.base import Sink, check_output_path
-from gripsight.slip.detector import SlipAnalysis
-from gripsight.tactile.tracker import TactileAnalysis
 
 if TYPE_CHECKING:
     import rerun as rr
+
+    from gripsight.grasp.monitor import GraspStatus
+    from gripsight.slip.detector import SlipAnalysis
+    from gripsight.tactile.tracker import TactileAnalysis
 
 __all__ = ["RerunSink", "RerunUnavailable", "DEFAULT_JPEG_QUALITY"]
 
@@ -262,6 +262,13 @@ class RerunSink(Sink):
             ``analysis`` is none of these.
         """
         base = f"camera/{kind}"
+        # The detectors are imported here, not at the top: the command line builds its
+        # options from this module without paying for the algorithms' imports.
+        from gripsight.fusion import WatchAnalysis
+        from gripsight.grasp.monitor import GraspAnalysis
+        from gripsight.slip.detector import SlipAnalysis
+        from gripsight.tactile.tracker import TactileAnalysis
+
         if isinstance(analysis, SlipAnalysis):
             self._log_slip(base, kind, analysis)
         elif isinstance(analysis, GraspAnalysis):
