@@ -17,9 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from gripsight.simulate.generate import SimulationParams, simulate_dataset, simulate_trial
-from gripsight.simulate.scenario import draw_trial
-from gripsight.simulate.world import GraspWorld
+from gripsight.synthetic.physics.generate import SimulationParams, simulate_dataset, simulate_trial
+from gripsight.synthetic.physics.scenario import draw_trial
+from gripsight.synthetic.physics.world import GraspWorld
 
 
 def physics_seconds(trials: int, params: SimulationParams) -> float:

@@ -87,13 +87,13 @@ def simulate_figure() -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from gripsight.simulate.generate import (
+    from gripsight.synthetic.physics.generate import (
         SimulationParams,
         _labels,
         _run_physics,
         simulate_trial,
     )
-    from gripsight.simulate.scenario import TRIAL_KINDS, draw_trial
+    from gripsight.synthetic.physics.scenario import TRIAL_KINDS, draw_trial
 
     params = SimulationParams(width=320, height=240, cameras=("wrist", "head"))
     kinds = list(TRIAL_KINDS)

@@ -13,7 +13,7 @@ from gripsight.cli.common import progress_bar
 from gripsight.errors import InputError, SourceError, UsageError
 
 if TYPE_CHECKING:
-    from gripsight.simulate.generate import SimulationParams
+    from gripsight.synthetic.physics.generate import SimulationParams
 
 __all__ = ["add_simulate_parser"]
 
@@ -65,7 +65,7 @@ def add_simulate_parser(
     common: argparse.ArgumentParser,
 ) -> None:
     """Declare ``gripsight simulate`` on the main parser's sub-commands."""
-    from gripsight.simulate.scenario import TRIAL_KINDS
+    from gripsight.synthetic.physics.scenario import TRIAL_KINDS
 
     parser = commands.add_parser(
         "simulate",
@@ -125,8 +125,8 @@ _FLAGS = {"size": "--size", "duration_s": "--duration-s", "fps": "--fps"}
 def _check_options(args: argparse.Namespace) -> SimulationParams:
     """The simulation the options ask for; ``UsageError`` for an option that makes no
     sense or an output folder that has files, before anything is simulated or written."""
-    from gripsight.simulate.generate import SimulationParams
-    from gripsight.simulate.scenario import draw_trial
+    from gripsight.synthetic.physics.generate import SimulationParams
+    from gripsight.synthetic.physics.scenario import draw_trial
 
     for flag, value, least in (("--trials", args.trials, 1), ("--workers", args.workers, 1),
                                ("--seed", args.seed, 0)):
@@ -168,7 +168,7 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripsight.simulate.generate import TrialResult, simulate_dataset
+    from gripsight.synthetic.physics.generate import TrialResult, simulate_dataset
 
     params = _check_options(args)
     cameras = params.cameras

@@ -11,7 +11,7 @@ Procedural scenes, each a frame source through the one adapter
   displacement and a robot trajectory;
 - :mod:`~gripsight.synthetic.rigid`: a textured plate under a known rigid motion.
 
-Physically simulated grasps (PyBullet) are :mod:`gripsight.simulate`, written to disk in
+Physically simulated grasps (PyBullet) are :mod:`gripsight.synthetic.physics`, written to disk in
 the sequence format by ``gripsight simulate``.
 """
 

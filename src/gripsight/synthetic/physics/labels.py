@@ -1,7 +1,7 @@
 """Labels read from the physics: the object's pose in the palm, slip, its onset, held.
 
 Pure functions over the per-frame poses and contacts a simulation records
-(:mod:`gripsight.simulate.world`), so they are tested without a simulator.
+(:mod:`gripsight.synthetic.physics.world`), so they are tested without a simulator.
 """
 
 from __future__ import annotations

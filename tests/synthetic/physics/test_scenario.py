@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gripsight.errors import InputError
-from gripsight.simulate.scenario import TRIAL_KINDS, draw_trial
+from gripsight.synthetic.physics.scenario import TRIAL_KINDS, draw_trial
 
 
 def test_a_trial_is_the_same_for_the_same_seed_and_index() -> None:

@@ -5,7 +5,7 @@ A trial is drawn from ``numpy.random.default_rng([seed, index])``, so trial ``in
 dataset is the same whichever process makes it and in whatever order. The *kind* of a
 trial only sets up the physics (a grip force against the load, a shake, a loosened
 squeeze); whether the object then slips is decided by the simulation, and the labels are
-read from it (:mod:`gripsight.simulate.labels`).
+read from it (:mod:`gripsight.synthetic.physics.labels`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 
 from gripsight.errors import InputError
-from gripsight.simulate.textures import TEXTURE_KINDS, plain_colour
+from gripsight.synthetic.physics.textures import TEXTURE_KINDS, plain_colour
 
 __all__ = [
     "TrialKind",
@@ -65,7 +65,7 @@ class ObjectSpec:
     lying : bool
         Lying on the table, long side along x (the rotation trials grasp it off centre).
     texture : str or None
-        One of :data:`~gripsight.simulate.textures.TEXTURE_KINDS`, or None for a plain
+        One of :data:`~gripsight.synthetic.physics.textures.TEXTURE_KINDS`, or None for a plain
         colour.
     rgba : (float, float, float, float)
         Its colour (plain objects), or the tint of its texture.

@@ -9,7 +9,7 @@ import pytest
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError
-from gripsight.simulate.depth import (
+from gripsight.synthetic.physics.depth import (
     DepthSensorParams,
     apply_depth_model,
     linearise_depth_buffer,

@@ -6,7 +6,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from gripsight.errors import InputError
-from gripsight.simulate.labels import LabelParams, label_trial
+from gripsight.synthetic.physics.labels import LabelParams, label_trial
 
 FPS = 30.0
 

@@ -15,20 +15,20 @@ pytest.importorskip("pybullet")
 from gripsight.cli.main import main  # noqa: E402
 from gripsight.config import load_config  # noqa: E402
 from gripsight.errors import InputError  # noqa: E402
-from gripsight.simulate.generate import (  # noqa: E402
+from gripsight.slip.background import FingerModel  # noqa: E402
+from gripsight.sources.calibration import calibrate_folder  # noqa: E402
+from gripsight.sources.sequence import SequenceSource  # noqa: E402
+from gripsight.synthetic.physics.generate import (  # noqa: E402
     SimulationParams,
     simulate_dataset,
     simulate_trial,
 )
-from gripsight.simulate.scenario import draw_trial  # noqa: E402
-from gripsight.simulate.world import (  # noqa: E402
+from gripsight.synthetic.physics.scenario import draw_trial  # noqa: E402
+from gripsight.synthetic.physics.world import (  # noqa: E402
     GraspWorld,
     finger_calibration,
     intrinsics_for,
 )
-from gripsight.slip.background import FingerModel  # noqa: E402
-from gripsight.sources.calibration import calibrate_folder  # noqa: E402
-from gripsight.sources.sequence import SequenceSource  # noqa: E402
 
 SMALL = SimulationParams(width=160, height=120, duration_s=2.0, cameras=("wrist", "head"))
 

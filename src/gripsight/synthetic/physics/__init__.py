@@ -1,13 +1,13 @@
 """Labelled, physically simulated grasps (PyBullet): ``gripsight simulate``.
 
-- :mod:`~gripsight.simulate.scenario`: what a trial is (object, squeeze, lift,
+- :mod:`~gripsight.synthetic.physics.scenario`: what a trial is (object, squeeze, lift,
   distractors), drawn from a seed;
-- :mod:`~gripsight.simulate.world`: the PyBullet scene, its physics and its cameras (the
+- :mod:`~gripsight.synthetic.physics.world`: the PyBullet scene, its physics and its cameras (the
   one module that imports :mod:`pybullet`, from the ``simulate`` extra);
-- :mod:`~gripsight.simulate.depth`: the depth-sensor model;
-- :mod:`~gripsight.simulate.textures`: generated textures;
-- :mod:`~gripsight.simulate.labels`: slip, onset and held, read from the physics;
-- :mod:`~gripsight.simulate.generate`: trials written as a dataset in the sequence format.
+- :mod:`~gripsight.synthetic.physics.depth`: the depth-sensor model;
+- :mod:`~gripsight.synthetic.physics.textures`: generated textures;
+- :mod:`~gripsight.synthetic.physics.labels`: slip, onset and held, read from the physics;
+- :mod:`~gripsight.synthetic.physics.generate`: trials written as a dataset in the sequence format.
 """
 
 import importlib
@@ -46,18 +46,18 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from gripsight.simulate.depth import DepthSensorParams, apply_depth_model
-    from gripsight.simulate.generate import (
+    from gripsight.synthetic.physics.depth import DepthSensorParams, apply_depth_model
+    from gripsight.synthetic.physics.generate import (
         SimulationParams,
         TrialResult,
         simulate_dataset,
         simulate_trial,
     )
-    from gripsight.simulate.labels import LabelParams, TrialLabels, label_trial
-    from gripsight.simulate.scenario import TRIAL_KINDS, TrialSpec, draw_trial
+    from gripsight.synthetic.physics.labels import LabelParams, TrialLabels, label_trial
+    from gripsight.synthetic.physics.scenario import TRIAL_KINDS, TrialSpec, draw_trial
 
 
 def __getattr__(name: str) -> Any:
     if name not in _HOMES:
-        raise AttributeError(f"module 'gripsight.simulate' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"gripsight.simulate.{_HOMES[name]}"), name)
+        raise AttributeError(f"module 'gripsight.synthetic.physics' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"gripsight.synthetic.physics.{_HOMES[name]}"), name)

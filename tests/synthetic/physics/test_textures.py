@@ -11,7 +11,7 @@ import pytest
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError
-from gripsight.simulate.textures import (
+from gripsight.synthetic.physics.textures import (
     TEXTURE_KINDS,
     background_texture,
     make_texture,

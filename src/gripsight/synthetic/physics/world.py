@@ -26,9 +26,9 @@ from numpy.typing import NDArray
 
 from gripsight.errors import InputError
 from gripsight.frames import Intrinsics
-from gripsight.simulate.depth import linearise_depth_buffer
-from gripsight.simulate.scenario import FINGER_FRICTION, GRAVITY_MPS2, TrialSpec
-from gripsight.simulate.textures import background_texture, make_texture, table_texture
+from gripsight.synthetic.physics.depth import linearise_depth_buffer
+from gripsight.synthetic.physics.scenario import FINGER_FRICTION, GRAVITY_MPS2, TrialSpec
+from gripsight.synthetic.physics.textures import background_texture, make_texture, table_texture
 
 __all__ = [
     "GraspWorld",

@@ -37,18 +37,18 @@ from scipy.spatial.transform import Rotation
 
 from gripsight.errors import InputError, SourceError
 from gripsight.frames import Frame, GripperState, Intrinsics
-from gripsight.simulate.depth import DepthSensorParams, apply_depth_model
-from gripsight.simulate.labels import LabelParams, TrialLabels, label_trial
-from gripsight.simulate.scenario import TRIAL_KINDS, TrialSpec, draw_trial
-from gripsight.simulate.world import (
+from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
+from gripsight.sources.base import ObjectInfo, SequenceLabel
+from gripsight.synthetic.physics.depth import DepthSensorParams, apply_depth_model
+from gripsight.synthetic.physics.labels import LabelParams, TrialLabels, label_trial
+from gripsight.synthetic.physics.scenario import TRIAL_KINDS, TrialSpec, draw_trial
+from gripsight.synthetic.physics.world import (
     GraspWorld,
     WorldState,
     finger_calibration,
     import_pybullet,
     intrinsics_for,
 )
-from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
-from gripsight.sources.base import ObjectInfo, SequenceLabel
 
 __all__ = [
     "CameraName",
@@ -291,7 +291,7 @@ def simulate_trial(
     Parameters
     ----------
     spec : TrialSpec
-        From :func:`~gripsight.simulate.scenario.draw_trial`.
+        From :func:`~gripsight.synthetic.physics.scenario.draw_trial`.
     out : path
         The dataset folder; the trial goes to ``out/CAMERA/<spec.name>``.
     params : SimulationParams, optional
@@ -502,7 +502,8 @@ def simulate_dataset(
         Trial ``i`` is drawn from ``(seed, i)``: the same whatever ``workers`` is.
     params : SimulationParams, optional
     kind : str, optional
-        Make every trial this kind (one of :data:`~gripsight.simulate.scenario.TRIAL_KINDS`).
+        Make every trial this kind (one of
+        :data:`~gripsight.synthetic.physics.scenario.TRIAL_KINDS`).
     workers : int
         Processes to simulate in (1: this one).
     overwrite : bool
