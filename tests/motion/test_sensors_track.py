@@ -12,17 +12,10 @@ from scipy.spatial.transform import Rotation
 
 from gripsight.config import ConfigError, MotionParams
 from gripsight.errors import InputError
-from gripsight.motion.sensors import (
-    SlipSensor,
-    calibrate_scales,
-    read_calibration_run,
-    read_geometry,
-    read_readings,
-    simulate_readings,
-    write_geometry,
-    write_readings,
-)
+from gripsight.motion.sensors import SlipSensor, calibrate_scales, simulate_readings
 from gripsight.motion.track import compose_track, sensor_track, state_motion, track_rows
+from gripsight.sinks.sensors import write_geometry, write_readings
+from gripsight.sources.sensors import read_calibration_run, read_geometry, read_readings
 
 PAPER = MotionParams(refine=False)
 

@@ -161,8 +161,9 @@ def _cmd_motion(args: argparse.Namespace) -> int:
         raise UsageError(
             "motion: expected READINGS.csv --geometry sensors.toml, or --rgbd SEQUENCE"
         )
-    from gripsight.motion.sensors import check_sensor_layout, read_geometry, read_readings
+    from gripsight.motion.sensors import check_sensor_layout
     from gripsight.motion.track import sensor_track, track_rows
+    from gripsight.sources.sensors import read_geometry, read_readings
 
     sensors = read_geometry(args.geometry)
     check_sensor_layout(sensors, source=args.geometry)
@@ -199,12 +200,9 @@ def _cmd_motion(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from gripsight.motion.sensors import (
-        calibrate_scales,
-        read_calibration_run,
-        read_geometry,
-        write_geometry,
-    )
+    from gripsight.motion.sensors import calibrate_scales
+    from gripsight.sinks.sensors import write_geometry
+    from gripsight.sources.sensors import read_calibration_run, read_geometry
 
     if args.run is None or args.geometry is None or args.output is None:
         raise UsageError(
