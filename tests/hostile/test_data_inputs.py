@@ -134,7 +134,7 @@ def test_a_config_nested_too_deeply_is_refused(tmp_path: Path) -> None:
          "grasp.gripper_lab.a_max: expected an integer in [0, 255], got 256"),
         ("tactile.lk.quality_level=1", "tactile.lk.quality_level: expected in (0, 1), got 1.0"),
         ("tactile.reference_frame=-3", "tactile.reference_frame: expected an integer >= 0, got -3"),
-        ("motion.vision.ransac_threshold_m=nan", "motion.vision.ransac_threshold_m: expected a "
+        ("motion.vision.ransac_threshold_sigmas=nan", "motion.vision.ransac_threshold_sigmas: expected a "
          "finite number, got nan"),
     ],
 )
