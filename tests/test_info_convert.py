@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from gripsight.sources import SequenceSource, VideoSource, open_source
+from tests.optional import require
 
 GELSIGHT_CLIP = (Path(__file__).resolve().parents[2] / "shared" / "data" / "tactile" / "gelsight"
                  / "glass_box" / "exp_num_1_camera_0")
@@ -78,7 +79,7 @@ def test_bag_options_on_a_plain_source_are_refused(tmp_path: Path) -> None:
 
 
 def test_convert_a_bag_with_camera_info_stamps_and_a_rising_gripper(tmp_path: Path) -> None:
-    pytest.importorskip("rosbags")
+    require("rosbags")
     from tests.sources.test_rosbag import (
         GRIPPER_TOPIC,
         JOINTS,
@@ -124,7 +125,7 @@ def test_convert_a_bag_with_camera_info_stamps_and_a_rising_gripper(tmp_path: Pa
 
 
 def test_convert_says_why_the_gripper_is_dropped(tmp_path: Path) -> None:
-    pytest.importorskip("rosbags")
+    require("rosbags")
     from tests.sources.test_rosbag import (
         GRIPPER_TOPIC,
         JOINTS,

@@ -15,8 +15,9 @@ import pytest
 
 from gripsight.config import SlipParams
 from gripsight.evaluation.execute import find_sequences, run_dataset
+from tests.optional import require
 
-pytest.importorskip("distributed")
+require("distributed")
 
 
 @pytest.fixture(scope="module")

@@ -25,8 +25,9 @@ from gripsight.evaluation.slip import (
 from gripsight.sinks.sequence import SequenceWriter
 from gripsight.sources.base import SequenceLabel
 from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource, finger_calibration
+from tests.optional import require
 
-pytest.importorskip("matplotlib")
+require("matplotlib")
 
 SMALL = {"width": 160, "height": 120, "frames": 40}
 ODD_NAME = "odd <name> & co"

@@ -32,8 +32,9 @@ from gripsight.synthetic.grasp import (
     SyntheticGraspSource,
     finger_calibration,
 )
+from tests.optional import require
 
-optuna = pytest.importorskip("optuna")
+optuna = require("optuna")
 
 POSTGRES_ENV = "GRIPSIGHT_TEST_POSTGRES_URL"
 

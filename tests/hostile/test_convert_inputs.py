@@ -15,6 +15,7 @@ import pytest
 from gripsight.frames import Frame
 from gripsight.sinks.sequence import SequenceWriter
 from gripsight.sources import SequenceSource
+from tests.optional import require
 
 
 def gripsight(*args: str | Path) -> subprocess.CompletedProcess[str]:
@@ -81,7 +82,7 @@ def test_equal_gripper_positions_are_a_usage_error(sequence: Path) -> None:
 
 
 def test_corrupt_bag_message_mid_way_leaves_no_sequence(tmp_path: Path) -> None:
-    pytest.importorskip("rosbags")
+    require("rosbags")
     from tests.sources.test_rosbag import (
         COLOUR_TOPIC,
         IMAGE,

@@ -134,8 +134,8 @@ def test_a_config_nested_too_deeply_is_refused(tmp_path: Path) -> None:
          "grasp.gripper_lab.a_max: expected an integer in [0, 255], got 256"),
         ("tactile.lk.quality_level=1", "tactile.lk.quality_level: expected in (0, 1), got 1.0"),
         ("tactile.reference_frame=-3", "tactile.reference_frame: expected an integer >= 0, got -3"),
-        ("motion.vision.ransac_threshold_sigmas=nan", "motion.vision.ransac_threshold_sigmas: expected a "
-         "finite number, got nan"),
+        ("motion.vision.ransac_threshold_sigmas=nan",
+         "motion.vision.ransac_threshold_sigmas: expected a finite number, got nan"),
     ],
 )
 def test_a_value_outside_its_range_is_refused_naming_key_and_range(

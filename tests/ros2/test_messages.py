@@ -9,7 +9,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytest.importorskip("rosbags")
+from tests.optional import require
+
+require("rosbags")
 
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 

@@ -32,6 +32,7 @@ from gripsight.synthetic.head import (
     render_calibration_images,
 )
 from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
+from tests.optional import require
 
 FRAMES = 12
 #: The built-in sample, made small: grasped at 2, lifted at 4, slipping from 6 to 11.
@@ -52,7 +53,7 @@ SERIES = ("slip", "magnitude_px", "direction_deg", "layer", "valid")
 @pytest.fixture
 def rerun_sdk() -> Any:
     """The Rerun SDK, with the ``.rrd`` reader the tests read recordings back with."""
-    rerun = pytest.importorskip("rerun")
+    rerun = require("rerun")
     pytest.importorskip("rerun.chunk", reason="this Rerun SDK has no .rrd reader")
     return rerun
 

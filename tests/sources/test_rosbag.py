@@ -13,7 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-pytest.importorskip("rosbags")
+from tests.optional import require
+
+require("rosbags")
 
 from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
 from rosbags.rosbag2 import StoragePlugin  # noqa: E402

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
+from tests.optional import require
+
+require("pybullet")
 
 from gripsight.cli.main import main  # noqa: E402
 from gripsight.config import load_config  # noqa: E402
