@@ -10,10 +10,16 @@ Layout written (``CAMERA`` is ``wrist`` or ``head``)::
     OUT/
       gripper.toml            the wrist camera's finger calibration (S0 §2.2), for --config
       trials.csv              one row per trial: kind, labels, how far the object moved
+                              (written once every trial is)
+      INCOMPLETE.json         only while unfinished (running, or stopped early): the
+                              settings, the trials finished and those missing
       CAMERA/trial-0000/      a sequence (docs/sequence-format.md) with, besides,
         object_pose.csv       the object's pose in the palm at every frame
         simulation.json       everything the trial was drawn with, and its labels
         calibration/          head camera: gripper images and masks (S2's calibration)
+
+A trial's folders appear under their final names only when whole (each sequence is
+written beside, as ``trial-NNNN.partial-XXXXXXXX``, and moved into place at the end).
 """
 
 from __future__ import annotations
@@ -24,9 +30,10 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
+import signal
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -59,6 +66,9 @@ __all__ = [
     "simulate_dataset",
     "write_dataset_files",
     "TRIALS_CSV_COLUMNS",
+    "INCOMPLETE_FILE",
+    "dataset_settings",
+    "read_unfinished",
 ]
 
 CameraName = Literal["wrist", "head"]
@@ -78,6 +88,9 @@ TRIALS_CSV_COLUMNS = (
     "grip_force_n",
     "seconds",
 )
+#: In a dataset folder from the start of a run until every trial is written: the
+#: settings, and which trials are finished and missing (JSON).
+INCOMPLETE_FILE = "INCOMPLETE.json"
 
 
 @dataclass(frozen=True)
@@ -336,19 +349,6 @@ def simulate_trial(
     )
     root = Path(out)
     folders = {camera: root / camera / spec.name for camera in params.cameras}
-    writers = {
-        camera: SequenceWriter(
-            folder,
-            fps=spec.fps,
-            depth_scale=params.depth_scale,
-            intrinsics=intrinsics,
-            camera=_PLACEMENT[camera],  # type: ignore[arg-type]
-            label=label,
-            object=info,
-            overwrite=overwrite,
-        )
-        for camera, folder in folders.items()
-    }
     rngs = {
         camera: np.random.default_rng([spec.seed, spec.index, 2, i])
         for i, camera in enumerate(CAMERA_NAMES)
@@ -361,7 +361,34 @@ def simulate_trial(
     count = params.calibration_images
     calibration_frames = {int(round(v)) for v in np.linspace(0, spec.frames - 1, count)}
     calibration: list[tuple[NDArray[np.uint8], NDArray[np.uint8]]] = []
+    max_displacement_m = float(labels.displacement_m.max())
+    max_rotation_deg = float(labels.rotation_deg.max())
+    document = {
+        "generator": "gripsight simulate",
+        "trial": _spec_document(spec),
+        "labels": {
+            "slip": labels.slip,
+            "onset_frame": labels.onset_frame,
+            "held_at_end": labels.held_at_end,
+            "lift_frame": labels.lift_frame,
+            "max_displacement_m": max_displacement_m,
+            "max_rotation_deg": max_rotation_deg,
+        },
+        "simulation": asdict(params),
+    }
+    writers: dict[CameraName, SequenceWriter] = {}
     try:
+        for camera, folder in folders.items():
+            writers[camera] = SequenceWriter(
+                folder,
+                fps=spec.fps,
+                depth_scale=params.depth_scale,
+                intrinsics=intrinsics,
+                camera=_PLACEMENT[camera],  # type: ignore[arg-type]
+                label=label,
+                object=info,
+                overwrite=overwrite,
+            )
         with GraspWorld(spec) as world:
             head_view = world.head_view(intrinsics)
             for i, t in enumerate(times):
@@ -403,48 +430,57 @@ def simulate_trial(
                     )
                 if on_frame is not None:
                     on_frame(i)
-    finally:
-        for writer in writers.values():
+        # The trial's own files go in with the frames, so that a folder under its final
+        # name is always the whole trial.
+        pose_text = _pose_csv(times, labels.object2palm)
+        for camera, writer in writers.items():
+            document["camera"] = camera
+            work = writer.partial_path
+            _write_text(work / "simulation.json", json.dumps(document, indent=2) + "\n")
+            _write_text(work / "object_pose.csv", pose_text)
+            if camera == "head" and calibration:
+                write_calibration_images(work, calibration)
+        for camera, writer in writers.items():
+            if overwrite and camera == "head":
+                _remove_folder(writer.path / "calibration")  # replaced by the new one
             writer.close()
-    seconds = time.perf_counter() - started
-    result = TrialResult(
+    except BaseException as err:
+        _abandon(writers, err)
+        raise
+    return TrialResult(
         slip=labels.slip,
         onset_frame=labels.onset_frame,
         held_at_end=labels.held_at_end,
-        max_displacement_m=float(labels.displacement_m.max()),
-        max_rotation_deg=float(labels.rotation_deg.max()),
-        seconds=seconds,
+        max_displacement_m=max_displacement_m,
+        max_rotation_deg=max_rotation_deg,
+        seconds=time.perf_counter() - started,
         sequences=tuple(folders.values()),
         spec=spec,
     )
-    document = {
-        "generator": "gripsight simulate",
-        "trial": _spec_document(spec),
-        "labels": {
-            "slip": labels.slip,
-            "onset_frame": labels.onset_frame,
-            "held_at_end": labels.held_at_end,
-            "lift_frame": labels.lift_frame,
-            "max_displacement_m": result.max_displacement_m,
-            "max_rotation_deg": result.max_rotation_deg,
-        },
-        "simulation": asdict(params),
-    }
-    pose_text = _pose_csv(times, labels.object2palm)
-    for camera, folder in folders.items():
-        document["camera"] = camera
-        _write_text(folder / "simulation.json", json.dumps(document, indent=2) + "\n")
-        _write_text(folder / "object_pose.csv", pose_text)
-        if camera == "head" and calibration:
-            write_calibration_images(folder, calibration)
-    return result
 
 
-def write_dataset_files(
-    out: str | os.PathLike[str], results: Sequence[TrialResult], params: SimulationParams
-) -> None:
-    """Write ``gripper.toml`` (the wrist camera's finger calibration) and ``trials.csv``."""
-    root = Path(out)
+def _remove_folder(folder: Path) -> None:
+    try:
+        if folder.is_dir() and not folder.is_symlink():
+            shutil.rmtree(folder)
+    except OSError as err:
+        raise SourceError(f"{folder}: cannot remove: {err.strerror or err}") from err
+
+
+def _abandon(writers: dict[CameraName, SequenceWriter], err: BaseException) -> None:
+    """Stop the unfinished writers as their contract says (after a gripsight error the
+    frames written stay in their ``.partial-`` folders; after anything else they are
+    removed) and tell, as notes on ``err``, where frames were kept."""
+    for writer in writers.values():
+        told = writer.abandon(err)
+        if told is not None:
+            err.add_note(
+                f"{writer.path}: not written; the {writer.frames_written} frame(s) made "
+                f"before the error are in {writer.partial_path} (no sequence.json)"
+            )
+
+
+def _write_gripper_toml(root: Path, params: SimulationParams) -> None:
     left, right = finger_calibration(params.intrinsics)
 
     def pairs(values: tuple[tuple[float, float], ...]) -> str:
@@ -461,12 +497,117 @@ def write_dataset_files(
             f"right_closure_to_x_px = {pairs(right)}\n"
         ),
     )
+
+
+def write_dataset_files(
+    out: str | os.PathLike[str], results: Sequence[TrialResult], params: SimulationParams
+) -> None:
+    """Write ``gripper.toml`` (the wrist camera's finger calibration) and ``trials.csv``."""
+    root = Path(out)
+    _write_gripper_toml(root, params)
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=list(TRIALS_CSV_COLUMNS), lineterminator="\n")
     writer.writeheader()
     for result in sorted(results, key=lambda r: r.spec.index):
         writer.writerow(result.row())
     _write_text(root / "trials.csv", text.getvalue())
+
+
+def dataset_settings(
+    trials: int, *, seed: int, params: SimulationParams, kind: str | None
+) -> dict[str, object]:
+    """What a dataset is made from, as :data:`INCOMPLETE_FILE` records it: a run with the
+    same settings writes the same trials (``workers`` does not count)."""
+    document = {"trials": trials, "seed": seed, "kind": kind, "simulation": asdict(params)}
+    # As read back from JSON (tuples become lists), so that the two compare.
+    loaded: dict[str, object] = json.loads(json.dumps(document))
+    return loaded
+
+
+def read_unfinished(out: str | os.PathLike[str]) -> dict[str, object] | None:
+    """The :data:`INCOMPLETE_FILE` document of an unfinished dataset; None when there is
+    none.
+
+    Raises
+    ------
+    SourceError
+        When the file is there but cannot be read as what this module writes.
+    """
+    path = Path(out) / INCOMPLETE_FILE
+    if not path.is_file():
+        return None
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise SourceError(f"{path}: cannot read: {err}") from err
+    if not isinstance(document, dict) or not isinstance(document.get("settings"), dict):
+        raise SourceError(f"{path}: expected the record of an unfinished simulation")
+    return document
+
+
+def _write_unfinished(
+    root: Path,
+    settings: dict[str, object],
+    names: Sequence[str],
+    done: dict[int, TrialResult],
+    stopped: str | None,
+) -> None:
+    finished = [done[i].row() for i in sorted(done)]
+    missing = [name for i, name in enumerate(names) if i not in done]
+    document = {
+        "note": (
+            f"unfinished: {len(finished)} of {len(names)} trials written. Run the same "
+            "gripsight simulate command again to finish it (the finished trials are "
+            "kept), or pass --overwrite to start again. trials.csv is written, and this "
+            "file removed, once every trial is."
+        ),
+        "generator": "gripsight simulate",
+        "stopped": stopped,
+        "settings": settings,
+        "finished": finished,
+        "missing": missing,
+    }
+    target = root / INCOMPLETE_FILE
+    partial = target.with_name(target.name + ".partial")
+    try:  # beside it, then renamed: a reader never sees half of it
+        partial.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+        os.replace(partial, target)
+    except OSError as err:
+        raise SourceError(f"{target}: cannot write: {err.strerror or err}") from err
+
+
+def _finished_trial(
+    spec: TrialSpec, root: Path, params: SimulationParams, seconds: float
+) -> TrialResult | None:
+    """The trial as written by an earlier run, or None when some camera's sequence is
+    missing."""
+    folders = tuple(root / camera / spec.name for camera in params.cameras)
+    if not all((folder / "sequence.json").is_file() for folder in folders):
+        return None
+    path = folders[0] / "simulation.json"
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+        labels = document["labels"]
+        same = document["trial"] == json.loads(json.dumps(_spec_document(spec))) and (
+            document["simulation"] == json.loads(json.dumps(asdict(params)))
+        )
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
+        raise SourceError(f"{path}: cannot read the trial written before: {err}") from err
+    if not same:
+        raise InputError(
+            f"{path}: written with other settings than this run's; pass --overwrite "
+            "to start the dataset again"
+        )
+    return TrialResult(
+        slip=bool(labels["slip"]),
+        onset_frame=labels["onset_frame"],
+        held_at_end=bool(labels["held_at_end"]),
+        max_displacement_m=float(labels["max_displacement_m"]),
+        max_rotation_deg=float(labels["max_rotation_deg"]),
+        seconds=seconds,
+        sequences=folders,
+        spec=spec,
+    )
 
 
 def _simulate_one(
@@ -478,6 +619,18 @@ def _simulate_one(
     return simulate_trial(spec, out, params, overwrite=overwrite, on_frame=on_frame)
 
 
+def _exit_on_terminate(signum: int, _: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _start_worker() -> None:
+    # Ctrl-C reaches every process of the terminal: the main one stops the run, and
+    # ends the workers with SIGTERM, which unwinds (the trial's writers remove their
+    # folders) instead of killing.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_on_terminate)
+
+
 def simulate_dataset(
     out: str | os.PathLike[str],
     trials: int,
@@ -487,15 +640,21 @@ def simulate_dataset(
     kind: str | None = None,
     workers: int = 1,
     overwrite: bool = False,
+    resume: bool = False,
     on_trial: Callable[[TrialResult], None] | None = None,
     on_frame: Callable[[int], None] | None = None,
 ) -> list[TrialResult]:
     """Simulate trials ``0 .. trials - 1`` of ``seed`` into the dataset folder ``out``.
 
+    While it runs, and after a run that stopped early, ``out`` holds
+    :data:`INCOMPLETE_FILE`, listing the trials finished and missing; ``trials.csv`` is
+    written, and that file removed, once every trial is. A trial's folders appear under
+    their final names only when whole.
+
     Parameters
     ----------
     out : path
-        The dataset folder: empty or missing, unless ``overwrite``.
+        The dataset folder: empty or missing, unless ``overwrite`` or ``resume``.
     trials : int
         How many trials.
     seed : int
@@ -508,8 +667,13 @@ def simulate_dataset(
         Processes to simulate in (1: this one).
     overwrite : bool
         Write into a folder that has files, replacing trials that exist.
+    resume : bool
+        When ``out`` is an unfinished dataset (it holds :data:`INCOMPLETE_FILE`) of the
+        same settings, keep the trials it finished and simulate the others (their
+        left-over ``.partial-`` folders are removed). Other settings are refused.
     on_trial : callable, optional
-        Called with each :class:`TrialResult` as it finishes (for progress).
+        Called with each :class:`TrialResult` as it finishes (for progress); when
+        resuming, first with each trial found finished.
     on_frame : callable, optional
         With ``workers == 1`` only: called with the frame number after each frame of
         the trial being made is written.
@@ -518,6 +682,15 @@ def simulate_dataset(
     -------
     list of TrialResult
         In trial order.
+
+    Raises
+    ------
+    InputError
+        A bad argument; a folder with files (neither ``overwrite`` nor a ``resume`` of
+        the same settings).
+    SourceError
+        A file that cannot be written. An error or interrupt during the run is raised
+        again after :data:`INCOMPLETE_FILE` is written, with a note saying how far it got.
     """
     params = params if params is not None else SimulationParams()
     if trials < 1:
@@ -530,9 +703,16 @@ def simulate_dataset(
         raise InputError(f"kind: expected one of {list(TRIAL_KINDS)}, got {kind!r}")
     import_pybullet()  # before anything is written: say which extra is missing
     root = Path(out)
+    settings = dataset_settings(trials, seed=seed, params=params, kind=kind)
     if root.exists() and not root.is_dir():
         raise InputError(f"{root}: expected a folder for the dataset, got a file")
-    if root.is_dir() and any(root.iterdir()) and not overwrite:
+    unfinished = read_unfinished(root) if root.is_dir() and not overwrite else None
+    if unfinished is not None and resume and unfinished["settings"] != settings:
+        raise InputError(
+            f"{root}: an unfinished dataset of other settings ({root / INCOMPLETE_FILE}); "
+            "give its settings to finish it, or pass --overwrite to start again"
+        )
+    if root.is_dir() and any(root.iterdir()) and not overwrite and not (resume and unfinished):
         raise InputError(
             f"{root}: expected an empty or missing folder, got one with files "
             "(pass --overwrite to write into it)"
@@ -541,26 +721,73 @@ def simulate_dataset(
         root.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise SourceError(f"{root}: cannot create: {err.strerror or err}") from err
-    jobs = [(seed, i, kind, str(root), params, overwrite) for i in range(trials)]
-    results: list[TrialResult] = []
-    if workers == 1:
-        for job in jobs:
-            result = _simulate_one(job, on_frame)
-            results.append(result)
-            if on_trial is not None:
-                on_trial(result)
-    else:
-        # Fork where there is one: the workers need nothing from this process but the
-        # arguments, and a spawned worker cannot start from an interactive session.
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = [pool.submit(_simulate_one, job) for job in jobs]
-            for future in as_completed(futures):
-                result = future.result()
-                results.append(result)
-                if on_trial is not None:
-                    on_trial(result)
-    results.sort(key=lambda r: r.spec.index)
+    specs = [
+        draw_trial(seed, i, kind=kind, duration_s=params.duration_s, fps=params.fps)
+        for i in range(trials)
+    ]
+    names = [spec.name for spec in specs]
+    done: dict[int, TrialResult] = {}
+    redo = overwrite
+    if unfinished is not None:
+        rows = unfinished.get("finished")
+        seconds = {
+            str(row.get("trial")): float(row.get("seconds", "nan"))
+            for row in (rows if isinstance(rows, list) else [])
+            if isinstance(row, dict)
+        }
+        for spec in specs:
+            found = _finished_trial(spec, root, params, seconds.get(spec.name, math.nan))
+            if found is not None:
+                done[spec.index] = found
+                continue
+            for camera in params.cameras:  # what an earlier run left of this trial
+                for left in (root / camera).glob(f"{spec.name}.partial-*"):
+                    _remove_folder(left)
+        # A trial with some cameras' sequences written is written again, whole.
+        redo = True
+    _write_unfinished(root, settings, names, done, None)
+    _write_gripper_toml(root, params)
+    if on_trial is not None:
+        for index in sorted(done):
+            on_trial(done[index])
+    jobs = [(seed, i, kind, str(root), params, redo) for i in range(trials) if i not in done]
+
+    def finished(result: TrialResult) -> None:
+        done[result.spec.index] = result
+        _write_unfinished(root, settings, names, done, None)
+        if on_trial is not None:
+            on_trial(result)
+
+    try:
+        if workers == 1 or len(jobs) <= 1:
+            for job in jobs:
+                finished(_simulate_one(job, on_frame))
+        else:
+            # Fork where there is one: the workers need nothing from this process but
+            # the arguments, and a spawned worker cannot start from an interactive session.
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            with context.Pool(min(workers, len(jobs)), initializer=_start_worker) as pool:
+                # Leaving the block (an error, Ctrl-C) ends the workers: terminate().
+                for result in pool.imap_unordered(_simulate_one, jobs):
+                    finished(result)
+    except BaseException as err:
+        stopped = "interrupted" if isinstance(err, KeyboardInterrupt) else str(err)
+        try:
+            _write_unfinished(root, settings, names, done, stopped)
+        except SourceError as also:
+            err.add_note(str(also))
+        else:
+            err.add_note(
+                f"{root}: unfinished, {len(done)} of {trials} trials written; "
+                f"{root / INCOMPLETE_FILE} lists the missing ones"
+            )
+        raise
+    results = [done[i] for i in range(trials)]
     write_dataset_files(root, results, params)
+    marker = root / INCOMPLETE_FILE
+    try:
+        marker.unlink()
+    except OSError as err:
+        raise SourceError(f"{marker}: cannot remove: {err.strerror or err}") from err
     return results
