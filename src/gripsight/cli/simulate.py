@@ -15,6 +15,10 @@ from gripsight.errors import InputError, SourceError, UsageError
 if TYPE_CHECKING:
     from gripsight.synthetic.physics.generate import SimulationParams
 
+#: Where an unfinished dataset says so (``generate.INCOMPLETE_FILE``, named here so that
+#: ``--help`` does not import the simulation).
+INCOMPLETE_FILE = "INCOMPLETE.json"
+
 __all__ = ["add_simulate_parser"]
 
 _DESCRIPTION = """\
@@ -46,7 +50,11 @@ touch it. Trial i is drawn from (--seed, i): the same data on any run, with any
 
 Layout: OUT/wrist/trial-NNNN/ (eye-in-hand, S0's view) and OUT/head/trial-NNNN/
 (external, S2's view, with calibration/ gripper images and masks); OUT/gripper.toml,
-the wrist camera's finger calibration; OUT/trials.csv, one row per trial.
+the wrist camera's finger calibration; OUT/trials.csv, one row per trial, written once
+every trial is. Until then (a run under way, interrupted or failed) OUT/INCOMPLETE.json
+lists the trials finished and missing; the same command again finishes the dataset,
+keeping the finished trials (--overwrite starts again). A trial folder is under its
+final name only when whole.
 
 Cost, on 2 cores: 10 to 11 s a trial at 640x480 with the wrist camera (3.2 s at 320x240;
 twice that with --camera both; --workers 2 halves the wall time), and about 55 MB a
@@ -125,7 +133,11 @@ _FLAGS = {"size": "--size", "duration_s": "--duration-s", "fps": "--fps"}
 def _check_options(args: argparse.Namespace) -> SimulationParams:
     """The simulation the options ask for; ``UsageError`` for an option that makes no
     sense or an output folder that has files, before anything is simulated or written."""
-    from gripsight.synthetic.physics.generate import SimulationParams
+    from gripsight.synthetic.physics.generate import (
+        SimulationParams,
+        dataset_settings,
+        read_unfinished,
+    )
     from gripsight.synthetic.physics.scenario import draw_trial
 
     for flag, value, least in (("--trials", args.trials, 1), ("--workers", args.workers, 1),
@@ -160,17 +172,51 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
     except OSError as err:
         raise SourceError(f"{out}: cannot list folder: {err.strerror or err}") from err
     if has_files and not args.overwrite:
-        raise UsageError(
-            f"{out}: expected an empty or missing folder, got one with files "
-            "(pass --overwrite to write into it)"
-        )
+        unfinished = read_unfinished(out)
+        if unfinished is None:
+            raise UsageError(
+                f"{out}: expected an empty or missing folder, got one with files "
+                "(pass --overwrite to write into it)"
+            )
+        settings = dataset_settings(args.trials, seed=args.seed, params=params, kind=args.kind)
+        if unfinished["settings"] != settings:
+            raise UsageError(
+                f"{out}: an unfinished dataset of other settings; finish it with "
+                f"`{_command(out, unfinished['settings'])}`, or pass --overwrite to start again"
+            )
     return params
 
 
+def _command(out: Path, settings: object) -> str:
+    """The ``gripsight simulate`` command line that makes a dataset of ``settings`` (as
+    :func:`~gripsight.synthetic.physics.generate.dataset_settings` gives them)."""
+    try:
+        assert isinstance(settings, dict)
+        sim = settings["simulation"]
+        cameras = sim["cameras"]
+        words = [
+            "gripsight simulate", str(out),
+            "--trials", str(settings["trials"]), "--seed", str(settings["seed"]),
+            "--size", f"{sim['width']}x{sim['height']}",
+            "--camera", "both" if len(cameras) == 2 else str(cameras[0]),
+            "--duration-s", f"{sim['duration_s']:g}", "--fps", f"{sim['fps']:g}",
+        ]  # fmt: skip
+        if settings["kind"] is not None:
+            words += ["--kind", str(settings["kind"])]
+    except (AssertionError, KeyError, TypeError, IndexError, ValueError):
+        return f"gripsight simulate {out} with the settings in {out / INCOMPLETE_FILE}"
+    return " ".join(words)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripsight.synthetic.physics.generate import TrialResult, simulate_dataset
+    from gripsight.synthetic.physics.generate import (
+        TrialResult,
+        dataset_settings,
+        simulate_dataset,
+    )
 
     params = _check_options(args)
+    settings = dataset_settings(args.trials, seed=args.seed, params=params, kind=args.kind)
     cameras = params.cameras
     started = time.perf_counter()
     done: list[TrialResult] = []
@@ -189,21 +235,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             progressed[0] = len(done) * frames_per_trial
             update(progressed[0], total)
 
-        results = simulate_dataset(
-            args.out,
-            args.trials,
-            seed=args.seed,
-            params=params,
-            kind=args.kind,
-            workers=args.workers,
-            overwrite=args.overwrite,
-            on_trial=on_trial,
-            on_frame=on_frame,
-        )
+        try:
+            results = simulate_dataset(
+                args.out,
+                args.trials,
+                seed=args.seed,
+                params=params,
+                kind=args.kind,
+                workers=args.workers,
+                overwrite=args.overwrite,
+                resume=not args.overwrite,
+                on_trial=on_trial,
+                on_frame=on_frame,
+            )
+        except BaseException as err:
+            if (args.out / INCOMPLETE_FILE).is_file():
+                err.add_note(f"to finish it, run again: {_command(args.out, settings)}")
+            raise
     elapsed = time.perf_counter() - started
     slips = sum(r.slip for r in results)
     held = sum(r.held_at_end for r in results)
-    per_trial = sum(r.seconds for r in results) / len(results)
+    timed = [r.seconds for r in results if math.isfinite(r.seconds)]
+    per_trial = sum(timed) / max(len(timed), 1)
     lines = [
         f"dataset           {args.out}",
         f"trials            {len(results)} (seed {args.seed}), {params.width}x{params.height} "

@@ -265,3 +265,70 @@ def test_the_command_writes_a_dataset_and_says_what_it_holds(
         "(pass --overwrite to write into it)\n"
     )
     assert main(["simulate", str(tmp_path / "x"), "--size", "big"]) == 2
+
+
+TINY = SimulationParams(width=64, height=48, duration_s=2.0, cameras=("wrist", "head"))
+
+
+def test_a_trial_that_fails_half_way_leaves_no_folder_under_its_name(tmp_path: Path) -> None:
+    from gripsight.errors import SourceError
+    from gripsight.synthetic.physics.generate import INCOMPLETE_FILE
+
+    calls = [0]
+
+    def fail_in_the_second_trial(frame: int) -> None:
+        calls[0] += 1
+        if calls[0] == 60 + 10:  # after frame 9 of trial-0001: 10 frames written
+            raise SourceError("a device that fills up")
+
+    with pytest.raises(SourceError, match="a device that fills up") as caught:
+        simulate_dataset(tmp_path, 3, seed=1, params=TINY, on_frame=fail_in_the_second_trial)
+    notes = caught.value.__notes__
+    for camera in ("wrist", "head"):
+        assert not (tmp_path / camera / "trial-0001").exists()
+        (partial,) = (tmp_path / camera).glob("trial-0001.partial-*")
+        assert not (partial / "sequence.json").exists()
+        assert any(str(partial) in note and "10 frame(s)" in note for note in notes)
+        assert (tmp_path / camera / "trial-0000" / "sequence.json").is_file()
+    assert not (tmp_path / "trials.csv").exists()
+    marker = json.loads((tmp_path / INCOMPLETE_FILE).read_text())
+    assert [row["trial"] for row in marker["finished"]] == ["trial-0000"]
+    assert marker["missing"] == ["trial-0001", "trial-0002"]
+    assert marker["stopped"] == "a device that fills up"
+
+    trials: list[str] = []
+    results = simulate_dataset(
+        tmp_path, 3, seed=1, params=TINY, resume=True, on_trial=lambda r: trials.append(r.name)
+    )
+    assert trials == ["trial-0000", "trial-0001", "trial-0002"]
+    assert [r.name for r in results] == trials
+    assert not (tmp_path / INCOMPLETE_FILE).exists()
+    for camera in ("wrist", "head"):
+        assert sorted(p.name for p in (tmp_path / camera).iterdir()) == trials
+        assert SequenceSource(tmp_path / camera / "trial-0001").info.frames == 60
+    rows = list(csv.DictReader((tmp_path / "trials.csv").open()))
+    assert [r["trial"] for r in rows] == trials
+    assert rows[0]["seconds"] == marker["finished"][0]["seconds"]
+
+
+def test_an_interrupt_mid_trial_removes_its_frames(tmp_path: Path) -> None:
+    from gripsight.synthetic.physics.generate import INCOMPLETE_FILE
+
+    def interrupt(frame: int) -> None:
+        if frame == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        simulate_dataset(tmp_path, 2, params=TINY, on_frame=interrupt)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        INCOMPLETE_FILE, "gripper.toml", "head", "wrist"
+    ]  # fmt: skip
+    assert not any((tmp_path / "wrist").iterdir()) and not any((tmp_path / "head").iterdir())
+    marker = json.loads((tmp_path / INCOMPLETE_FILE).read_text())
+    assert marker["finished"] == [] and marker["stopped"] == "interrupted"
+    assert marker["missing"] == ["trial-0000", "trial-0001"]
+    # Without resume (and without overwrite) the folder is refused, as any with files.
+    with pytest.raises(InputError, match="--overwrite"):
+        simulate_dataset(tmp_path, 2, params=TINY)
+    with pytest.raises(InputError, match="other settings"):
+        simulate_dataset(tmp_path, 2, seed=1, params=TINY, resume=True)
