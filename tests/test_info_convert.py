@@ -30,6 +30,7 @@ def fields(stdout: str) -> dict[str, str]:
     return out
 
 
+@pytest.mark.slow  # slow: the full demo sample is written, converted and read back (about 35 s)
 def test_info_and_convert_of_the_demo_sample(tmp_path: Path) -> None:
     saved = gripsight("demo", "--save", tmp_path / "sample")
     assert saved.returncode == 0, saved.stderr

@@ -327,6 +327,7 @@ def test_demo_slip_with_dis_at_half_size() -> None:
     assert fired and 0 <= fired[0] - scene.slip_onset_frame <= 2
 
 
+@pytest.mark.slow  # slow: S0's full-frame Farneback on the 640x480 demo, twice (about 30 s)
 def test_early_stop_keeps_the_verdicts_and_skips_layers_after_the_first_firing() -> None:
     import dataclasses
 
