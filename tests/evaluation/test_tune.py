@@ -13,16 +13,21 @@ from pathlib import Path
 
 import pytest
 
-from gripsight.config import Config, load_config
-from gripsight.errors import UsageError
+from gripsight.config import Config, config_to_dict, load_config
+from gripsight.errors import InputError, UsageError
 from gripsight.evaluation.tune import (
+    Choice,
+    Dimension,
     SearchSpace,
+    Uniform,
     base_params,
     best_config_toml,
+    config_digest,
     config_from_params,
     default_study_name,
     evaluate_config,
     storage_url,
+    trial_overrides,
     tune,
 )
 from gripsight.sinks.sequence import SequenceWriter
@@ -260,10 +265,12 @@ def test_flow_method_search_draws_farneback_values_only_for_farneback(
     study = optuna.load_study(study_name="flow", storage=f"sqlite:///{tmp_path / 't.db'}")
     trials = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
     methods = {t.params["slip.flow.method"] for t in trials}
-    assert methods <= {"farneback", "dis:ultrafast"}
+    assert methods <= {"farneback", "dis"}
     for t in trials:
         farneback = t.params["slip.flow.method"] == "farneback"
         assert ("slip.flow.winsize_px" in t.params) == farneback
+        # The DIS preset is its own key, drawn only in DIS trials.
+        assert t.params.get("slip.flow.dis_preset") == (None if farneback else "ultrafast")
         config = config_from_params(base, t.params)
         assert config.slip.flow.method == t.params["slip.flow.method"].split(":")[0]
         assert config.slip.flow.scale == t.params["slip.flow.scale"]
@@ -276,3 +283,155 @@ def test_flow_method_search_draws_farneback_values_only_for_farneback(
     assert loaded == result.best_config
     with pytest.raises(ValueError, match="flow_method"):
         SearchSpace(flow_method=("dis:slow",))
+
+
+_ALL_FLOW = SearchSpace(
+    flow_method=("farneback", "dis:ultrafast", "dis:fast", "dis:medium"), flow_scale=(1.0, 0.5)
+)
+
+
+def _config_value(config: Config, key: str) -> object:
+    node: object = config_to_dict(config)
+    for part in key.split("."):
+        assert isinstance(node, dict) and part in node, f"{key}: no {part!r} here"
+        node = node[part]
+    return node
+
+
+def test_every_searched_name_is_a_configuration_key() -> None:
+    keys = _ALL_FLOW.keys
+    assert len(set(keys)) == len(keys)
+    assert {"slip.filter.cutoff_hz", "slip.flow.winsize_px", "slip.flow.poly_n",
+            "slip.flow.poly_sigma", "slip.flow.method", "slip.flow.dis_preset"} <= set(keys)
+    for key in keys:
+        assert not isinstance(_config_value(Config(), key), dict), f"{key} is a section"
+    assert set(_ALL_FLOW.describe()) == set(keys)  # what --help lists
+    # A base configuration's own values, stored as trial parameters and set back with
+    # --set, change nothing; over the paper preset (Farneback) that covers every key.
+    for preset in ("gripsight", "paper"):
+        config = load_config(None, preset=preset)
+        params = base_params(config, _ALL_FLOW)
+        assert set(params) <= set(keys)
+        assert load_config(None, trial_overrides(params), preset=preset) == config
+    paper = base_params(load_config(None, preset="paper"), _ALL_FLOW)
+    assert set(paper) == set(keys) - {"slip.flow.dis_preset"}
+
+
+def test_the_cutoff_is_searched_in_hz_over_the_configured_sample_rate() -> None:
+    base = load_config(None, ["slip.filter.sample_rate_hz=30", "slip.filter.cutoff_hz=3"])
+    (cutoff,) = (d for d in SearchSpace().over(base) if d.key == "slip.filter.cutoff_hz")
+    assert isinstance(cutoff.domain, Uniform) and cutoff.domain.log
+    assert (cutoff.domain.low, cutoff.domain.high) == pytest.approx((0.15, 7.5))
+    # The base's own cutoff (20 Hz of 1000 Hz) is stored as it is, in Hz.
+    assert base_params(Config(), SearchSpace())["slip.filter.cutoff_hz"] == 20.0
+
+
+def test_trial_params_applied_as_set_overrides_give_the_evaluated_config(
+    dataset: Path, base: Config, tmp_path: Path
+) -> None:
+    storage = f"sqlite:///{tmp_path / 'tune.db'}"
+    space = SearchSpace(flow_method=("farneback", "dis:fast"))
+    tune(dataset, trials=4, base=base, space=space, storage=storage, study_name="keys",
+         seed=5, workers=1)
+    study = optuna.load_study(study_name="keys", storage=storage)
+    trials = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(trials) == 4
+    drawn_keys: set[str] = set()
+    for t in trials:
+        assert set(t.params) <= set(space.keys)
+        drawn_keys |= set(t.params)
+        overrides = trial_overrides(t.params)
+        assert [o.partition("=")[0] for o in overrides] == list(t.params)
+        # The base given as --set, then the trial's parameters as --set: the configuration
+        # the trial evaluated, byte for byte.
+        config = load_config(None, [*_finger_overrides(base), *overrides])
+        assert config_digest(config) == t.user_attrs["config_sha256"]
+        assert config == config_from_params(base, t.params)
+        for key, value in t.params.items():
+            got = _config_value(config, key)
+            assert got == (value if not isinstance(got, list) else _list_of(value))
+    assert "slip.flow.winsize_px" in drawn_keys  # Farneback trials were drawn too
+    # Re-evaluated through the --set route, a trial gives its stored value and threshold.
+    last = trials[-1]
+    again = evaluate_config(
+        dataset, load_config(None, [*_finger_overrides(base), *trial_overrides(last.params)]),
+        "accuracy",
+    )
+    assert (again.value, again.threshold_px) == (last.value, last.user_attrs["threshold_px"])
+
+
+def _list_of(text: object) -> list[int]:
+    assert isinstance(text, str) and text.startswith("[") and text.endswith("]")
+    return [int(v) for v in text[1:-1].split(",")]
+
+
+def test_searched_range_outside_the_declared_range_is_refused(
+    dataset: Path, tmp_path: Path
+) -> None:
+    with pytest.raises(
+        InputError,
+        match=r"^search space: slip\.majority: 0 to 0\.7 lies outside the configuration's "
+        r"range in \(0, 1\]$",
+    ):
+        Dimension("slip.majority", Uniform(0.0, 0.7))
+    with pytest.raises(InputError, match=r"^search space: slip\.morphology\.kernel_px: choice 0"):
+        Dimension("slip.morphology.kernel_px", Choice((0, 3)))
+    with pytest.raises(InputError, match=r"^search space: slip\.flow\.scale: choice 2 "):
+        SearchSpace(flow_scale=(1.0, 2.0))
+    with pytest.raises(InputError, match=r"'slip\.filter\.cutoff_ratio': not a configuration"):
+        Dimension("slip.filter.cutoff_ratio", Uniform(0.005, 0.25))
+    with pytest.raises(InputError, match=r"slip\.layers: \[0, 1\] is refused"):
+        layers = Dimension("slip.layers", Choice(((1,), (0, 1))))
+        SearchSpace(dimensions=(layers,)).over(Config())
+    # A range per the sample rate reaching its Nyquist limit, over a 30 Hz base: refused
+    # by tune before any storage is opened or trial run, in one line naming the key.
+    nyquist = SearchSpace(dimensions=(
+        Dimension("slip.filter.cutoff_hz",
+                  Uniform(0.005, 0.6, log=True, per="slip.filter.sample_rate_hz")),
+    ))
+    base = load_config(None, ["slip.filter.sample_rate_hz=30", "slip.filter.cutoff_hz=3"])
+    refused = r"^search space: slip\.filter\.cutoff_hz: 18\.0 is refused .* 15\.0\), got 18\.0\)$"
+    with pytest.raises(InputError, match=refused) as info:
+        tune(dataset, trials=1, base=base, space=nyquist,
+             storage=f"sqlite:///{tmp_path / 'never.db'}", workers=1)
+    assert "\n" not in str(info.value)
+    assert not (tmp_path / "never.db").exists()
+
+
+def _older_study(storage: str, name: str, *, attrs: bool) -> None:
+    """A study as an older search space wrote it: a cutoff ratio, not a configuration key."""
+    study = optuna.create_study(storage=storage, study_name=name, direction="maximize")
+    if attrs:
+        study.set_user_attr("gripsight.objective", "accuracy")
+    study.add_trial(optuna.trial.create_trial(
+        params={"slip.majority": 0.5, "slip.filter.cutoff_ratio": 0.02},
+        distributions={
+            "slip.majority": optuna.distributions.FloatDistribution(0.3, 0.7),
+            "slip.filter.cutoff_ratio": optuna.distributions.FloatDistribution(
+                0.005, 0.25, log=True
+            ),
+        },
+        value=0.75,
+        user_attrs={"threshold_px": 1.0, "tp": 1, "fp": 0, "tn": 2, "fn": 1},
+    ))
+
+
+def test_study_made_by_an_older_search_space_is_refused(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from gripsight.cli.tune import main
+
+    storage = f"sqlite:///{tmp_path / 'old.db'}"
+    _older_study(storage, "old", attrs=True)
+    _older_study(storage, "old-bare", attrs=False)
+    for name in ("old", "old-bare"):
+        with pytest.raises(UsageError, match=rf"^--study {name}: this study was made by an "
+                           r"older gripsight search space.*pick a new --study name$"):
+            tune(dataset, trials=1, storage=storage, study_name=name, workers=1)
+    assert main([str(dataset), "--trials", "1", "--storage", storage, "--study", "old",
+                 "--quiet", "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("gripsight: error: --study old: ") and "\n" not in err
+    # Nothing was added to it.
+    study = optuna.load_study(study_name="old", storage=storage)
+    assert len(study.get_trials()) == 1

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,13 @@ __all__ = ["add_tune_parser", "build_tune_parser", "main"]
 
 
 def _space_text() -> str:
-    lines = [f"  {name:<42} {span}" for name, span in SearchSpace().describe().items()]
+    indent = " " * 39
+    lines = [
+        textwrap.fill(
+            f"  {key:<36} {span}", width=100, subsequent_indent=indent, break_on_hyphens=False
+        )
+        for key, span in SearchSpace().describe().items()
+    ]
     return "\n".join(lines)
 
 
@@ -40,11 +47,13 @@ of parameters, runs the detector once over every sequence, and finds the exact b
 threshold_px for the objective (the threshold is not drawn). The first trial of a new
 study is the base configuration (--config / --set), so the best is never worse than it.
 
-Searched (everything else stays at the base configuration; the flow.* values only in
-trials that use Farneback):
+Searched, by configuration key (everything else stays at the base configuration):
 {_space_text()}
---flow-methods and --flow-scales add the flow method (Farneback or a DIS preset) and the
-flow scale to the search.
+The cutoff is drawn on a log scale as a fraction of the configured
+slip.filter.sample_rate_hz (5 to 250 Hz at the default 1000 Hz) and stored in Hz.
+--flow-methods and --flow-scales add slip.flow.method (with slip.flow.dis_preset in DIS
+trials) and slip.flow.scale to the search. Each trial's parameters are stored in the
+study under these keys, with the values `--set KEY=VALUE` takes.
 
 Trials are kept in an Optuna storage: by default the SQLite file ./{DEFAULT_STORAGE_FILE}
 in the current folder. A study is continued when it exists, so a run can be stopped
@@ -52,7 +61,9 @@ in the current folder. A study is continued when it exists, so a run can be stop
 later. To share one study between processes on several machines, give them all the same
 PostgreSQL --storage URL and --study name (and different --seed values); each adds its
 own --trials, and the best over all of them is printed. The study must have been started
-with the same objective, base configuration and search space.
+with the same objective, base configuration and search space; a study made by an older
+gripsight, whose parameters are not named by configuration keys, is refused: pick a new
+--study name.
 
 At the end the best value and its sequence-level confusion numbers (as TOML comments)
 and a TOML snippet are printed on stdout: the searched keys and threshold_px, to merge

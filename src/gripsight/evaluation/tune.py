@@ -7,6 +7,13 @@ scores every threshold that changes a prediction and keeps the best, so a trial'
 the best the objective can reach with its parameters (S0 §3 optimises the threshold the
 same way, for fixed parameters).
 
+Every searched parameter is a configuration key (``slip.flow.winsize_px``), and Optuna
+stores a trial's parameters under exactly those keys, each value being what
+``--set KEY=VALUE`` takes (:func:`trial_overrides`): a trial's configuration is the base
+configuration with its parameters applied by :func:`~gripsight.config.apply_overrides`.
+A searched range must lie inside the :class:`~gripsight.config.Range` the configuration
+declares for its key.
+
 A study lives in an Optuna storage: by default the SQLite file ``gripsight-tune.db`` in the
 current folder; any SQLAlchemy URL works, e.g. ``postgresql://user:pw@host/db``. Studies
 are opened with ``load_if_exists``, so processes on several machines pointing at one
@@ -29,6 +36,9 @@ KDD 2019.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import json
 import math
 import os
 import random
@@ -36,16 +46,24 @@ import signal
 import socket
 import tempfile
 import time
+import typing
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import tomli_w
 
-from gripsight.config import Config, FlowParams, SlipParams, config_to_dict, load_config
+from gripsight.config import (
+    Config,
+    Range,
+    SlipParams,
+    apply_overrides,
+    config_to_dict,
+    load_config,
+)
 from gripsight.errors import ConfigError, GripsightError, InputError, UsageError
 from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.metrics import OBJECTIVES, Confusion, Objective
@@ -56,6 +74,11 @@ if TYPE_CHECKING:
     from gripsight.evaluation.slip import SequenceRun
 
 __all__ = [
+    "Uniform",
+    "Integers",
+    "Choice",
+    "Dimension",
+    "DEFAULT_DIMENSIONS",
     "SearchSpace",
     "TrialOutcome",
     "TuneProgress",
@@ -64,7 +87,9 @@ __all__ = [
     "default_storage",
     "storage_url",
     "default_study_name",
+    "trial_overrides",
     "config_from_params",
+    "config_digest",
     "base_params",
     "evaluate_config",
     "tune",
@@ -76,229 +101,446 @@ DEFAULT_STORAGE_FILE = "gripsight-tune.db"
 
 _INSTALL_HINT = "pip install 'gripsight[tune]'"
 #: Study user attributes: what every process sharing a study must agree on.
+_ATTR_FORMAT = "gripsight.param_names"
 _ATTR_OBJECTIVE = "gripsight.objective"
 _ATTR_BASE = "gripsight.base_config"
 _ATTR_SPACE = "gripsight.search_space"
+#: The value of :data:`_ATTR_FORMAT`: trial parameters are named by configuration keys.
+#: Studies made before carry no such attribute and name some parameters otherwise
+#: (``slip.filter.cutoff_ratio``, ``slip.flow.poly``).
+_FORMAT = "configuration keys"
 #: Opening an RDB storage creates its tables; two processes doing that at the same moment
 #: can collide, so opening is retried (*gripsight*: 5 tries, 0.5 s apart and growing).
 _OPEN_TRIES = 5
 _OPEN_BACKOFF_S = 0.5
 
-FloatRange = tuple[float, float]
-IntRange = tuple[int, int]
+# --------------------------------------------------------------------------- keys
+
+
+@functools.cache
+def _leaf_hint(key: str) -> Any | None:
+    """The type hint of configuration key ``key`` (a value, not a section), or None."""
+    node: Any = Config
+    hint: Any = None
+    for part in key.split("."):
+        if not (isinstance(node, type) and dataclasses.is_dataclass(node)):
+            return None
+        hints = typing.get_type_hints(node, include_extras=True)
+        if part not in hints:
+            return None
+        hint = node = hints[part]
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return None  # a section such as slip.flow
+    return hint
+
+
+def _is_config_key(key: str) -> bool:
+    return _leaf_hint(key) is not None
+
+
+def _declared_range(key: str) -> Range | None:
+    hint = _leaf_hint(key)
+    if typing.get_origin(hint) is not Annotated:
+        return None
+    ranges = [extra for extra in typing.get_args(hint)[1:] if isinstance(extra, Range)]
+    return ranges[0] if ranges else None
+
+
+def _lookup(tree: Mapping[str, Any], dotted: str) -> Any:
+    node: Any = tree
+    for part in dotted.split("."):
+        node = node[part]
+    return node
+
+
+def _scalar_text(value: Any) -> str:
+    """``value`` (a bool, number or string) as a TOML value."""
+    return tomli_w.dumps({"v": value})[len("v = "):].strip()
+
+
+def _stored(value: Any) -> Any:
+    """A configuration value as Optuna stores it: a list as its TOML text ``[1, 2]``."""
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_scalar_text(v) for v in value) + "]"
+    return value
+
+
+def _set_value(value: Any) -> str:
+    """A stored trial value as the VALUE of ``--set KEY=VALUE``."""
+    return value if isinstance(value, str) else _scalar_text(value)
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+# --------------------------------------------------------------------------- search space
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """Floats in ``[low, high]``, log-uniform when ``log``.
+
+    With ``per``, a configuration key, the range is in units of that key's value in the
+    base configuration: ``Uniform(0.005, 0.25, per="slip.filter.sample_rate_hz")`` over a
+    sample rate of 1000 Hz searches ``[5, 250]``.
+    """
+
+    low: float
+    high: float
+    log: bool = False
+    per: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
+            raise InputError(
+                f"Uniform: expected finite low <= high, got {self.low!r}, {self.high!r}"
+            )
+        if self.log and not self.low > 0:
+            raise InputError(f"Uniform: a log range needs low > 0, got {self.low!r}")
+
+    def describe(self) -> str:
+        """The range in words: ``0.3 to 0.7``, ``0.005 to 0.25 x KEY, log``."""
+        text = f"{_number(self.low)} to {_number(self.high)}"
+        if self.per is not None:
+            text += f" x {self.per}"
+        return text + (", log" if self.log else "")
+
+
+@dataclass(frozen=True)
+class Integers:
+    """Integers ``low, low + step, ..., high``."""
+
+    low: int
+    high: int
+    step: int = 1
+
+    def __post_init__(self) -> None:
+        if not (self.low <= self.high and self.step >= 1
+                and (self.high - self.low) % self.step == 0):
+            raise InputError(
+                "Integers: expected low <= high with high - low a multiple of step >= 1, "
+                f"got {self.low!r}, {self.high!r}, step {self.step!r}"
+            )
+
+    def describe(self) -> str:
+        """The range in words: ``1 to 5``, ``9 to 31, step 2``."""
+        step = f", step {self.step}" if self.step != 1 else ""
+        return f"{self.low} to {self.high}{step}"
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of ``values``: configuration values (a list-valued key's choices are tuples)."""
+
+    values: tuple[Any, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.values) == 0:
+            raise InputError("Choice: expected at least one value, got ()")
+        stored = [_stored(v) for v in self.values]
+        if len(set(map(repr, stored))) != len(stored):
+            raise InputError(f"Choice: expected different values, got {self.values!r}")
+
+    def describe(self) -> str:
+        """The choices as ``--set`` takes them: ``mean | axis``, ``[1] | [1, 2]``."""
+        return " | ".join(_set_value(_stored(v)) for v in self.values)
+
+
+Domain = Uniform | Integers | Choice
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched configuration key and its domain.
+
+    Parameters
+    ----------
+    key : str
+        A dotted configuration key, e.g. ``slip.flow.winsize_px``; Optuna stores the
+        trial's value under this name.
+    domain : Uniform, Integers or Choice
+        What is drawn. Its ends (or its numeric choices) must lie in the range the
+        configuration declares for ``key``.
+    when : tuple of (str, value)
+        Draw ``key`` only in trials where each of these configuration keys has that value
+        (drawn earlier in the trial, or else the base configuration's); e.g.
+        ``(("slip.flow.method", "farneback"),)``. Elsewhere ``key`` keeps the base value.
+
+    Raises
+    ------
+    InputError
+        ``key`` is not a configuration key, or the domain leaves its declared range:
+        ``search space: slip.majority: 0 to 2 lies outside the configuration's range
+        in (0, 1]``.
+    """
+
+    key: str
+    domain: Domain
+    when: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not _is_config_key(self.key):
+            raise InputError(f"search space: {self.key!r}: not a configuration key")
+        for cond_key, value in self.when:
+            if not _is_config_key(cond_key):
+                raise InputError(
+                    f"search space: {self.key}: condition on {cond_key!r}, not a configuration key"
+                )
+            if not isinstance(value, str | bool | int | float):
+                raise InputError(
+                    f"search space: {self.key}: condition {cond_key} = {value!r}: expected a "
+                    "string, number or boolean"
+                )
+        d = self.domain
+        if isinstance(d, Uniform) and d.per is not None:
+            if not _is_config_key(d.per):
+                raise InputError(
+                    f"search space: {self.key}: range per {d.per!r}, not a configuration key"
+                )
+            return  # its range in the key's units is known only over a base configuration
+        _check_declared_range(self.key, d)
+
+    def resolved(self, base: Config) -> Dimension:
+        """This dimension over ``base``: a ``per`` range multiplied out in the key's units."""
+        d = self.domain
+        if not isinstance(d, Uniform) or d.per is None:
+            return self
+        factor = _lookup(config_to_dict(base), d.per)
+        if isinstance(factor, bool) or not isinstance(factor, int | float):
+            raise InputError(
+                f"search space: {self.key}: range per {d.per}, which is not a number "
+                f"({factor!r})"
+            )
+        return Dimension(self.key, Uniform(d.low * factor, d.high * factor, log=d.log), self.when)
+
+    def describe(self) -> str:
+        """The domain in words, with its condition."""
+        text = self.domain.describe()
+        if self.when:
+            text += " (when " + ", ".join(
+                f"{k} = {_set_value(v)}" for k, v in self.when
+            ) + ")"
+        return text
+
+
+def _check_declared_range(key: str, domain: Domain) -> None:
+    declared = _declared_range(key)
+    if declared is None:
+        return
+    if isinstance(domain, Uniform | Integers):
+        if not (declared.allows(domain.low) and declared.allows(domain.high)):
+            raise InputError(
+                f"search space: {key}: {_number(domain.low)} to {_number(domain.high)} lies "
+                f"outside the configuration's range {declared.describe()}"
+            )
+        return
+    for value in domain.values:
+        numeric = isinstance(value, int | float) and not isinstance(value, bool)
+        if numeric and not declared.allows(value):
+            raise InputError(
+                f"search space: {key}: choice {_number(value)} lies outside the "
+                f"configuration's range {declared.describe()}"
+            )
+
+
+def _check_over(dimension: Dimension, base: Config) -> None:
+    """Every end and choice of ``dimension`` is a value ``base`` accepts for its key."""
+    key, d = dimension.key, dimension.domain
+    _check_declared_range(key, d)
+    points = [d.low, d.high] if isinstance(d, Uniform | Integers) else list(d.values)
+    for point in points:
+        stored = _stored(point)
+        text = _set_value(stored)
+        try:
+            got = _lookup(config_to_dict(apply_overrides(base, [f"{key}={text}"])), key)
+        except ConfigError as err:
+            why = str(err).removeprefix("--set: ")
+            raise InputError(f"search space: {key}: {text} is refused over the base "
+                             f"configuration ({why})") from None
+        want = [*point] if isinstance(point, tuple) else point
+        if got != want:
+            raise InputError(f"search space: {key}: {text} reads back as {got!r}")
+
+
+#: Farneback's own values are searched only where the trial's flow method is Farneback.
+_FARNEBACK = (("slip.flow.method", "farneback"),)
+
+#: What ``gripsight tune`` searches by default. The ranges bracket S0's values.
+DEFAULT_DIMENSIONS: tuple[Dimension, ...] = (
+    Dimension("slip.majority", Uniform(0.3, 0.7)),  # S0 Alg. 1: 0.5
+    Dimension("slip.horizontal_band_deg", Uniform(0.0, 45.0)),  # S0 §2.3.4: 25
+    # S0 Alg. 1: 0; S0 §4.2 proposes a higher floor.
+    Dimension("slip.min_magnitude_px", Uniform(0.0, 0.5)),
+    Dimension("slip.horizontal_test", Choice(("mean", "axis"))),  # S0 Alg. 2: mean
+    # S0 §2.3.5: 1, 2, 4, 8.
+    Dimension("slip.layers", Choice(((1,), (1, 2), (1, 2, 4), (1, 2, 4, 8), (1, 4, 8)))),
+    # S0 §2.3.1: 15 px, 3 levels, poly_n 5 with poly_sigma 1.2; OpenCV's documentation
+    # recommends poly_sigma 1.1 for poly_n 5 and 1.5 for poly_n 7.
+    Dimension("slip.flow.winsize_px", Integers(9, 31, step=2), when=_FARNEBACK),
+    Dimension("slip.flow.levels", Integers(1, 5), when=_FARNEBACK),
+    Dimension("slip.flow.poly_n", Choice((5, 7)), when=_FARNEBACK),
+    Dimension("slip.flow.poly_sigma", Uniform(1.1, 1.5), when=_FARNEBACK),
+    Dimension("slip.filter.enabled", Choice((True, False))),  # S0 §2.3.5: on
+    # Only the ratio to the sample rate matters (one filter step per frame), so the cutoff
+    # is searched as a fraction of the configured sample_rate_hz. S0 §2.3.5: 20 / 1000.
+    Dimension(
+        "slip.filter.cutoff_hz",
+        Uniform(0.005, 0.25, log=True, per="slip.filter.sample_rate_hz"),
+        when=(("slip.filter.enabled", True),),
+    ),
+    Dimension("slip.morphology.kernel_px", Choice((3, 5, 7, 9))),  # *gripsight*: 5
+    Dimension("slip.morphology.dilate_iterations", Integers(1, 3)),  # *gripsight*: 2
+    Dimension("slip.morphology.erode_iterations", Integers(1, 6)),  # *gripsight*: 4
+    Dimension("slip.morphology.restore_iterations", Integers(1, 3)),  # *gripsight*: 2
+)
+
+#: Flow methods a search can choose, as ``method`` or ``method:dis_preset``.
+_FLOW_METHODS = ("farneback", "dis:ultrafast", "dis:fast", "dis:medium")
 
 
 @dataclass(frozen=True)
 class SearchSpace:
-    """What a tuning run searches and over which ranges.
-
-    Every field names one parameter of ``[slip]`` (or a group of them) and its range;
-    ``None`` leaves that parameter at the base configuration's value, unsearched. Ranges
-    are inclusive. The defaults bracket S0's values (in brackets below).
+    """What a tuning run searches: configuration keys and their domains.
 
     Parameters
     ----------
-    majority : (float, float) or None
-        ``slip.majority``, uniform [0.3, 0.7] (S0 Alg. 1: 0.5).
-    horizontal_band_deg : (float, float) or None
-        ``slip.horizontal_band_deg``, uniform [0, 45] degrees (S0 §2.3.4: 25).
-    min_magnitude_px : (float, float) or None
-        ``slip.min_magnitude_px``, uniform [0, 0.5] px (S0 Alg. 1: 0; §4.2 proposes more).
-    horizontal_test : tuple of str or None
-        ``slip.horizontal_test``, one of ``"mean"`` (S0 Alg. 2) and ``"axis"``.
-    layers : tuple of tuple of int, or None
-        ``slip.layers``, one of these sets of frame distances (S0 §2.3.5: 1, 2, 4, 8).
+    dimensions : tuple of Dimension
+        The searched keys (:data:`DEFAULT_DIMENSIONS` by default: majority, band, floor,
+        horizontal test, layers, Farneback's values, the filter and the morphology).
+        Every other key keeps the base configuration's value.
     flow_method : tuple of str or None
-        ``slip.flow.method`` with its preset: ``"farneback"`` (S0 §2.3.1) or
-        ``"dis:<preset>"``; the Farneback values below are searched only in Farneback
-        trials. None (the default) keeps the base configuration's method.
+        Also search the flow method among these: ``"farneback"`` (S0 §2.3.1) or
+        ``"dis:<preset>"``. Searched as ``slip.flow.method`` (``farneback`` or ``dis``)
+        and, in DIS trials, ``slip.flow.dis_preset`` among the presets named. None keeps
+        the base configuration's method.
     flow_scale : tuple of float or None
-        ``slip.flow.scale``, one of these factors (S0: 1.0). None keeps the base's.
-    flow_winsize_px : (int, int) or None
-        ``slip.flow.winsize_px``, odd sizes in [9, 31] px (S0 §2.3.1: 15).
-    flow_levels : (int, int) or None
-        ``slip.flow.levels``, integers in [1, 5] (S0 §2.3.1: 3).
-    flow_poly : tuple of (int, float), or None
-        ``(slip.flow.poly_n, slip.flow.poly_sigma)``, one of these pairs; 5/1.1 and 7/1.5
-        are the pairs OpenCV's documentation recommends (S0 §2.3.1: 5/1.2).
-    filter_enabled : tuple of bool or None
-        ``slip.filter.enabled``: whether layers beyond the first are low-passed (S0 §2.3.5:
-        yes).
-    filter_cutoff_ratio : (float, float) or None
-        ``slip.filter.cutoff_hz / slip.filter.sample_rate_hz``, log-uniform in
-        [0.005, 0.25], searched only when the filter is on; ``cutoff_hz`` is set from it
-        and the base ``sample_rate_hz`` (S0 §2.3.5: 20 / 1000 = 0.02).
-    morphology_kernel_px : tuple of int or None
-        ``slip.morphology.kernel_px``, one of 3, 5, 7, 9 px (*gripsight*: 5).
-    morphology_dilate_iterations, morphology_erode_iterations, morphology_restore_iterations
-        : (int, int) or None
-        ``slip.morphology.{dilate,erode,restore}_iterations``, integers in [1, 3], [1, 6]
-        and [1, 3] (*gripsight*: 2, 4, 2).
+        Also search ``slip.flow.scale`` among these factors (S0: 1.0). None keeps the
+        base's.
+
+    Raises
+    ------
+    InputError
+        A key searched twice, a condition on a key searched later, an unknown flow method,
+        or a domain outside its key's declared range.
     """
 
-    majority: FloatRange | None = (0.3, 0.7)
-    horizontal_band_deg: FloatRange | None = (0.0, 45.0)
-    min_magnitude_px: FloatRange | None = (0.0, 0.5)
-    horizontal_test: tuple[str, ...] | None = ("mean", "axis")
-    layers: tuple[tuple[int, ...], ...] | None = (
-        (1,),
-        (1, 2),
-        (1, 2, 4),
-        (1, 2, 4, 8),
-        (1, 4, 8),
-    )
+    dimensions: tuple[Dimension, ...] = DEFAULT_DIMENSIONS
     flow_method: tuple[str, ...] | None = None
     flow_scale: tuple[float, ...] | None = None
-    flow_winsize_px: IntRange | None = (9, 31)
-    flow_levels: IntRange | None = (1, 5)
-    flow_poly: tuple[tuple[int, float], ...] | None = ((5, 1.1), (5, 1.2), (7, 1.5))
-    filter_enabled: tuple[bool, ...] | None = (True, False)
-    filter_cutoff_ratio: FloatRange | None = (0.005, 0.25)
-    morphology_kernel_px: tuple[int, ...] | None = (3, 5, 7, 9)
-    morphology_dilate_iterations: IntRange | None = (1, 3)
-    morphology_erode_iterations: IntRange | None = (1, 6)
-    morphology_restore_iterations: IntRange | None = (1, 3)
 
     def __post_init__(self) -> None:
-        for name in ("majority", "horizontal_band_deg", "min_magnitude_px",
-                     "filter_cutoff_ratio", "flow_winsize_px", "flow_levels",
-                     "morphology_dilate_iterations", "morphology_erode_iterations",
-                     "morphology_restore_iterations"):
-            value = getattr(self, name)
-            if value is not None and (len(value) != 2 or not value[0] <= value[1]):
-                raise InputError(f"SearchSpace.{name}: expected (low, high), got {value!r}")
-        for name in ("horizontal_test", "layers", "flow_method", "flow_scale", "flow_poly",
-                     "filter_enabled", "morphology_kernel_px"):
-            value = getattr(self, name)
-            if value is not None and len(value) == 0:
-                raise InputError(f"SearchSpace.{name}: expected at least one choice, got ()")
         for method in self.flow_method or ():
             if method not in _FLOW_METHODS:
                 raise InputError(
                     f"SearchSpace.flow_method: expected some of {list(_FLOW_METHODS)}, "
                     f"got {method!r}"
                 )
-        for factor in self.flow_scale or ():
-            if not 0 < factor <= 1:
-                raise InputError(f"SearchSpace.flow_scale: expected factors in (0, 1], "
-                                 f"got {factor!r}")
-        if self.majority is not None and not 0 < self.majority[0]:
-            raise InputError(f"SearchSpace.majority: expected low > 0, got {self.majority!r}")
-        if self.filter_cutoff_ratio is not None and not (
-            0 < self.filter_cutoff_ratio[0] and self.filter_cutoff_ratio[1] < 0.5
-        ):
-            raise InputError(
-                "SearchSpace.filter_cutoff_ratio: expected a range inside (0, 0.5), "
-                f"got {self.filter_cutoff_ratio!r}"
-            )
-        if self.flow_winsize_px is not None and self.flow_winsize_px[0] % 2 == 0:
-            raise InputError(
-                "SearchSpace.flow_winsize_px: expected an odd low end, "
-                f"got {self.flow_winsize_px!r}"
-            )
+        if self.flow_method is not None and not self.flow_method:
+            raise InputError("SearchSpace.flow_method: expected at least one method, got ()")
+        if self.flow_scale is not None and not self.flow_scale:
+            raise InputError("SearchSpace.flow_scale: expected at least one factor, got ()")
+        seen: set[str] = set()
+        later = {d.key for d in self.all_dimensions()}
+        for d in self.all_dimensions():
+            if d.key in seen:
+                raise InputError(f"search space: {d.key}: searched twice")
+            for cond_key, _ in d.when:
+                if cond_key in later and cond_key not in seen:
+                    raise InputError(
+                        f"search space: {d.key}: its condition on {cond_key} must come "
+                        f"after {cond_key} is searched"
+                    )
+            seen.add(d.key)
 
-    def describe(self) -> dict[str, str]:
-        """Each searched parameter name with its range in words (for help and reports)."""
-        out: dict[str, str] = {}
-        for name, value in _space_items(self):
-            out[name] = value
+    def all_dimensions(self) -> tuple[Dimension, ...]:
+        """The searched dimensions, the flow method and scale (when searched) first."""
+        extra: list[Dimension] = []
+        if self.flow_method is not None:
+            methods = tuple(dict.fromkeys(m.partition(":")[0] for m in self.flow_method))
+            extra.append(Dimension("slip.flow.method", Choice(methods)))
+            presets = tuple(p for m in self.flow_method if (p := m.partition(":")[2]))
+            if presets:
+                extra.append(Dimension(
+                    "slip.flow.dis_preset", Choice(presets), when=(("slip.flow.method", "dis"),)
+                ))
+        if self.flow_scale is not None:
+            extra.append(Dimension("slip.flow.scale", Choice(tuple(self.flow_scale))))
+        return (*extra, *self.dimensions)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The searched configuration keys."""
+        return tuple(d.key for d in self.all_dimensions())
+
+    def over(self, base: Config) -> tuple[Dimension, ...]:
+        """The dimensions over ``base``: ``per`` ranges in their key's units, all checked.
+
+        Raises
+        ------
+        InputError
+            An end or a choice of a dimension is a value ``base`` refuses for its key
+            (e.g. a cutoff at or above half the configured sample rate).
+        """
+        out = tuple(d.resolved(base) for d in self.all_dimensions())
+        for d in out:
+            _check_over(d, base)
         return out
 
-
-def _space_items(space: SearchSpace) -> Iterator[tuple[str, str]]:
-    def span(r: tuple[float, float] | tuple[int, int]) -> str:
-        return f"{r[0]:g} to {r[1]:g}"
-
-    if space.majority is not None:
-        yield "slip.majority", span(space.majority)
-    if space.horizontal_band_deg is not None:
-        yield "slip.horizontal_band_deg", span(space.horizontal_band_deg)
-    if space.min_magnitude_px is not None:
-        yield "slip.min_magnitude_px", span(space.min_magnitude_px)
-    if space.horizontal_test is not None:
-        yield "slip.horizontal_test", " | ".join(space.horizontal_test)
-    if space.layers is not None:
-        yield "slip.layers", " | ".join(_layers_key(v) for v in space.layers)
-    if space.flow_method is not None:
-        yield "slip.flow.method", " | ".join(space.flow_method)
-    if space.flow_scale is not None:
-        yield "slip.flow.scale", " | ".join(f"{v:g}" for v in space.flow_scale)
-    if space.flow_winsize_px is not None:
-        yield "slip.flow.winsize_px", span(space.flow_winsize_px) + ", odd"
-    if space.flow_levels is not None:
-        yield "slip.flow.levels", span(space.flow_levels)
-    if space.flow_poly is not None:
-        yield "slip.flow.poly_n/poly_sigma", " | ".join(_poly_key(v) for v in space.flow_poly)
-    if space.filter_enabled is not None:
-        yield "slip.filter.enabled", " | ".join(str(v).lower() for v in space.filter_enabled)
-    if space.filter_cutoff_ratio is not None:
-        yield "slip.filter.cutoff_hz / sample_rate_hz", span(space.filter_cutoff_ratio) + ", log"
-    if space.morphology_kernel_px is not None:
-        yield "slip.morphology.kernel_px", " | ".join(str(v) for v in space.morphology_kernel_px)
-    for part in ("dilate", "erode", "restore"):
-        value = getattr(space, f"morphology_{part}_iterations")
-        if value is not None:
-            yield f"slip.morphology.{part}_iterations", span(value)
+    def describe(self) -> dict[str, str]:
+        """Each searched key with its domain in words (for help and reports)."""
+        return {d.key: d.describe() for d in self.all_dimensions()}
 
 
-# Names of the Optuna parameters. Where one parameter is one configuration key, the name is
-# that key; the others are documented where they are read (config_from_params).
-_P_MAJORITY = "slip.majority"
-_P_BAND = "slip.horizontal_band_deg"
-_P_MIN_MAG = "slip.min_magnitude_px"
-_P_TEST = "slip.horizontal_test"
-_P_LAYERS = "slip.layers"
-_P_METHOD = "slip.flow.method"
-_P_SCALE = "slip.flow.scale"
-_P_WINSIZE = "slip.flow.winsize_px"
-_P_LEVELS = "slip.flow.levels"
-_P_POLY = "slip.flow.poly"
-_P_FILTER = "slip.filter.enabled"
-_P_RATIO = "slip.filter.cutoff_ratio"
-_P_KERNEL = "slip.morphology.kernel_px"
-_P_DILATE = "slip.morphology.dilate_iterations"
-_P_ERODE = "slip.morphology.erode_iterations"
-_P_RESTORE = "slip.morphology.restore_iterations"
+def trial_overrides(params: Mapping[str, Any]) -> list[str]:
+    """A trial's parameters as ``--set KEY=VALUE`` overrides.
 
+    Parameters
+    ----------
+    params : mapping
+        Configuration keys to stored values (``FrozenTrial.params``): numbers and booleans
+        as themselves, strings as the text ``--set`` takes (a list as ``[1, 2, 4]``).
 
-#: Flow methods a search can choose, as ``method`` or ``method:dis_preset``.
-_FLOW_METHODS = ("farneback", "dis:ultrafast", "dis:fast", "dis:medium")
+    Returns
+    -------
+    list of str
+        ``KEY=VALUE`` strings for :func:`~gripsight.config.load_config` or
+        :func:`~gripsight.config.apply_overrides`.
 
+    Raises
+    ------
+    ConfigError
+        A name that is not a configuration key.
 
-def _method_key(flow: FlowParams) -> str:
-    return "farneback" if flow.method == "farneback" else f"dis:{flow.dis_preset}"
-
-
-def _layers_key(layers: tuple[int, ...]) -> str:
-    return ",".join(str(d) for d in layers)
-
-
-def _poly_key(pair: tuple[int, float]) -> str:
-    return f"{pair[0]}/{pair[1]:g}"
-
-
-def _parse_layers(value: str) -> tuple[int, ...]:
-    return tuple(int(v) for v in value.split(","))
-
-
-def _parse_poly(value: str) -> tuple[int, float]:
-    n, sigma = value.split("/")
-    return int(n), float(sigma)
+    Examples
+    --------
+    >>> trial_overrides({"slip.layers": "[1, 2]", "slip.filter.enabled": True})
+    ['slip.layers=[1, 2]', 'slip.filter.enabled=true']
+    """
+    out: list[str] = []
+    for name, value in params.items():
+        if not _is_config_key(name):
+            raise ConfigError(
+                f"trial parameter {name!r}: not a configuration key (a study made by an "
+                "older search space?)"
+            )
+        out.append(f"{name}={_set_value(value)}")
+    return out
 
 
 def config_from_params(base: Config, params: Mapping[str, Any]) -> Config:
     """The configuration a trial's parameters give, over ``base``.
+
+    ``base`` with :func:`trial_overrides` applied by
+    :func:`~gripsight.config.apply_overrides`, exactly as ``--set`` applies them.
 
     Parameters
     ----------
     base : Config
         Values of everything not in ``params``.
     params : mapping
-        Optuna parameters by name (``FrozenTrial.params``): configuration keys such as
-        ``slip.majority``, plus ``slip.layers`` as ``"1,2,4"``, ``slip.flow.method`` as
-        ``"farneback"`` or ``"dis:fast"`` (method and preset), ``slip.flow.poly`` as
-        ``"5/1.2"`` (poly_n / poly_sigma) and ``slip.filter.cutoff_ratio`` (cutoff_hz over
-        the base sample_rate_hz). ``slip.threshold_px`` may be given too.
+        Configuration keys to stored values (``FrozenTrial.params``);
+        ``slip.threshold_px`` may be given too.
 
     Returns
     -------
@@ -307,49 +549,39 @@ def config_from_params(base: Config, params: Mapping[str, Any]) -> Config:
     Raises
     ------
     ConfigError
-        An unknown name, or a value the configuration refuses.
+        A name that is not a configuration key, or a value the configuration refuses.
     """
-    slip = base.slip
-    top: dict[str, Any] = {}
-    flow: dict[str, Any] = {}
-    filt: dict[str, Any] = {}
-    morph: dict[str, Any] = {}
-    for name, value in params.items():
-        if name in (_P_MAJORITY, _P_BAND, _P_MIN_MAG):
-            top[name.split(".")[-1]] = float(value)
-        elif name == "slip.threshold_px":
-            top["threshold_px"] = float(value)
-        elif name == _P_TEST:
-            top["horizontal_test"] = str(value)
-        elif name == _P_LAYERS:
-            top["layers"] = _parse_layers(str(value))
-        elif name == _P_METHOD:
-            method, _, preset = str(value).partition(":")
-            flow["method"] = method
-            if preset:
-                flow["dis_preset"] = preset
-        elif name == _P_SCALE:
-            flow["scale"] = float(value)
-        elif name in (_P_WINSIZE, _P_LEVELS):
-            flow[name.split(".")[-1]] = int(value)
-        elif name == _P_POLY:
-            flow["poly_n"], flow["poly_sigma"] = _parse_poly(str(value))
-        elif name == _P_FILTER:
-            filt["enabled"] = bool(value)
-        elif name == _P_RATIO:
-            filt["cutoff_hz"] = float(value) * slip.filter.sample_rate_hz
-        elif name in (_P_KERNEL, _P_DILATE, _P_ERODE, _P_RESTORE):
-            morph[name.split(".")[-1]] = int(value)
-        else:
-            raise ConfigError(f"tuned parameter {name!r}: not a parameter gripsight searches")
-    slip = dataclasses.replace(
-        slip,
-        flow=dataclasses.replace(slip.flow, **flow),
-        filter=dataclasses.replace(slip.filter, **filt),
-        morphology=dataclasses.replace(slip.morphology, **morph),
-        **top,
+    return apply_overrides(base, trial_overrides(params))
+
+
+def config_digest(config: Config) -> str:
+    """SHA-256 of ``config`` less ``slip.threshold_px`` (each trial finds its own).
+
+    Each trial records the digest of the configuration it evaluated (user attribute
+    ``config_sha256``), so a configuration can be checked against a trial.
+    """
+    plain = config_to_dict(config)
+    plain["slip"].pop("threshold_px", None)
+    text = json.dumps(plain, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _condition_holds(
+    dimension: Dimension, drawn: Mapping[str, Any], base_plain: Mapping[str, Any]
+) -> bool:
+    return all(
+        (drawn[k] if k in drawn else _lookup(base_plain, k)) == v for k, v in dimension.when
     )
-    return dataclasses.replace(base, slip=slip)
+
+
+def _contains(domain: Domain, value: Any) -> bool:
+    if isinstance(domain, Choice):
+        return _stored(value) in [_stored(v) for v in domain.values]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    if isinstance(domain, Integers):
+        return domain.low <= value <= domain.high and (value - domain.low) % domain.step == 0
+    return domain.low <= value <= domain.high
 
 
 def base_params(base: Config, space: SearchSpace) -> dict[str, Any]:
@@ -363,103 +595,40 @@ def base_params(base: Config, space: SearchSpace) -> dict[str, Any]:
     Returns
     -------
     dict
-        Optuna parameter names to values; a parameter whose base value is outside its
-        range (or not among its choices) is left out, to be drawn instead.
+        Configuration keys to stored values; a key whose base value is outside its
+        domain (or whose condition the base does not meet) is left out, to be drawn.
     """
-    s = base.slip
+    return _base_params(base, space.over(base))
+
+
+def _base_params(base: Config, dimensions: tuple[Dimension, ...]) -> dict[str, Any]:
+    plain = config_to_dict(base)
     out: dict[str, Any] = {}
-
-    def in_range(r: tuple[float, float] | None, v: float) -> bool:
-        return r is not None and r[0] <= v <= r[1]
-
-    if in_range(space.majority, s.majority):
-        out[_P_MAJORITY] = s.majority
-    if in_range(space.horizontal_band_deg, s.horizontal_band_deg):
-        out[_P_BAND] = s.horizontal_band_deg
-    if in_range(space.min_magnitude_px, s.min_magnitude_px):
-        out[_P_MIN_MAG] = s.min_magnitude_px
-    if space.horizontal_test is not None and s.horizontal_test in space.horizontal_test:
-        out[_P_TEST] = s.horizontal_test
-    if space.layers is not None and s.layers in space.layers:
-        out[_P_LAYERS] = _layers_key(s.layers)
-    if space.flow_method is not None and _method_key(s.flow) in space.flow_method:
-        out[_P_METHOD] = _method_key(s.flow)
-    if space.flow_scale is not None and s.flow.scale in space.flow_scale:
-        out[_P_SCALE] = s.flow.scale
-    farneback = s.flow.method == "farneback"  # Farneback values are drawn only then
-    if (farneback and in_range(space.flow_winsize_px, s.flow.winsize_px)
-            and s.flow.winsize_px % 2 == 1):
-        out[_P_WINSIZE] = s.flow.winsize_px
-    if farneback and in_range(space.flow_levels, s.flow.levels):
-        out[_P_LEVELS] = s.flow.levels
-    if farneback and space.flow_poly is not None and (
-        (s.flow.poly_n, s.flow.poly_sigma) in space.flow_poly
-    ):
-        out[_P_POLY] = _poly_key((s.flow.poly_n, s.flow.poly_sigma))
-    if space.filter_enabled is not None and s.filter.enabled in space.filter_enabled:
-        out[_P_FILTER] = s.filter.enabled
-    ratio = s.filter.cutoff_hz / s.filter.sample_rate_hz
-    if s.filter.enabled and in_range(space.filter_cutoff_ratio, ratio):
-        out[_P_RATIO] = ratio
-    if space.morphology_kernel_px is not None and (
-        s.morphology.kernel_px in space.morphology_kernel_px
-    ):
-        out[_P_KERNEL] = s.morphology.kernel_px
-    for part, name in (("dilate", _P_DILATE), ("erode", _P_ERODE), ("restore", _P_RESTORE)):
-        value = getattr(s.morphology, f"{part}_iterations")
-        if in_range(getattr(space, f"morphology_{part}_iterations"), value):
-            out[name] = value
+    for d in dimensions:
+        value = _lookup(plain, d.key)
+        if _condition_holds(d, out, plain) and _contains(d.domain, value):
+            stored = _stored(value)
+            out[d.key] = float(stored) if isinstance(d.domain, Uniform) else stored
     return out
 
 
 def _suggest(
-    trial: optuna.Trial, space: SearchSpace, base_method: str = "farneback"
+    trial: optuna.Trial, dimensions: tuple[Dimension, ...], base: Config
 ) -> dict[str, Any]:
-    """Draw one parameter set.
-
-    Define-by-run: the cutoff only when the filter is on, the Farneback values only when
-    the trial's method (or, unsearched, ``base_method``) is Farneback.
-    """
-    p: dict[str, Any] = {}
-    if space.majority is not None:
-        p[_P_MAJORITY] = trial.suggest_float(_P_MAJORITY, *space.majority)
-    if space.horizontal_band_deg is not None:
-        p[_P_BAND] = trial.suggest_float(_P_BAND, *space.horizontal_band_deg)
-    if space.min_magnitude_px is not None:
-        p[_P_MIN_MAG] = trial.suggest_float(_P_MIN_MAG, *space.min_magnitude_px)
-    if space.horizontal_test is not None:
-        p[_P_TEST] = trial.suggest_categorical(_P_TEST, list(space.horizontal_test))
-    if space.layers is not None:
-        p[_P_LAYERS] = trial.suggest_categorical(
-            _P_LAYERS, [_layers_key(v) for v in space.layers]
-        )
-    method = base_method
-    if space.flow_method is not None:
-        method = str(trial.suggest_categorical(_P_METHOD, list(space.flow_method)))
-        p[_P_METHOD] = method
-    if space.flow_scale is not None:
-        p[_P_SCALE] = float(trial.suggest_categorical(_P_SCALE, list(space.flow_scale)))
-    farneback = method == "farneback"
-    if space.flow_winsize_px is not None and farneback:
-        low, high = space.flow_winsize_px
-        p[_P_WINSIZE] = trial.suggest_int(_P_WINSIZE, low, high - (high - low) % 2, step=2)
-    if space.flow_levels is not None and farneback:
-        p[_P_LEVELS] = trial.suggest_int(_P_LEVELS, *space.flow_levels)
-    if space.flow_poly is not None and farneback:
-        p[_P_POLY] = trial.suggest_categorical(_P_POLY, [_poly_key(v) for v in space.flow_poly])
-    enabled = True
-    if space.filter_enabled is not None:
-        enabled = bool(trial.suggest_categorical(_P_FILTER, list(space.filter_enabled)))
-        p[_P_FILTER] = enabled
-    if space.filter_cutoff_ratio is not None and enabled:
-        p[_P_RATIO] = trial.suggest_float(_P_RATIO, *space.filter_cutoff_ratio, log=True)
-    if space.morphology_kernel_px is not None:
-        p[_P_KERNEL] = trial.suggest_categorical(_P_KERNEL, list(space.morphology_kernel_px))
-    for part, name in (("dilate", _P_DILATE), ("erode", _P_ERODE), ("restore", _P_RESTORE)):
-        value = getattr(space, f"morphology_{part}_iterations")
-        if value is not None:
-            p[name] = trial.suggest_int(name, *value)
-    return p
+    """Draw one parameter set, define-by-run: a dimension only where its condition holds."""
+    plain = config_to_dict(base)
+    drawn: dict[str, Any] = {}
+    for d in dimensions:
+        if not _condition_holds(d, drawn, plain):
+            continue
+        dom = d.domain
+        if isinstance(dom, Uniform):
+            drawn[d.key] = trial.suggest_float(d.key, dom.low, dom.high, log=dom.log)
+        elif isinstance(dom, Integers):
+            drawn[d.key] = trial.suggest_int(d.key, dom.low, dom.high, step=dom.step)
+        else:
+            drawn[d.key] = trial.suggest_categorical(d.key, [_stored(v) for v in dom.values])
+    return drawn
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -602,7 +771,8 @@ class TuneResult:
     best_config : Config or None
         The base configuration with the best trial's parameters and its threshold.
     best_params : dict
-        The best trial's parameters by Optuna name (see :func:`config_from_params`).
+        The best trial's parameters: configuration keys to the values Optuna stored
+        (:func:`trial_overrides` makes them ``--set`` overrides).
     best_confusion : Confusion or None
         Its sequence-level confusion matrix at its threshold.
     searched_keys : tuple of str
@@ -721,9 +891,12 @@ def _study_attrs(base: Config, space: SearchSpace, objective: Objective) -> dict
     plain = config_to_dict(base)
     plain["slip"].pop("threshold_px", None)  # each trial finds its own
     return {
+        # First, so that a process opening the study while another creates it never sees
+        # the other attributes without it.
+        _ATTR_FORMAT: _FORMAT,
         _ATTR_OBJECTIVE: objective,
         _ATTR_BASE: plain,
-        _ATTR_SPACE: {k: v for k, v in _space_items(space)},
+        _ATTR_SPACE: space.describe(),
     }
 
 
@@ -740,6 +913,7 @@ def _open_study(
     if study.direction != optuna.study.StudyDirection.MAXIMIZE:
         raise UsageError(f"--study {study_name}: an existing study that minimises; pick a new name")
     existing = study.user_attrs
+    _refuse_older_study(optuna, study, study_name, existing)
     for key, value in attrs.items():
         if key not in existing:
             study.set_user_attr(key, value)
@@ -756,6 +930,27 @@ def _open_study(
     return study
 
 
+def _refuse_older_study(
+    optuna: Any, study: Any, study_name: str, existing: Mapping[str, Any]
+) -> None:
+    """UsageError when the study's trial parameters are not named by configuration keys."""
+    older = any(k.startswith("gripsight.") for k in existing) and (
+        existing.get(_ATTR_FORMAT) != _FORMAT
+    )
+    if not older:
+        older = any(
+            not _is_config_key(name)
+            for t in study.get_trials(deepcopy=False)
+            for name in t.params
+        )
+    if older:
+        raise UsageError(
+            f"--study {study_name}: this study was made by an older gripsight search space "
+            "(its parameters are not named by configuration keys), so its trials cannot be "
+            "read as configurations; pick a new --study name"
+        )
+
+
 def _best(optuna: Any, study: Any) -> Any | None:
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     if not complete:
@@ -763,19 +958,8 @@ def _best(optuna: Any, study: Any) -> Any | None:
     return max(complete, key=lambda t: (t.value, -t.number))
 
 
-_FIELD_KEYS = {
-    _P_METHOD: ("slip.flow.method", "slip.flow.dis_preset"),
-    _P_POLY: ("slip.flow.poly_n", "slip.flow.poly_sigma"),
-    _P_RATIO: ("slip.filter.cutoff_hz", "slip.filter.sample_rate_hz"),
-}
-
-
 def _searched_keys(params: Mapping[str, Any]) -> tuple[str, ...]:
-    keys: list[str] = []
-    for name in params:
-        keys.extend(_FIELD_KEYS.get(name, (name,)))
-    keys.append("slip.threshold_px")
-    return tuple(keys)
+    return (*(k for k in params if k != "slip.threshold_px"), "slip.threshold_px")
 
 
 @contextmanager
@@ -863,7 +1047,10 @@ def tune(
     Raises
     ------
     UsageError
-        Optuna is not installed, a bad argument, or a study started differently.
+        Optuna is not installed, a bad argument, or a study started differently (or by
+        an older search space).
+    InputError
+        ``space`` searches a value ``base`` refuses for its key.
     SourceError
         ``dataset`` holds no sequence.
     GripsightError
@@ -876,7 +1063,10 @@ def tune(
 
     Each completed trial carries the user attributes ``threshold_px``, ``tp``, ``fp``,
     ``tn``, ``fn``, ``accuracy``, ``recall``, ``precision``, ``sequences``, ``skipped``,
-    ``seconds``, ``host`` and ``pid``.
+    ``seconds``, ``host``, ``pid`` and ``config_sha256`` (:func:`config_digest` of the
+    configuration it evaluated). Its parameters are stored under their configuration keys;
+    a study made by an older search space, whose parameters are named otherwise, is
+    refused.
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise UsageError(f"--trials: expected 1 or more, got {trials!r}")
@@ -884,6 +1074,7 @@ def tune(
     optuna = _import_optuna()
     base = Config() if base is None else base
     space = SearchSpace() if space is None else space
+    dimensions = space.over(base)
     sequences = find_sequences(dataset)
     url = default_storage() if storage is None else storage_url(storage)
     name = default_study_name(dataset, objective) if study_name is None else study_name
@@ -896,7 +1087,7 @@ def tune(
         optuna, _open_storage(optuna, url), name, sampler, _study_attrs(base, space, objective)
     )
     if not study.get_trials(deepcopy=False):
-        study.enqueue_trial(base_params(base, space), user_attrs={"baseline": True})
+        study.enqueue_trial(_base_params(base, dimensions), user_attrs={"baseline": True})
 
     host, pid = socket.gethostname(), os.getpid()
     done = 0
@@ -911,8 +1102,9 @@ def tune(
             trial.set_user_attr("pid", pid)
             value: float | None = None
             try:
-                drawn = _suggest(trial, space, _method_key(base.slip.flow))
+                drawn = _suggest(trial, dimensions, base)
                 config = config_from_params(base, drawn)
+                trial.set_user_attr("config_sha256", config_digest(config))
                 outcome = _evaluate_runs(
                     sequences, config.slip, objective, workers=workers,
                     dask_address=dask_address, progress=sequence_progress,
@@ -990,13 +1182,6 @@ def _result(
 
 
 # --------------------------------------------------------------------------- output
-
-
-def _lookup(tree: Mapping[str, Any], dotted: str) -> Any:
-    node: Any = tree
-    for part in dotted.split("."):
-        node = node[part]
-    return node
 
 
 def best_config_toml(result: TuneResult) -> str:
