@@ -15,18 +15,19 @@ per frame (holding, slipping, lost, empty or unknown)::
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from gripsight.config import Config, load_config
 from gripsight.errors import ConfigError, GripsightError, InputError, SourceError
-from gripsight.events import SlipEvent, WatchEvent
-from gripsight.frames import Frame, GripperState, Intrinsics
-from gripsight.sources import Source, open_source
 
 if TYPE_CHECKING:
+    from gripsight.config import Config, load_config
+    from gripsight.events import SlipEvent, WatchEvent
+    from gripsight.frames import Frame, GripperState, Intrinsics
     from gripsight.runner import WatchSummary
+    from gripsight.sources import Source, open_source
 
 __version__ = "0.1.0"
 
@@ -50,6 +51,28 @@ __all__ = [
 
 PathLike = str | os.PathLike[str]
 
+#: Names imported on first use, so that ``import gripsight`` (which every command runs
+#: first) is quick and a Ctrl-C at start-up reaches the command line's handler.
+_LAZY = {
+    "Config": "gripsight.config",
+    "load_config": "gripsight.config",
+    "SlipEvent": "gripsight.events",
+    "WatchEvent": "gripsight.events",
+    "Frame": "gripsight.frames",
+    "GripperState": "gripsight.frames",
+    "Intrinsics": "gripsight.frames",
+    "Source": "gripsight.sources",
+    "open_source": "gripsight.sources",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module 'gripsight' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
 
 def _prepare_watch(
     source: Source | PathLike, config: Config | None, calibration: PathLike | None
@@ -57,6 +80,8 @@ def _prepare_watch(
     """The opened source and the configuration with the gripper colour resolved."""
     import dataclasses
 
+    from gripsight.config import Config
+    from gripsight.sources import Source, open_source
     from gripsight.sources.calibration import resolve_gripper_colour
 
     if not isinstance(source, Source):
@@ -124,16 +149,14 @@ def watch(
     12 holding
     """
     from gripsight.fusion import Watcher
+    from gripsight.pipeline import stream
 
     opened, config = _prepare_watch(source, config, calibration)
-    watcher = Watcher(config, camera=opened.info.camera)
+    steps = stream(opened, Watcher(config, camera=opened.info.camera), on_event=on_event)
 
     def events() -> Iterator[WatchEvent]:
-        for frame in opened:
-            event = watcher.update(frame)
-            if on_event is not None:
-                on_event(event)
-            yield event
+        for step in steps:
+            yield step.event
 
     return events()
 
