@@ -676,20 +676,34 @@ class BlobParams:
 
 @dataclass(frozen=True)
 class TactileSlipParams:
-    """A sequence-level slip decision from the tracked markers (*gripsight*; not in S1).
+    """A slip decision from the tracked markers (*gripsight*; not in S1).
 
     See ``docs/tactile.md`` for how each value was chosen.
     """
 
-    #: A frame's slip score is the speed of the markers' coherent motion: the median
-    #: displacement over this many frames, in pixels.
+    #: Frames at the start of a stream that are not measured; the tracker's reference is
+    #: the first frame after them. The GelSight Mini clips' frames 0-5 are often stale or
+    #: garbled (shared/data/tactile/gelsight README): 6.
+    warmup_frames: Annotated[int, Range(ge=0)] = 6
+    #: The features compare each frame with the one this many frames before.
     window_frames: Annotated[int, Range(ge=1)] = 5
-    #: The sequence slips when the score exceeds this many pixels.
-    threshold_px: Annotated[float, Range(gt=0)] = 2.0
+    #: The features are averaged over this many judged frames before the model sees them:
+    #: 15 among 1, 5, 10, 15, 20, 30 tried on the shared GelSight Mini clips (docs/tactile.md).
+    smooth_frames: Annotated[int, Range(ge=1)] = 15
+    #: A marker displaced from the reference by more than this, pixels, is in the contact.
+    contact_px: Annotated[float, Range(gt=0)] = 1.0
+    #: A frame slips when its slip probability exceeds this (a probability in [0, 1];
+    #: the name keeps the slip evaluation's ``threshold_px`` key).
+    threshold_px: Annotated[float, Range(gt=0, lt=1)] = 0.5
 
     def __post_init__(self) -> None:
+        _check(self.warmup_frames >= 0, "tactile.slip.warmup_frames", ">= 0", self.warmup_frames)
         _check(self.window_frames >= 1, "tactile.slip.window_frames", ">= 1", self.window_frames)
-        _check(self.threshold_px > 0, "tactile.slip.threshold_px", "> 0", self.threshold_px)
+        _check(self.smooth_frames >= 1, "tactile.slip.smooth_frames", ">= 1", self.smooth_frames)
+        _check(self.contact_px > 0, "tactile.slip.contact_px", "> 0", self.contact_px)
+        _check(
+            0 < self.threshold_px < 1, "tactile.slip.threshold_px", "in (0, 1)", self.threshold_px
+        )
 
 
 @dataclass(frozen=True)

@@ -50,3 +50,18 @@ def test_exposure_change_at_the_start_does_not_lose_the_points():
         methods=("lk",),
     )
     assert normalised.lk_points_final > raw.lk_points_final
+
+
+def test_slip_detector_skips_the_garbled_start_and_judges_the_rest():
+    # the short drop clips' first frames are stale camera frames: the warm-up skips them
+    from gripsight.tactile.slip import TactileSlipDetector
+
+    params = TactileParams()
+    detector = TactileSlipDetector(params)
+    events = [detector.update(f) for f in open_source(DROP)]
+    warmup, window = params.slip.warmup_frames, params.slip.window_frames
+    assert [e.reason for e in events[:warmup]] == ["warm-up"] * warmup
+    assert not any(e.valid for e in events[warmup : warmup + window])
+    judged = events[warmup + window :]
+    assert len(judged) == 78 - warmup - window and all(e.valid for e in judged)
+    assert all(0.0 <= e.magnitude_px <= 1.0 for e in judged)

@@ -1,0 +1,187 @@
+"""Tactile slip on the GelSight Mini clips: in-sample and leave-one-object-out accuracy.
+
+    python benchmarks/tactile_slip.py [DATA] [--cache FILE] [--train]
+
+Runs :class:`gripsight.tactile.slip.TactileSlipDetector` over every labelled clip of DATA
+(default shared/data/tactile/gelsight; objects = its top-level folders) and keeps each
+judged frame's features. It then fits the logistic model (a clip's logit is a soft
+maximum of its frames' logits, so that the fitted model decides as the detector does: a
+clip slips when its most slip-like frame does) and prints
+
+- the shipped model's accuracy (``SLIP_MODEL`` at ``tactile.slip.threshold_px``),
+- the accuracy of a model fitted on all clips, scored on them (in-sample),
+- leave-one-object-out: fitted on the other objects' clips, scored on the held-out
+  object's, in turn.
+
+``--train`` also prints the fitted model as the ``SLIP_MODEL`` literal to paste into
+``src/gripsight/tactile/slip.py``. ``--cache FILE`` keeps the features (an ``.npz``) so
+that a second run does not track the clips again. Object names are used only to group
+clips for leave-one-object-out, never as features.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+from scipy.special import logsumexp
+
+from gripsight.config import TactileParams
+from gripsight.sources import open_source
+from gripsight.tactile.slip import (
+    FEATURE_NAMES,
+    SLIP_MODEL,
+    SlipModel,
+    TactileSlipDetector,
+    trailing_mean,
+)
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tactile" / "gelsight"
+#: Soft-maximum temperature of a clip's frame logits while fitting.
+TEMPERATURE = 0.5
+#: L2 penalty on the standardised weights.
+L2 = 1.0
+
+Clip = tuple[str, str, bool, NDArray[np.float64]]  # name, object, label, (frames, features)
+
+
+def collect(root: Path, params: TactileParams) -> list[Clip]:
+    """Every labelled clip's per-frame features (frames that could not be judged left out)."""
+    clips: list[Clip] = []
+    for document in sorted(root.glob("*/*/sequence.json")):
+        folder = document.parent
+        if folder.parent.name == "excluded":
+            continue
+        label = json.loads(document.read_text())["label"]["slip"]
+        if label is None:
+            continue
+        detector = TactileSlipDetector(params)
+        rows = []
+        for frame in open_source(folder):
+            detector.update(frame)
+            if detector.last_features is not None:
+                rows.append(detector.last_features)
+        features = np.array(rows, dtype=np.float64).reshape(-1, len(FEATURE_NAMES))
+        name = f"{folder.parent.name}/{folder.name}"
+        clips.append((name, folder.parent.name, bool(label), features))
+        print(f"  {name}: {len(rows)} frames judged", flush=True)
+    return clips
+
+
+def fit(clips: list[Clip]) -> SlipModel:
+    """The logistic model of clip labels from the soft maximum of frame logits."""
+    everything = np.vstack([c[3] for c in clips])
+    mean, scale = everything.mean(axis=0), everything.std(axis=0) + 1e-9
+    standard = [(c[3] - mean) / scale for c in clips]
+    labels = np.array([c[2] for c in clips], dtype=np.float64)
+    n = len(FEATURE_NAMES)
+
+    def loss(theta: NDArray[np.float64]) -> float:
+        w, b = theta[:n], theta[n]
+        logits = np.array(
+            [TEMPERATURE * logsumexp((z @ w + b) / TEMPERATURE) if len(z) else -50.0
+             for z in standard]
+        )  # fmt: skip
+        nll = np.logaddexp(0.0, -logits) * labels + np.logaddexp(0.0, logits) * (1 - labels)
+        return float(nll.mean() + L2 * np.dot(w, w) / len(clips))
+
+    result = minimize(loss, np.zeros(n + 1), method="L-BFGS-B")
+    w = result.x
+    return SlipModel(
+        mean=tuple(float(x) for x in mean),
+        scale=tuple(float(x) for x in scale),
+        weights=tuple(float(x) for x in w[:n]),
+        intercept=float(w[n]),
+    )
+
+
+def clip_probability(features: NDArray[np.float64], model: SlipModel) -> float:
+    """The largest frame probability of a clip (0 when no frame was judged)."""
+    if not len(features):
+        return 0.0
+    z = (features - np.asarray(model.mean)) / np.asarray(model.scale)
+    logit = float((z @ np.asarray(model.weights) + model.intercept).max())
+    return 1.0 / (1.0 + math.exp(-max(-500.0, min(500.0, logit))))
+
+
+def accuracy(clips: list[Clip], model: SlipModel, threshold: float) -> float:
+    right = [(clip_probability(c[3], model) > threshold) == c[2] for c in clips]
+    return 100.0 * sum(right) / len(right)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", nargs="?", type=Path, default=DATA)
+    parser.add_argument("--cache", type=Path, help="keep the features in this .npz")
+    parser.add_argument("--train", action="store_true", help="print the fitted SLIP_MODEL")
+    args = parser.parse_args()
+    params = TactileParams()
+    threshold = params.slip.threshold_px
+    if args.cache is not None and args.cache.exists():
+        stored = np.load(args.cache, allow_pickle=False)
+        meta = json.loads(str(stored["meta"]))
+        clips = [(m[0], m[1], bool(m[2]), stored[f"f{i}"]) for i, m in enumerate(meta)]
+        print(f"features of {len(clips)} clips read from {args.cache}")
+    else:
+        print(f"tracking the clips of {args.data} ...")
+        clips = collect(args.data, params)
+        if args.cache is not None:
+            arrays = {f"f{i}": c[3] for i, c in enumerate(clips)}
+            meta = json.dumps([[c[0], c[1], c[2]] for c in clips])
+            np.savez(args.cache, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
+    # the detector scores each frame on its features' trailing mean: so does the fit
+    clips = [(c[0], c[1], c[2], _averaged(c[3], params.slip.smooth_frames)) for c in clips]
+    objects = sorted({c[1] for c in clips})
+    slips = sum(c[2] for c in clips)
+    print(
+        f"\n{len(clips)} clips ({slips} slip, {len(clips) - slips} no slip), "
+        f"{len(objects)} objects"
+    )
+
+    full = fit(clips)
+    right_held_out = 0
+    per_object = []
+    for name in objects:
+        model = fit([c for c in clips if c[1] != name])
+        test = [c for c in clips if c[1] == name]
+        acc = accuracy(test, model, threshold)
+        right_held_out += round(acc * len(test) / 100.0)
+        per_object.append((name, len(test), acc))
+    looo = 100.0 * right_held_out / len(clips)
+
+    print(f"\n| model | accuracy at threshold {threshold} |")
+    print("|---|---|")
+    print(f"| shipped SLIP_MODEL, all clips | {accuracy(clips, SLIP_MODEL, threshold):.1f} % |")
+    print(f"| fitted on all clips, in-sample | {accuracy(clips, full, threshold):.1f} % |")
+    print(f"| leave-one-object-out | {looo:.1f} % |")
+    print("\n| held-out object | clips | accuracy |")
+    print("|---|---|---|")
+    for name, count, acc in per_object:
+        print(f"| {name} | {count} | {acc:.0f} % |")
+    if args.train:
+        print("\nSLIP_MODEL = SlipModel(")
+        print(f"    mean={_tuple(full.mean)},")
+        print(f"    scale={_tuple(full.scale)},")
+        print(f"    weights={_tuple(full.weights)},")
+        print(f"    intercept={full.intercept:.6g},")
+        print(")")
+    print("\nweights (standardised): " + ", ".join(
+        f"{n} {w:+.2f}" for n, w in zip(FEATURE_NAMES, full.weights, strict=True)
+    ))  # fmt: skip
+
+
+def _averaged(features: NDArray[np.float64], frames: int) -> NDArray[np.float64]:
+    return trailing_mean(features, frames) if len(features) else features
+
+
+def _tuple(values: tuple[float, ...]) -> str:
+    return "(" + ", ".join(f"{v:.6g}" for v in values) + ")"
+
+
+if __name__ == "__main__":
+    main()
