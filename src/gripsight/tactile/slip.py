@@ -117,13 +117,13 @@ class SlipModel:
 
 
 #: Fitted by ``python benchmarks/tactile_slip.py --train`` on the 37 labelled clips of
-#: shared/data/tactile/gelsight (8 objects); see docs/tactile.md for its accuracy on
-#: objects it was not fitted on.
+#: shared/data/tactile/gelsight (8 objects), ``smooth_frames`` 15; see docs/tactile.md:
+#: 62 % in-sample, 38 % on objects it was not fitted on.
 SLIP_MODEL = SlipModel(
-    mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    scale=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    weights=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    intercept=0.0,
+    mean=(0.226267, 0.199464, 0.226633, 0.102573, 0.010125, 0.343221),
+    scale=(0.327774, 0.156514, 0.258835, 0.16596, 0.0257771, 0.161762),
+    weights=(0.284435, 0.533666, 0.210177, -0.669482, 0.159598, 0.819282),
+    intercept=-4.59991,
 )
 
 
