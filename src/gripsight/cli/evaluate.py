@@ -39,9 +39,10 @@ sequence's calibration/ folder, else a [grasp.gripper_lab] set in --config; a se
 with none of them is skipped.
 
 With --detector tactile (for tactile sequences: a camera watching a marker array, such
-as a GelSight), --task slip scores the marker-field slip decision instead of S0: a
-frame's score is the coherent motion of the tracked markers over tactile.slip
-.window_frames frames, and its threshold is tactile.slip.threshold_px.
+as a GelSight), --task slip scores the marker-field slip model instead of S0: a frame's
+score is a slip probability from the tracked markers' field (inhomogeneity, partial
+slip, contact shrinking; docs/tactile.md), and its threshold is tactile.slip.threshold_px
+(a probability, default 0.5).
 
 With --task tactile, every sequence with a trajectory.csv beside its sequence.json
 (columns stamp_s,x_m,y_m,z_m,qx,qy,qz,qw: the robot's pose on the frames' clock,

@@ -161,8 +161,8 @@ def run_tactile_sequence(
 ) -> SequenceRun | Skipped:
     """:func:`run_sequence` with the tactile marker-field detector.
 
-    The per-frame score is :class:`~gripsight.tactile.slip.TactileSlipDetector`'s coherent
-    marker motion; thresholds are ``params.slip.threshold_px``.
+    The per-frame score is :class:`~gripsight.tactile.slip.TactileSlipDetector`'s slip
+    probability; thresholds are ``params.slip.threshold_px`` (a probability).
     """
     from gripsight.tactile.slip import TactileSlipDetector
 
