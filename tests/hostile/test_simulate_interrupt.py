@@ -39,6 +39,15 @@ def _command(out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "gripsight", "simulate", str(out), *ARGS, *extra, "--quiet"]
 
 
+def _marker_lists_a_finished_trial(out: Path) -> bool:
+    """The state to wait on: the run has recorded a finished trial in its marker (a trial
+    folder appears under its final name a moment before the run records it)."""
+    try:
+        return bool(json.loads((out / INCOMPLETE_FILE).read_text())["finished"])
+    except (FileNotFoundError, json.JSONDecodeError, KeyError):
+        return False
+
+
 def _interrupt_after_first_trial(out: Path) -> subprocess.CompletedProcess[str]:
     process = subprocess.Popen(
         _command(out, "--workers", "2"),
@@ -46,7 +55,7 @@ def _interrupt_after_first_trial(out: Path) -> subprocess.CompletedProcess[str]:
     )  # fmt: skip
     try:
         for _ in range(2400):  # up to 120 s: the first trial takes a few seconds
-            if list(out.glob("wrist/*/sequence.json")):
+            if _marker_lists_a_finished_trial(out):
                 break
             try:
                 process.wait(timeout=0.05)
