@@ -32,6 +32,7 @@ from gripsight.pipeline import (
     ProgressCallback,
     Step,
     StreamSummary,
+    finish_sinks,
     run,
 )
 from gripsight.sinks.events import CsvSink, JsonLinesSink
@@ -75,8 +76,8 @@ def _run(
     events = event_sinks()
     try:
         frames = frame_sinks()
-    except BaseException:
-        _abort(events)
+    except BaseException as err:
+        finish_sinks(events, err)
         raise
     return run(
         source,
@@ -153,20 +154,10 @@ def _event_sinks(
     if csv_path is not None:
         try:
             sinks.append(CsvSink(csv_path, fields))
-        except BaseException:
-            _abort(sinks)
+        except BaseException as err:
+            finish_sinks(sinks, err)
             raise
     return sinks
-
-
-def _abort(sinks: list[EventSink[Any]]) -> None:
-    """Stop sinks opened for a run that could not start, leaving no output in place."""
-    for sink in sinks:
-        abort = getattr(sink, "abort", None)
-        if abort is not None:
-            abort()
-        else:
-            sink.close()
 
 
 def _frame_sinks(

@@ -20,6 +20,7 @@ from gripsight.pipeline.stream import (
     Step,
     StreamSummary,
     Tally,
+    finish_sinks,
     run,
     stream,
 )
@@ -35,6 +36,7 @@ __all__ = [
     "Step",
     "StreamSummary",
     "Tally",
+    "finish_sinks",
     "run",
     "stream",
 ]

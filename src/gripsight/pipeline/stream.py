@@ -11,7 +11,17 @@ from typing import Any, Generic, TypeVar
 from gripsight.frames import Frame
 from gripsight.pipeline.protocols import Analysis, Detector, Event, EventSink, FrameSink
 
-__all__ = ["Pipe", "ProgressCallback", "Step", "Stream", "StreamSummary", "Tally", "run", "stream"]
+__all__ = [
+    "Pipe",
+    "ProgressCallback",
+    "Step",
+    "Stream",
+    "StreamSummary",
+    "Tally",
+    "finish_sinks",
+    "run",
+    "stream",
+]
 
 #: Called as ``progress(frames_done, frames_total_or_None)`` after every frame.
 ProgressCallback = Callable[[int, int | None], None]
@@ -82,6 +92,31 @@ class Tally:
         )
 
 
+def finish_sinks(
+    sinks: Iterable[EventSink[Any] | FrameSink[Any]], error: BaseException | None = None
+) -> None:
+    """Close ``sinks``, or abort them after ``error`` (the exception that stopped the run).
+
+    A sink that has ``abort()`` is aborted when there is an error, and the line it returns
+    is added to ``error``'s notes; any other sink is closed. Every sink is finished even
+    when another fails; the first failure is raised after.
+    """
+    first: BaseException | None = None
+    for sink in sinks:
+        try:
+            abort = getattr(sink, "abort", None) if error is not None else None
+            if abort is None:
+                sink.close()
+                continue
+            note = abort()
+            if note and error is not None:
+                error.add_note(note)
+        except Exception as err:  # finishes the others, then raises the first
+            first = first or err
+    if first is not None:
+        raise first
+
+
 class Pipe(Generic[A, E]):
     """The push side of the seam: frames handed in one at a time, as a callback gets them.
 
@@ -130,23 +165,10 @@ class Pipe(Generic[A, E]):
         it returns is added to ``error``'s notes. Every sink is finished even when another
         fails; the first failure is raised after.
         """
-        first: BaseException | None = None
         sinks: list[EventSink[E] | FrameSink[A]] = [*self.event_sinks, *self.frame_sinks]
         self.event_sinks = ()
         self.frame_sinks = ()
-        for sink in sinks:
-            try:
-                abort = getattr(sink, "abort", None) if error is not None else None
-                if abort is None:
-                    sink.close()
-                    continue
-                note = abort()
-                if note and error is not None:
-                    error.add_note(note)
-            except Exception as err:  # finishes the others, then raises the first
-                first = first or err
-        if first is not None:
-            raise first
+        finish_sinks(sinks, error)
 
 
 class Stream(Generic[A, E]):
@@ -236,7 +258,7 @@ def stream(
 
     Examples
     --------
-    >>> from gripsight.synthetic import SyntheticGraspSource, demo_scene  # doctest: +SKIP
+    >>> from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene  # doctest: +SKIP
     >>> from gripsight.slip import SlipDetector  # doctest: +SKIP
     >>> for step in stream(SyntheticGraspSource(demo_scene()), SlipDetector()):  # doctest: +SKIP
     ...     print(step.event.frame, step.event.slip)

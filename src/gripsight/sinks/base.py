@@ -16,7 +16,7 @@ from typing import Self
 
 from gripsight.errors import SourceError, UsageError
 
-__all__ = ["Sink", "PartialFile", "check_output_path", "PARTIAL_SUFFIX"]
+__all__ = ["Sink", "FileSink", "PartialFile", "check_output_path", "PARTIAL_SUFFIX"]
 
 #: Added to an output's name while it is being written, and kept on a run that stopped.
 PARTIAL_SUFFIX = ".partial"
@@ -132,3 +132,35 @@ class Sink:
         note = self.abort()
         if note is not None:
             exc.add_note(note)
+
+
+class FileSink(Sink):
+    """A sink that writes one file through a :class:`PartialFile`.
+
+    Subclasses set ``_file`` and write :meth:`_finish` (flush and close the file; True the
+    first time) and :meth:`_written` (how many frames went in); closing and aborting are
+    the same for every such sink.
+    """
+
+    _file: PartialFile
+
+    def _finish(self) -> bool:
+        """Flush and close the file; False if it was closed already."""
+        raise NotImplementedError
+
+    def _written(self) -> int:
+        """Frames written so far."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Finish the file and move it to its final name."""
+        if self._finish():
+            self._file.commit()
+
+    def abort(self) -> str | None:
+        """Finish what was written as ``OUT.partial``; a note of how many frames."""
+        try:
+            self._finish()
+        except Exception:  # the error that stopped the run is the one to report
+            pass
+        return self._file.note(self._written(), "frames")

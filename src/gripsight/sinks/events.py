@@ -1,7 +1,8 @@
 """Event sinks: JSON lines and CSV files, one record per frame.
 
-Each file is written as ``OUT.partial`` and moved to ``OUT`` on :meth:`~Sink.close`; see
-:mod:`gripsight.sinks.base` for what a run that stops early leaves.
+Each file is written as ``OUT.partial`` and moved to ``OUT`` on
+:meth:`~gripsight.sinks.base.FileSink.close`; see :mod:`gripsight.sinks.base` for what a
+run that stops early leaves.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import IO, Any, ClassVar, Protocol
 
 from gripsight.errors import SourceError
-from gripsight.sinks.base import PartialFile, Sink
+from gripsight.sinks.base import FileSink, PartialFile
 
 __all__ = ["Record", "JsonLinesSink", "CsvSink", "open_for_writing"]
 
@@ -43,7 +44,7 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-class _TextSink(Sink):
+class _TextSink(FileSink):
     """A text file written under ``OUT.partial``, flushed per record, moved on close."""
 
     def __init__(self, path: str | Path) -> None:
@@ -79,18 +80,8 @@ class _TextSink(Sink):
             raise self._error(err) from err
         return True
 
-    def close(self) -> None:
-        """Close the file and move it to its final name."""
-        if self._finish():
-            self._file.commit()
-
-    def abort(self) -> str | None:
-        """Close the file, leaving it as ``OUT.partial``; a note of how many frames."""
-        try:
-            self._finish()
-        except SourceError:
-            pass  # the error that stopped the run is the one to report
-        return self._file.note(self.records, "frames")
+    def _written(self) -> int:
+        return self.records
 
 
 class JsonLinesSink(_TextSink):

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.errors import InputError, SourceError
-from gripsight.sinks.base import PartialFile, Sink, check_output_path
+from gripsight.sinks.base import FileSink, PartialFile, check_output_path
 
 __all__ = ["VideoSink", "VIDEO_CONTAINERS"]
 
@@ -26,7 +26,7 @@ VIDEO_CONTAINERS: dict[str, str] = {
 _CRF = 23
 
 
-class VideoSink(Sink):
+class VideoSink(FileSink):
     """Writes RGB images to an H.264 video; the size is fixed by the first image.
 
     H.264 (``yuv420p``, what browsers and players read) through PyAV's FFmpeg with
@@ -138,19 +138,5 @@ class VideoSink(Sink):
             self._output.close()
         return True
 
-    def close(self) -> None:
-        """Finish the file and move it to its final name (no file without frames)."""
-        if self._finish():
-            self._file.commit()
-
-    def abort(self) -> str | None:
-        """Finish what was written as ``OUT.partial``; a note of how many frames."""
-        import av
-
-        try:
-            self._finish()
-        except SourceError:
-            pass  # the error that stopped the run is the one to report
-        except av.FFmpegError:
-            pass
-        return self._file.note(self.frames, "frames")
+    def _written(self) -> int:
+        return self.frames
