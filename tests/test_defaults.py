@@ -24,6 +24,9 @@ ALIASES = {
     "gripsight.slip.voting.is_horizontal.band_deg": "slip.horizontal_band_deg",
     "gripsight.motion.registration.ransac_rigid_motion.iterations":
         "motion.vision.ransac_iterations",
+    "gripsight.slip.reference.fit_support_plane.tolerance_m": "slip.reference.plane_tolerance_m",
+    "gripsight.slip.reference.fit_support_plane.min_inliers": "slip.reference.plane_min_inliers",
+    "gripsight.slip.reference.silhouette_shift_px.limit": "slip.reference.sample_pixels",
 }
 
 #: Numeric defaults that are not tunables: counts, identity values, structure.
@@ -45,6 +48,8 @@ NOT_TUNABLES = {
     "gripsight.motion.registration.ransac_rigid_motion.min_inliers",  # 3 points fix a motion
     "gripsight.motion.sensors._vector.length",
     "gripsight.motion.vision._step.corners",
+    "gripsight.slip.reference.fit_support_plane.seed",  # RANSAC's generator, not a tunable
+    "gripsight.slip.reference.find_object_geometry.fingers_x_px",  # (None, None): no fingers
 }
 
 

@@ -37,6 +37,7 @@ __all__ = [
     "FlowParams",
     "FilterParams",
     "StabiliseParams",
+    "ReferenceParams",
     "SlipParams",
     "LabRange",
     "LabCalibrationParams",
@@ -258,6 +259,69 @@ class StabiliseParams:
 
 
 @dataclass(frozen=True)
+class ReferenceParams:
+    """The wrist-camera slip detector: the object from geometry, measured against the
+    frame at which the grasp settled (*gripsight*; ``slip.method = "reference"``).
+
+    Distances are in metres and millimetres so that one setting holds across cameras,
+    resolutions and object distances. See docs/slip.md, *The default detector*.
+    """
+
+    #: The object is found on every n-th pixel of the depth image (2: a quarter of the
+    #: pixels), its mask brought back to full size.
+    mask_step_px: Annotated[int, Range(ge=1)] = 2
+    #: Nothing farther from the camera than this can be between the fingers.
+    max_range_m: Annotated[float, Range(gt=0)] = 0.6
+    #: The object is sought in a band of this fraction of the image width centred on
+    #: the principal point (the gap between the fingers of a centred wrist camera).
+    gap_width_fraction: Annotated[float, Range(gt=0, le=1)] = 0.3
+    #: A depth step larger than this between neighbouring pixels separates surfaces.
+    depth_step_m: Annotated[float, Range(gt=0)] = 0.015
+    #: Points within this distance of the support plane (the table) are not the object.
+    plane_tolerance_m: Annotated[float, Range(gt=0)] = 0.012
+    #: The plane must hold this fraction of the sampled points outside the gap.
+    plane_min_inliers: Annotated[float, Range(gt=0, le=1)] = 0.3
+    #: Fewer object pixels than this fraction of the image is no object.
+    min_object_fraction: Annotated[float, Range(ge=0, lt=1)] = 0.002
+    #: Slip when the object's majority displacement since the reference exceeds this.
+    threshold_mm: Annotated[float, Range(ge=0)] = 2.0
+    #: The closure has settled when it changed by at most ``settle_tolerance`` (closure
+    #: units per frame) over this many frames; decisions start then.
+    settle_frames: Annotated[int, Range(ge=1)] = 3
+    settle_tolerance: Annotated[float, Range(ge=0)] = 0.002
+    #: Without gripper readings: settled when the object mask overlaps the previous
+    #: frame's by at least this intersection over union for ``settle_frames`` frames.
+    settle_iou: Annotated[float, Range(gt=0, le=1)] = 0.9
+    #: The object is lost (dropped, or out of the gap) when its mask keeps less than
+    #: this fraction of the reference's area; a lost object counts as ``lost_mm`` moved.
+    lost_fraction: Annotated[float, Range(gt=0, le=1)] = 0.35
+    lost_mm: Annotated[float, Range(gt=0)] = 100.0
+    #: After a slip, the reference is taken again once the object has moved less than
+    #: ``rest_mm`` from one frame to the next on ``rest_frames`` frames in a row (it came
+    #: to rest).
+    rest_mm: Annotated[float, Range(ge=0)] = 0.5
+    rest_frames: Annotated[int, Range(ge=1)] = 5
+    #: Votes are taken on at most this many object pixels, on a regular stride.
+    sample_pixels: Annotated[int, Range(ge=16)] = 3000
+    #: Pixels farther inside the mask than this vote (edges carry mixed flow).
+    erode_px: Annotated[int, Range(ge=0)] = 3
+    #: A pixel now nearer than its reference depth by more than this is occluded.
+    occlusion_m: Annotated[float, Range(gt=0)] = 0.03
+    #: Fewer voters than this fraction of the samples: the frame is not judged.
+    min_voters_fraction: Annotated[float, Range(gt=0, le=1)] = 0.25
+    #: The texture-free cue: the object's outline against the reference outline.
+    silhouette: bool = True
+    #: The outline is compared within this distance of the reference outline (what
+    #: joins the object farther away, such as an arm passing behind it, is not the
+    #: object); a larger displacement is the flow's or the lost test's to see.
+    silhouette_reach_mm: Annotated[float, Range(gt=0)] = 10.0
+    #: DIS preset of the flow from the reference to the current frame.
+    dis_preset: Literal["ultrafast", "fast", "medium"] = "fast"
+    #: Without intrinsics, this horizontal field of view is assumed (a D435 colour camera).
+    assumed_hfov_deg: Annotated[float, Range(gt=0, lt=180)] = 69.0
+
+
+@dataclass(frozen=True)
 class SlipParams:
     """The S0 slip detector."""
 
@@ -287,6 +351,12 @@ class SlipParams:
     #: and direction come from the first firing layer instead of the strongest, and a
     #: skipped layer's filter holds its last input. ``false`` runs every layer as S0.
     early_stop: bool = False
+    #: ``reference`` (*gripsight*'s default for a wrist camera): the object from
+    #: geometry, its displacement in millimetres since the grasp settled
+    #: (:mod:`gripsight.slip.reference`). ``layers``: S0's temporal layers (``--paper``;
+    #: always used for an external camera).
+    method: Literal["reference", "layers"] = "reference"
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
     background: BackgroundParams = field(default_factory=BackgroundParams)
     fingers: FingerParams = field(default_factory=FingerParams)
     morphology: MorphologyParams = field(default_factory=MorphologyParams)
@@ -716,7 +786,15 @@ class TactileEvaluationParams:
     #: S1 Eq. 4: the robot frame to the pillow frame, Rot(x, 180 deg) x Rot(z, -90 deg),
     #: row by row.
     frame_rotation: tuple[Annotated[float, Range(ge=-1, le=1)], ...] = (
-        0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0
+        0.0,
+        1.0,
+        0.0,
+        1.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        -1.0,
     )
     #: ``estimate:truth`` pairs to correlate; S1 §3: LK's and the blobs' x displacement
     #: against the rotation about the pillow's y axis, brightness against z. Prefix an
@@ -968,6 +1046,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
         return Config(
             slip=replace(
                 slip,
+                method="layers",
                 threshold_px=1.0,
                 horizontal_test="mean",
                 early_stop=False,

@@ -40,6 +40,11 @@ class SlipEvent:
         False when the frame cannot be judged; ``reason`` says why.
     reason : str or None
         ``"first frame"``, ``"no depth"``, ``"no object pixels"``, ...
+    displacement_mm : float or None
+        The wrist-camera detector's score (``slip.method = "reference"``): how far the
+        object has moved against the gripper since the grasp settled, in millimetres
+        (``slip`` is ``displacement_mm > slip.reference.threshold_mm``). None for S0's
+        temporal layers and on a frame that is not valid.
     """
 
     FIELDS: ClassVar[tuple[str, ...]] = (
@@ -51,6 +56,7 @@ class SlipEvent:
         "layer",
         "valid",
         "reason",
+        "displacement_mm",
     )
 
     frame: int
@@ -61,6 +67,7 @@ class SlipEvent:
     layer: int | None
     valid: bool
     reason: str | None = None
+    displacement_mm: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The event as a JSON-ready dict with the keys in :attr:`FIELDS` order."""

@@ -37,7 +37,7 @@ from gripsight.pipeline import (
 )
 from gripsight.sinks.events import CsvSink, JsonLinesSink
 from gripsight.sinks.video import VideoSink
-from gripsight.slip.detector import SlipAnalysis, SlipDetector
+from gripsight.slip.detector import SlipAnalysis
 from gripsight.sources.base import Source
 from gripsight.tactile.draw import draw_tactile
 from gripsight.tactile.tracker import TactileAnalysis, TactileTracker
@@ -234,7 +234,12 @@ def run_slip(
     -------
     SlipSummary
     """
-    detector = SlipDetector(params, camera=source.info.camera)
+    from gripsight.slip.reference import slip_detector_for
+
+    info = source.info
+    detector = slip_detector_for(
+        params, camera=info.camera, intrinsics=info.intrinsics, has_depth=info.has_depth
+    )
 
     def draw(frame: Frame, analysis: SlipAnalysis) -> NDArray[np.uint8]:
         from gripsight.slip.draw import draw_slip

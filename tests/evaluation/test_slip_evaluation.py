@@ -92,10 +92,11 @@ def test_summary_has_the_stable_names() -> None:
         fake_run("y/still", False, [0.1, 0.1, 0.1], textured=False),
         fake_run("y/alarm", False, [0.1, 1.5], textured=None),
     ]
-    config = Config(slip=SlipParams(threshold_px=1.0))
+    config = Config(slip=SlipParams(threshold_px=1.0, method="layers"))
     summary = summarise(runs, [Skipped("z", "broken")], config, seconds=2.5)
     assert list(summary) == [
-        "task", "detector", "sequences", "skipped", "threshold_px", "overall", "textured",
+        "task", "detector", "sequences", "skipped", "threshold_px", "threshold_key", "overall",
+        "textured",
         "untextured",
         "delay_frames", "delay_s", "false_alarms_before_onset", "per_sequence", "config",
         "seconds", "frames",
@@ -173,7 +174,9 @@ def test_cli_json_and_a_corrupt_sequence_is_skipped(dataset: Path, tmp_path: Pat
     assert "skipped        plain/still" in result.stdout
     assert summary["optimized"]["objective"] == "recall2"
     assert summary["optimized"]["overall"]["recall"] >= summary["overall"]["recall"]
-    assert f"threshold_px = {summary['optimized']['threshold_px']:.4g}" in result.stdout
+    key = summary["threshold_key"]
+    assert key == "slip.reference.threshold_mm"
+    assert f"{key} = {summary['optimized']['threshold_px']:.4g}" in result.stdout
 
 
 def test_cli_exits_1_when_nothing_can_be_evaluated(tmp_path: Path) -> None:

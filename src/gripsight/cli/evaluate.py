@@ -122,7 +122,8 @@ def format_table(summary: dict[str, Any]) -> str:
         ("Untextured", summary["untextured"]),
     ]
     lines = [
-        f"threshold_px   {summary['threshold_px']:.4g}",
+        f"threshold      {summary['threshold_px']:.4g} "
+        f"({summary.get('threshold_key', 'slip.threshold_px')})",
         f"{'':<14}" + "".join(f"{name:>12}" for name, _ in groups),
     ]
     for key in ("accuracy", "precision", "recall", "f1"):
@@ -232,8 +233,9 @@ def _run_task(
     return results, seconds
 
 
-def _print_run(args: argparse.Namespace, results: RunResults, evaluated: int, frames: str,
-               seconds: float) -> None:
+def _print_run(
+    args: argparse.Namespace, results: RunResults, evaluated: int, frames: str, seconds: float
+) -> None:
     print(
         f"dataset        {args.dataset}: {evaluated} sequences evaluated, "
         f"{len(results.skipped)} skipped, {frames}, {seconds:.1f} s"
@@ -263,15 +265,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
         run_sequence,
         run_tactile_sequence,
         summarise,
+        threshold_key,
     )
 
     config = load_args_config(args)
     detector = args.detector
 
     def summary_of(results: RunResults, seconds: float) -> dict[str, Any]:
-        return summarise(
-            results.runs, results.skipped, config, seconds=seconds, detector=detector
-        )
+        return summarise(results.runs, results.skipped, config, seconds=seconds, detector=detector)
 
     if detector == "tactile":
         results, seconds = _run_task(args, config.tactile, run_tactile_sequence, summary_of)
@@ -284,7 +285,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.optimize is not None:
         threshold, value = optimize_threshold(results.runs, args.optimize)
         optimized[args.optimize] = threshold
-        key = "tactile.slip.threshold_px" if detector == "tactile" else "slip.threshold_px"
+        key = threshold_key(config, detector)
         at = summarise(
             results.runs,
             results.skipped,
@@ -312,7 +313,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         }
         print()
         print(
-            f"optimized for {args.optimize}: threshold_px = {threshold:.4g} "
+            f"optimized for {args.optimize}: {key} = {threshold:.4g} "
             f"(objective {value:.4f}); use --set {key}={threshold:.4g}"
         )
         print(format_table(at))

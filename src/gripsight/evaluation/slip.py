@@ -30,7 +30,6 @@ from gripsight.evaluation.execute import Skipped
 from gripsight.evaluation.metrics import Confusion, Objective, objective_value
 from gripsight.events import SlipEvent
 from gripsight.frames import Frame
-from gripsight.slip.detector import SlipDetector
 from gripsight.sources.base import SourceInfo
 
 __all__ = [
@@ -46,6 +45,7 @@ __all__ = [
     "optimize_threshold",
     "summarise",
     "GRASP_CLOSED_FRACTION",
+    "threshold_key",
 ]
 
 #: The grasp counts as closed once the mean closure has risen by this fraction of its
@@ -150,10 +150,25 @@ def run_sequence(
     other threshold exact. Early stopping reports the first layer that fires at the
     configured threshold instead, which would bias every other threshold.
     """
+    from gripsight.slip.reference import slip_detector_for
+
     params = dataclasses.replace(params, early_stop=False)
-    return _score_sequence(
-        path, name, lambda info: SlipDetector(params, camera=info.camera), single_thread
-    )
+
+    def make(info: SourceInfo) -> _Detector:
+        if params.method == "reference" and info.camera != "eye-in-hand":
+            raise _NotScorable(
+                f'{info.camera} camera: slip.method = "reference" is for wrist cameras;'
+                " evaluate with --set slip.method=layers"
+            )
+        return slip_detector_for(
+            params, camera=info.camera, intrinsics=info.intrinsics, has_depth=info.has_depth
+        )
+
+    return _score_sequence(path, name, make, single_thread)
+
+
+class _NotScorable(GripsightError):
+    """A sequence this detector does not judge."""
 
 
 def run_tactile_sequence(
@@ -192,9 +207,7 @@ def _score_sequence(
         closures: list[float | None] = []
         for frame in source:
             event = detector.update(frame)
-            scores.append(
-                event.magnitude_px if event.valid and event.magnitude_px is not None else math.nan
-            )
+            scores.append(_score(event))
             g = frame.gripper
             closures.append(None if g is None else (g.left_closure + g.right_closure) / 2)
     except (GripsightError, cv2.error, OSError) as err:
@@ -217,6 +230,16 @@ def _score_sequence(
         scores_px=tuple(scores),
         seconds=time.perf_counter() - start,
     )
+
+
+def _score(event: SlipEvent) -> float:
+    """The per-frame decision statistic: ``displacement_mm`` for the wrist-camera
+    detector, ``magnitude_px`` for S0's layers and the tactile detector; NaN when the
+    frame is not valid."""
+    if not event.valid:
+        return math.nan
+    value = event.displacement_mm if event.displacement_mm is not None else event.magnitude_px
+    return math.nan if value is None else float(value)
 
 
 def predict(run: SequenceRun, threshold_px: float) -> tuple[bool, int | None]:
@@ -288,8 +311,23 @@ SlipDetectorName = Literal["s0", "tactile"]
 
 
 def threshold_of(config: Config, detector: SlipDetectorName) -> float:
-    """The configured threshold of ``detector``."""
-    return config.tactile.slip.threshold_px if detector == "tactile" else config.slip.threshold_px
+    """The configured threshold of ``detector``: ``tactile.slip.threshold_px``, or for
+    the RGB-D detector ``slip.reference.threshold_mm`` (``slip.method = "reference"``)
+    or ``slip.threshold_px`` (S0's layers)."""
+    if detector == "tactile":
+        return config.tactile.slip.threshold_px
+    if config.slip.method == "reference":
+        return config.slip.reference.threshold_mm
+    return config.slip.threshold_px
+
+
+def threshold_key(config: Config, detector: SlipDetectorName) -> str:
+    """The configuration key of ``detector``'s threshold (its unit is in the name)."""
+    if detector == "tactile":
+        return "tactile.slip.threshold_px"
+    if config.slip.method == "reference":
+        return "slip.reference.threshold_mm"
+    return "slip.threshold_px"
 
 
 def with_threshold(config: Config, detector: SlipDetectorName, threshold_px: float) -> Config:
@@ -298,6 +336,11 @@ def with_threshold(config: Config, detector: SlipDetectorName, threshold_px: flo
         tactile = config.tactile
         slip = dataclasses.replace(tactile.slip, threshold_px=threshold_px)
         return dataclasses.replace(config, tactile=dataclasses.replace(tactile, slip=slip))
+    if config.slip.method == "reference":
+        reference = dataclasses.replace(config.slip.reference, threshold_mm=threshold_px)
+        return dataclasses.replace(
+            config, slip=dataclasses.replace(config.slip, reference=reference)
+        )
     return dataclasses.replace(
         config, slip=dataclasses.replace(config.slip, threshold_px=threshold_px)
     )
@@ -358,6 +401,7 @@ def summarise(
         "sequences": len(runs),
         "skipped": [{"sequence": s.sequence, "reason": s.reason} for s in skipped],
         "threshold_px": threshold,
+        "threshold_key": threshold_key(config, detector),
         "overall": groups["overall"].to_dict(),
         "textured": groups["textured"].to_dict(),
         "untextured": groups["untextured"].to_dict(),

@@ -1,0 +1,882 @@
+"""Wrist-camera slip detection against the settled grasp (*gripsight*'s default).
+
+S0 compares each frame with the frames 1, 2, 4 and 8 before it, inside everything nearer
+than 0.30 m. On a wrist camera that lets the table join the object at lift-off and the
+first frames of the lift fire, plain objects give no flow, and a dimming light reads as
+motion. This detector uses what a wrist RGB-D camera knows instead:
+
+1. **The object from geometry** (:func:`find_object_geometry`): pixels within the
+   gripper's reach, with the support plane (the table) fitted and removed, split at depth
+   steps, and the connected surface that fills the gap between the fingers (or, once the
+   grasp settled, that overlaps the object as it was). The mask follows the object.
+2. **A reference at the settled grasp** (:class:`Settling`): no decision until the
+   finger closure has stopped changing (``gripper.csv``; without gripper readings, until
+   the object mask stops changing). The camera is fixed to the palm, so the reference
+   frame is the gripper's own frame: what moves against it moves against the fingers.
+3. **Displacement in millimetres** (:func:`measure_displacement`): dense flow from the
+   reference to the current frame, on brightness-normalised images (a light change is
+   not motion), read at a fixed number of object pixels, scaled by their depth; plus the
+   object's mean change of depth. The majority displacement (S0's vote, on millimetres)
+   is the score.
+4. **A texture-free cue** (:func:`silhouette_shift_px`): how far the object's outline
+   has moved from the reference outline, for plain objects that give no flow.
+5. **The object lost**: a mask that keeps less than ``lost_fraction`` of the reference
+   area is a drop (or the object left the gap), scored as ``lost_mm``.
+
+After a slip, once the object has come to rest, the reference is taken again, so
+``slip`` marks the frames on which the object moves (or is gone), not every frame after
+the first slip.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gripsight.config import ReferenceParams, SlipParams
+from gripsight.events import SlipEvent
+from gripsight.frames import CameraPlacement, Frame, Intrinsics
+from gripsight.slip.background import FingerModel, mask_outside_fingers
+from gripsight.slip.detector import ObjectMask, SlipAnalysis, SlipDetector
+from gripsight.slip.flow import to_grey
+
+__all__ = [
+    "Plane",
+    "fit_support_plane",
+    "GeometryMask",
+    "find_object_geometry",
+    "normalise_brightness",
+    "Displacement",
+    "measure_displacement",
+    "silhouette_shift_px",
+    "Settling",
+    "ReferenceSlipDetector",
+    "intrinsics_or_assumed",
+    "slip_detector_for",
+]
+
+_DEFAULTS = ReferenceParams()
+#: Points sampled for the plane fit, and RANSAC hypotheses tried.
+_PLANE_SAMPLES = 1200
+_PLANE_ITERATIONS = 40
+_CROP_MARGIN_PX = 24
+#: DIS refuses images smaller than this.
+_DIS_MIN_SIDE_PX = 12
+
+
+def intrinsics_or_assumed(
+    intrinsics: Intrinsics | None, width: int, height: int, *, hfov_deg: float
+) -> Intrinsics:
+    """``intrinsics`` when they match the frame size, else a centred pinhole of ``hfov_deg``."""
+    if intrinsics is not None and (intrinsics.width, intrinsics.height) == (width, height):
+        return intrinsics
+    f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+    return Intrinsics(width=width, height=height, fx=f, fy=f, cx=width / 2.0, cy=height / 2.0)
+
+
+@dataclass(frozen=True)
+class Plane:
+    """``normal · X + offset = 0`` in camera coordinates (metres), ``normal`` unit length,
+    oriented so the camera (the origin) is on the positive side."""
+
+    normal: tuple[float, float, float]
+    offset_m: float
+    inlier_fraction: float
+
+    def distance_m(self, points: NDArray[np.float32]) -> NDArray[np.float32]:
+        """Signed distance of ``points`` (..., 3): positive on the camera's side."""
+        n = np.asarray(self.normal, dtype=np.float32)
+        return np.asarray(points @ n + np.float32(self.offset_m), dtype=np.float32)
+
+
+def _points(depth_m: NDArray[np.float32], k: Intrinsics) -> NDArray[np.float32]:
+    """Back-projected points (H, W, 3) in metres."""
+    h, w = depth_m.shape
+    u = (np.arange(w, dtype=np.float32) - np.float32(k.cx)) / np.float32(k.fx)
+    v = (np.arange(h, dtype=np.float32) - np.float32(k.cy)) / np.float32(k.fy)
+    out = np.empty((h, w, 3), dtype=np.float32)
+    out[..., 0] = depth_m * u[None, :]
+    out[..., 1] = depth_m * v[:, None]
+    out[..., 2] = depth_m
+    return out
+
+
+def fit_support_plane(
+    points_m: NDArray[np.float32],
+    *,
+    tolerance_m: float = _DEFAULTS.plane_tolerance_m,
+    min_inliers: float = _DEFAULTS.plane_min_inliers,
+    seed: int = 0,
+) -> Plane | None:
+    """The plane that most of ``points_m`` lie on (RANSAC, then a least-squares refit).
+
+    Parameters
+    ----------
+    points_m : ndarray, shape (N, 3), float32
+        Candidate points of the support surface (outside the gap between the fingers).
+    tolerance_m : float
+        Inlier distance.
+    min_inliers : float
+        The best plane must hold at least this fraction of the points, else None.
+    seed : int
+        RANSAC's hypotheses are drawn from ``default_rng(seed)``: the same points give the
+        same plane.
+
+    Returns
+    -------
+    Plane or None
+    """
+    n = len(points_m)
+    if n < 3:
+        return None
+    rng = np.random.default_rng(seed)
+    triples = rng.integers(0, n, size=(_PLANE_ITERATIONS, 3))
+    a, b, c = points_m[triples[:, 0]], points_m[triples[:, 1]], points_m[triples[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norms = np.linalg.norm(normals, axis=1)
+    good = norms > 1e-9
+    if not good.any():
+        return None
+    normals = normals[good] / norms[good, None]
+    offsets = -np.einsum("ij,ij->i", normals, a[good])
+    distances = np.abs(points_m @ normals.T + offsets[None, :])
+    counts = (distances < tolerance_m).sum(axis=0)
+    best = int(np.argmax(counts))
+    inliers = distances[:, best] < tolerance_m
+    if inliers.sum() < max(3, min_inliers * n):
+        return None
+    # Least-squares refit on the inliers: the smallest singular vector of the centred set.
+    sel = points_m[inliers].astype(np.float64)
+    centre = sel.mean(axis=0)
+    normal = np.linalg.svd(sel - centre, full_matrices=False)[2][-1]
+    offset = -float(normal @ centre)
+    if offset < 0:  # the camera (origin) on the positive side
+        normal, offset = -normal, -offset
+    fraction = float((np.abs(points_m @ normal + offset) < tolerance_m).mean())
+    return Plane(
+        normal=(float(normal[0]), float(normal[1]), float(normal[2])),
+        offset_m=offset,
+        inlier_fraction=fraction,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class GeometryMask:
+    """The object found from depth on one frame; ``mask`` None with ``reason`` if not."""
+
+    mask: NDArray[np.bool_] | None
+    plane: Plane | None
+    depth_m: float | None
+    reason: str | None = None
+
+
+def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
+    half = fraction * width / 2.0
+    return slice(max(0, int(round(k.cx - half))), min(width, int(round(k.cx + half)) + 1))
+
+
+def find_object_geometry(
+    depth_m: NDArray[np.float32],
+    intrinsics: Intrinsics,
+    *,
+    params: ReferenceParams = _DEFAULTS,
+    follow: NDArray[np.bool_] | None = None,
+    depth_window_m: tuple[float, float] | None = None,
+    fingers_x_px: tuple[float | None, float | None] = (None, None),
+) -> GeometryMask:
+    """The grasped object from depth: within reach, off the support plane, one surface.
+
+    Parameters
+    ----------
+    depth_m : ndarray, shape (H, W), float32
+        Metres, 0 where there is no reading.
+    intrinsics : Intrinsics
+        Of this frame's size.
+    params : ReferenceParams
+    follow : ndarray, shape (H, W), bool, or None
+        The object's mask on the reference frame: the surface that overlaps it most is
+        the object (the mask follows the object). None: the surface that fills most of
+        the gap band between the fingers.
+    depth_window_m : (float, float) or None
+        Only depths in this window can be the object (the reference object's depth
+        range, widened): an arm or bar passing in front, or the far table, is not.
+    fingers_x_px : (float or None, float or None)
+        The fingers' contact columns (S0's finger model), when calibrated: what lies
+        outside them is removed.
+
+    Returns
+    -------
+    GeometryMask
+    """
+    h, w = depth_m.shape
+    valid = (depth_m > 0) & (depth_m < params.max_range_m)
+    if not valid.any():
+        reason = (
+            "no depth readings"
+            if not (depth_m > 0).any()
+            else f"nothing within {params.max_range_m:g} m"
+        )
+        return GeometryMask(mask=None, plane=None, depth_m=None, reason=reason)
+    points = _points(depth_m, intrinsics)
+    band = _gap_band(w, intrinsics, params.gap_width_fraction)
+    outside = valid.copy()
+    outside[:, band] = False
+    plane = None
+    idx = np.flatnonzero(outside)
+    if idx.size >= 50:
+        step = max(1, idx.size // _PLANE_SAMPLES)
+        sample = points.reshape(-1, 3)[idx[::step]]
+        plane = fit_support_plane(
+            sample, tolerance_m=params.plane_tolerance_m, min_inliers=params.plane_min_inliers
+        )
+    if plane is not None:
+        off_plane = plane.distance_m(points) > params.plane_tolerance_m
+        in_band = valid[:, band]
+        # A "plane" that holds most of the gap is the object's own face, not a support.
+        if (in_band & ~off_plane[:, band]).sum() <= 0.5 * max(1, int(in_band.sum())):
+            valid &= off_plane
+        else:
+            plane = None
+    if depth_window_m is not None:
+        # After the plane fit: the support plane is fitted on everything within reach.
+        valid &= (depth_m >= depth_window_m[0]) & (depth_m <= depth_window_m[1])
+    # Depth steps separate surfaces: drop pixels on a step before labelling.
+    step_m = np.float32(params.depth_step_m)
+    edge = np.zeros_like(valid)
+    dx = np.abs(np.diff(depth_m, axis=1)) > step_m
+    dy = np.abs(np.diff(depth_m, axis=0)) > step_m
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:, :] |= dy
+    edge[:-1, :] |= dy
+    surfaces = valid & ~edge
+    if fingers_x_px != (None, None):
+        surfaces = mask_outside_fingers(surfaces, *fingers_x_px)
+    count, labels = cv2.connectedComponents(surfaces.view(np.uint8), connectivity=4)
+    if count <= 1:
+        return GeometryMask(mask=None, plane=plane, depth_m=None, reason="no object pixels")
+    if follow is not None:
+        votes = np.bincount(labels[follow], minlength=count)
+    else:
+        votes = np.bincount(labels[:, band].ravel(), minlength=count)
+    votes[0] = 0
+    best = int(np.argmax(votes))
+    if votes[best] < max(1.0, params.min_object_fraction * h * w):
+        return GeometryMask(
+            mask=None, plane=plane, depth_m=None, reason="no object between the fingers"
+        )
+    mask = labels == best
+    # Give back the step pixels that border the object (its outline).
+    grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
+    mask = grown & valid
+    depth = float(np.median(depth_m[mask]))
+    return GeometryMask(mask=mask, plane=plane, depth_m=depth)
+
+
+def _find_object_at_step(
+    depth_m: NDArray[np.float32],
+    k: Intrinsics,
+    params: ReferenceParams,
+    *,
+    follow: NDArray[np.bool_] | None,
+    depth_window_m: tuple[float, float] | None,
+    fingers_x_px: tuple[float | None, float | None],
+) -> GeometryMask:
+    """:func:`find_object_geometry` on every ``mask_step_px``-th pixel, the mask brought
+    back to full size (nearest neighbour)."""
+    step = params.mask_step_px
+    if step == 1:
+        return find_object_geometry(
+            depth_m,
+            k,
+            params=params,
+            follow=follow,
+            depth_window_m=depth_window_m,
+            fingers_x_px=fingers_x_px,
+        )
+    small = np.ascontiguousarray(depth_m[::step, ::step])
+    h, w = small.shape
+    ks = Intrinsics(
+        width=w,
+        height=h,
+        fx=k.fx / step,
+        fy=k.fy / step,
+        cx=(k.cx - (step - 1) / 2.0) / step,
+        cy=(k.cy - (step - 1) / 2.0) / step,
+    )
+    fingers = tuple(None if x is None else x / step for x in fingers_x_px)
+    found = find_object_geometry(
+        small,
+        ks,
+        params=params,
+        follow=None if follow is None else follow[::step, ::step],
+        depth_window_m=depth_window_m,
+        fingers_x_px=(fingers[0], fingers[1]),
+    )
+    if found.mask is None:
+        return found
+    full = cv2.resize(
+        found.mask.view(np.uint8),
+        (depth_m.shape[1], depth_m.shape[0]),
+        interpolation=cv2.INTER_NEAREST,
+    ).view(bool)
+    return GeometryMask(mask=full & (depth_m > 0), plane=found.plane, depth_m=found.depth_m)
+
+
+def normalise_brightness(grey: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """``grey`` with the mean and spread of its ``mask`` pixels mapped to 128 and 40.
+
+    A global change of light (gain and offset) then leaves the image unchanged, so the
+    flow from the reference does not read a dimming light as motion.
+    """
+    values = grey[mask]
+    if values.size < 2:
+        return grey
+    mean = float(values.mean())
+    std = max(float(values.std()), 2.0)
+    out = (grey.astype(np.float32) - np.float32(mean)) * np.float32(40.0 / std) + np.float32(128.0)
+    return np.asarray(np.clip(out, 0, 255), dtype=np.uint8)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Displacement:
+    """The object's displacement since the reference, from flow and depth.
+
+    ``majority_mm`` is S0's vote on millimetres: the displacement that the majority of
+    the voting pixels exceed. ``image_px`` and ``direction_deg`` are the median flow in
+    the image (0 = +x right, 90 = +y down); ``depth_mm`` the object's median change of
+    depth (positive: away from the camera). ``voters`` is how many sampled pixels voted
+    (not occluded, with a depth reading).
+    """
+
+    majority_mm: float
+    image_px: float
+    direction_deg: float | None
+    depth_mm: float
+    voters: int
+    samples: int
+
+
+def _sample_index(mask: NDArray[np.bool_], limit: int, erode_px: int) -> NDArray[np.intp]:
+    """Flat indices of at most ``limit`` mask pixels, on a regular stride, inside by
+    ``erode_px`` where the eroded mask keeps any."""
+    inner = mask
+    if erode_px > 0:
+        size = 2 * erode_px + 1
+        eroded = cv2.erode(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool)
+        if eroded.any():
+            inner = eroded
+    index = np.flatnonzero(inner)
+    if index.size > limit:
+        index = index[:: int(math.ceil(index.size / limit))]
+    return index
+
+
+def _box(masks: tuple[NDArray[np.bool_], ...], margin: int) -> tuple[int, int, int, int]:
+    union = np.logical_or.reduce(masks)
+    rows = np.flatnonzero(union.any(axis=1))
+    cols = np.flatnonzero(union.any(axis=0))
+    h, w = union.shape
+    x0, x1 = max(0, int(cols[0]) - margin), min(w, int(cols[-1]) + 1 + margin)
+    y0, y1 = max(0, int(rows[0]) - margin), min(h, int(rows[-1]) + 1 + margin)
+    # DIS needs a minimum size.
+    if x1 - x0 < _DIS_MIN_SIDE_PX:
+        x0, x1 = max(0, min(x0, w - _DIS_MIN_SIDE_PX)), min(w, max(x1, _DIS_MIN_SIDE_PX))
+    if y1 - y0 < _DIS_MIN_SIDE_PX:
+        y0, y1 = max(0, min(y0, h - _DIS_MIN_SIDE_PX)), min(h, max(y1, _DIS_MIN_SIDE_PX))
+    return x0, y0, x1 - x0, y1 - y0
+
+
+_DIS_PRESETS = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
+def measure_displacement(
+    ref_grey: NDArray[np.uint8],
+    ref_depth_m: NDArray[np.float32],
+    ref_index: NDArray[np.intp],
+    grey: NDArray[np.uint8],
+    depth_m: NDArray[np.float32] | None,
+    box: tuple[int, int, int, int],
+    intrinsics: Intrinsics,
+    *,
+    params: ReferenceParams = _DEFAULTS,
+    majority: float = 0.5,
+    flow_engine: cv2.DISOpticalFlow | None = None,
+) -> tuple[Displacement, NDArray[np.float32]]:
+    """The displacement of the reference's object pixels ``ref_index`` in ``grey``.
+
+    Parameters
+    ----------
+    ref_grey, grey : ndarray, shape (H, W), uint8
+        Brightness-normalised reference and current frames (:func:`normalise_brightness`).
+    ref_depth_m, depth_m : ndarray, shape (H, W), float32
+        Depth of the reference and the current frame (None: no depth on this frame; the
+        lateral displacement is scaled by the reference depth).
+    ref_index : ndarray of intp
+        Flat indices of the voting pixels on the reference.
+    box : (x, y, w, h)
+        The region the flow is computed on (it holds ``ref_index``).
+    intrinsics : Intrinsics
+    params : ReferenceParams
+    majority : float
+        The vote's majority (S0 Algorithm 1).
+    flow_engine : cv2.DISOpticalFlow or None
+        Reused between frames when given.
+
+    Returns
+    -------
+    displacement : Displacement
+    flow : ndarray, shape (h, w, 2), float32
+        The flow inside ``box``.
+    """
+    x, y, w, h = box
+    engine = flow_engine or cv2.DISOpticalFlow.create(_DIS_PRESETS[params.dis_preset])
+    flow = engine.calc(
+        np.ascontiguousarray(ref_grey[y : y + h, x : x + w]),
+        np.ascontiguousarray(grey[y : y + h, x : x + w]),
+        None,  # type: ignore[call-overload]
+    )
+    height, width = ref_grey.shape
+    rows, cols = np.divmod(ref_index, width)
+    f = flow[rows - y, cols - x]
+    z_ref = ref_depth_m.ravel()[ref_index]
+    mean_f = 0.5 * (intrinsics.fx + intrinsics.fy)
+    lateral_mm = np.hypot(f[:, 0], f[:, 1]) * z_ref * np.float32(1000.0 / mean_f)
+    voting = z_ref > 0
+    dz_mm = np.zeros_like(lateral_mm)
+    if depth_m is not None:
+        r2 = np.clip(np.rint(rows + f[:, 1]).astype(np.intp), 0, height - 1)
+        c2 = np.clip(np.rint(cols + f[:, 0]).astype(np.intp), 0, width - 1)
+        z_now = depth_m[r2, c2]
+        seen = z_now > 0
+        occluded = seen & (z_now < z_ref - np.float32(params.occlusion_m))
+        voting &= ~occluded
+        both = voting & seen
+        if both.any():
+            dz_mm[both] = (z_now[both] - z_ref[both]) * np.float32(1000.0)
+    voters = int(voting.sum())
+    if voters == 0:
+        return (
+            Displacement(
+                majority_mm=0.0,
+                image_px=0.0,
+                direction_deg=None,
+                depth_mm=0.0,
+                voters=0,
+                samples=int(ref_index.size),
+            ),
+            flow,
+        )
+    depth_shift = float(np.median(dz_mm[voting]))
+    lateral = lateral_mm[voting]
+    k = max(0, min(lateral.size - 1, int(math.floor(majority * lateral.size))))
+    # The k-th largest lateral displacement: the majority exceeds it (S0's vote).
+    kth = float(np.partition(lateral, lateral.size - 1 - k)[lateral.size - 1 - k])
+    majority_mm = math.hypot(kth, depth_shift)
+    fv = f[voting]
+    mx, my = float(np.median(fv[:, 0])), float(np.median(fv[:, 1]))
+    image_px = math.hypot(mx, my)
+    direction = math.degrees(math.atan2(my, mx)) % 360.0 if image_px > 1e-6 else None
+    return (
+        Displacement(
+            majority_mm=majority_mm,
+            image_px=image_px,
+            direction_deg=direction,
+            depth_mm=depth_shift,
+            voters=voters,
+            samples=int(ref_index.size),
+        ),
+        flow,
+    )
+
+
+def _outline(mask: NDArray[np.bool_], region: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+    """The mask's outline, without the pixels on the image border or on the border of
+    ``region`` (cuts, not edges of the object)."""
+    kernel = np.ones((3, 3), np.uint8)
+    eroded = cv2.erode(mask.view(np.uint8), kernel).view(bool)
+    line = mask & ~eroded
+    line[0, :] = line[-1, :] = False
+    line[:, 0] = line[:, -1] = False
+    if region is not None:
+        line &= cv2.erode(region.view(np.uint8), kernel).view(bool)
+    return np.asarray(line, dtype=bool)
+
+
+def outline_distance(mask: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """Distance in pixels from every pixel to ``mask``'s outline (for
+    :func:`silhouette_shift_px`, computed once per reference)."""
+    line = _outline(mask)
+    if not line.any():
+        return np.zeros(mask.shape, dtype=np.float32)
+    free = (~line).view(np.uint8)
+    return np.asarray(cv2.distanceTransform(free, cv2.DIST_L2, 3), dtype=np.float32)
+
+
+def silhouette_shift_px(
+    reference_distance: NDArray[np.float32],
+    mask: NDArray[np.bool_],
+    *,
+    majority: float = 0.5,
+    limit: int = _DEFAULTS.sample_pixels,
+    region: NDArray[np.bool_] | None = None,
+) -> float:
+    """How far ``mask``'s outline lies from the reference outline, in pixels: the
+    distance the majority of outline pixels exceed.
+
+    Texture-free: a plain object that slides moves its outline against the background
+    even where its surface gives no flow. ``reference_distance`` is
+    :func:`outline_distance` of the reference mask. With ``region``, only the outline
+    inside it counts (``mask`` is cut to it): what joins the object far from where it
+    was (an arm passing behind it) does not.
+    """
+    if region is not None:
+        mask = mask & region
+    line = np.flatnonzero(_outline(mask, region))
+    if line.size == 0:
+        return 0.0
+    if line.size > limit:
+        line = line[:: int(math.ceil(line.size / limit))]
+    d = reference_distance.ravel()[line]
+    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
+    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k])
+
+
+class Settling:
+    """When the grasp has settled: the closure (or, without readings, the mask) has
+    stopped changing for ``settle_frames`` frames.
+
+    Settles once; later changes of the closure (a regrasp, the fingers closing on a
+    falling object) do not suspend decisions.
+    """
+
+    def __init__(self, params: ReferenceParams = _DEFAULTS) -> None:
+        self.params = params
+        self._closures: deque[float] = deque(maxlen=params.settle_frames + 1)
+        self._first: float | None = None
+        self._stable_masks = 0
+        self._last_mask: NDArray[np.bool_] | None = None
+        self.settled = False
+
+    def reset(self) -> None:
+        """Start over (a new grasp)."""
+        self.__init__(self.params)  # type: ignore[misc]
+
+    def update(self, closure: float | None, mask: NDArray[np.bool_] | None) -> bool:
+        """Feed one frame; True once settled."""
+        if self.settled:
+            return True
+        p = self.params
+        if closure is not None:
+            if self._first is None:
+                self._first = closure
+            self._closures.append(closure)
+            closed = closure - self._first >= 0.01 or closure >= 0.05
+            full = len(self._closures) == self._closures.maxlen
+            still = full and max(self._closures) - min(self._closures) <= (
+                p.settle_tolerance * p.settle_frames
+            )
+            self.settled = bool(closed and still and mask is not None)
+            return self.settled
+        if mask is None:
+            self._stable_masks = 0
+            self._last_mask = None
+            return False
+        if self._last_mask is not None:
+            inter = np.count_nonzero(mask & self._last_mask)
+            union = np.count_nonzero(mask | self._last_mask)
+            iou = inter / union if union else 0.0
+            self._stable_masks = self._stable_masks + 1 if iou >= p.settle_iou else 0
+        self._last_mask = mask
+        self.settled = self._stable_masks >= p.settle_frames
+        return self.settled
+
+
+@dataclass
+class _Reference:
+    frame: int
+    grey: NDArray[np.uint8]
+    depth_m: NDArray[np.float32]
+    mask: NDArray[np.bool_]
+    index: NDArray[np.intp]
+    outline_distance: NDArray[np.float32]
+    area: int
+    depth_window_m: tuple[float, float]
+    object_depth_m: float
+    region: NDArray[np.bool_]
+
+
+class ReferenceSlipDetector:
+    """Streaming wrist-camera slip detector: one :class:`SlipEvent` per frame.
+
+    ``SlipEvent.displacement_mm`` is the decision score (``slip`` is ``displacement_mm >
+    reference.threshold_mm``); ``magnitude_px`` and ``direction_deg`` are the object's
+    median image motion since the reference. Frames before the grasp settled are not
+    valid (reason ``"grasp not settled"``).
+
+    Parameters
+    ----------
+    params : SlipParams
+        ``params.reference`` holds this detector's settings; ``params.majority`` is the
+        vote's majority, ``params.fingers`` the optional finger calibration.
+    intrinsics : Intrinsics or None
+        The camera's; without them (or for another frame size) a pinhole with
+        ``reference.assumed_hfov_deg`` is assumed.
+    """
+
+    def __init__(
+        self, params: SlipParams = SlipParams(), *, intrinsics: Intrinsics | None = None
+    ) -> None:
+        self.params = params
+        self._intrinsics_given = intrinsics
+        self._fingers = FingerModel.from_params(params.fingers)
+        self._engine = cv2.DISOpticalFlow.create(_DIS_PRESETS[params.reference.dis_preset])
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the grasp (call between grasps)."""
+        self._size: tuple[int, int] | None = None
+        self._intrinsics: Intrinsics | None = None
+        self._settling = Settling(self.params.reference)
+        self._reference: _Reference | None = None
+        self._slipping = False
+        self._still_frames = 0
+        self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
+            None
+        )
+
+    def update(self, frame: Frame) -> SlipEvent:
+        """Judge ``frame`` against the settled grasp (see :meth:`analyse`)."""
+        return self.analyse(frame).event
+
+    def analyse(self, frame: Frame) -> SlipAnalysis:
+        """Like :meth:`update`, also returning the object mask and the flow."""
+        p = self.params.reference
+        size = (frame.height, frame.width)
+        if self._size is not None and size != self._size:
+            old = self._size
+            self.reset()
+            self._size = size
+            return self._invalid(
+                frame, f"frame size changed from {old[1]}x{old[0]} to {size[1]}x{size[0]}", None
+            )
+        self._size = size
+        if self._intrinsics is None:
+            self._intrinsics = intrinsics_or_assumed(
+                self._intrinsics_given, frame.width, frame.height, hfov_deg=p.assumed_hfov_deg
+            )
+        k = self._intrinsics
+        if frame.depth is None:
+            return self._invalid(frame, "no depth (the default detector needs depth)", None)
+        if min(size) < _DIS_MIN_SIDE_PX:
+            return self._invalid(frame, f"frame too small ({size[1]}x{size[0]} px)", None)
+        fingers: tuple[float | None, float | None] = (None, None)
+        if self._fingers.calibrated and frame.gripper is not None:
+            fingers = self._fingers.positions_px(frame.gripper)
+        ref = self._reference
+        found = _find_object_at_step(
+            frame.depth,
+            k,
+            p,
+            follow=None if ref is None else ref.mask,
+            depth_window_m=None if ref is None else ref.depth_window_m,
+            fingers_x_px=fingers,
+        )
+        closure = None
+        if frame.gripper is not None:
+            closure = 0.5 * (frame.gripper.left_closure + frame.gripper.right_closure)
+        grey = to_grey(frame.colour)
+        if ref is None:
+            if not self._settling.update(closure, found.mask):
+                return self._invalid(frame, found.reason or "grasp not settled", found)
+            assert found.mask is not None
+            self._take_reference(frame, grey, frame.depth, found.mask)
+            return self._judged(frame, found, 0.0, None, None)
+        if found.mask is None:
+            return self._judged(frame, found, p.lost_mm, None, None, lost=True)
+        mask = found.mask & ref.region
+        if mask.sum() < p.lost_fraction * ref.area:
+            return self._judged(frame, found, p.lost_mm, None, None, lost=True)
+        box = _box((ref.mask, mask), _CROP_MARGIN_PX)
+        # The same pixels on both frames set the brightness scale, so a change of mask
+        # does not read as a change of light.
+        current = normalise_brightness(grey, ref.mask)
+        displacement, flow = measure_displacement(
+            ref.grey,
+            ref.depth_m,
+            ref.index,
+            current,
+            frame.depth,
+            box,
+            k,
+            params=p,
+            majority=self.params.majority,
+            flow_engine=self._engine,
+        )
+        if displacement.voters < p.min_voters_fraction * max(1, displacement.samples):
+            return self._invalid(frame, "object occluded", found)
+        score = displacement.majority_mm
+        if p.silhouette:
+            shift_px = silhouette_shift_px(
+                ref.outline_distance,
+                mask,
+                majority=self.params.majority,
+                limit=p.sample_pixels,
+                region=ref.region,
+            )
+            mean_f = 0.5 * (k.fx + k.fy)
+            score = max(score, shift_px * ref.object_depth_m * 1000.0 / mean_f)
+        if self._slipping:
+            self._follow_motion(grey, frame.depth, mask)
+        return self._judged(frame, found, score, displacement, (flow, box))
+
+    def _follow_motion(
+        self, grey: NDArray[np.uint8], depth_m: NDArray[np.float32], mask: NDArray[np.bool_]
+    ) -> None:
+        """After a slip: how far the object moved since the last frame, and how many
+        frames in a row it has stayed within ``rest_mm`` (at rest)."""
+        p = self.params.reference
+        k = self._intrinsics
+        assert k is not None
+        previous = self._previous
+        if previous is not None:
+            prev_grey, prev_depth, prev_mask = previous
+            box = _box((prev_mask, mask), _CROP_MARGIN_PX)
+            step, _ = measure_displacement(
+                normalise_brightness(prev_grey, prev_mask),
+                prev_depth,
+                _sample_index(prev_mask, p.sample_pixels, p.erode_px),
+                normalise_brightness(grey, prev_mask),
+                depth_m,
+                box,
+                k,
+                params=p,
+                majority=self.params.majority,
+                flow_engine=self._engine,
+            )
+            self._still_frames = self._still_frames + 1 if step.majority_mm < p.rest_mm else 0
+        self._previous = (grey, depth_m, mask)
+
+    def _take_reference(
+        self,
+        frame: Frame,
+        grey: NDArray[np.uint8],
+        depth_m: NDArray[np.float32],
+        mask: NDArray[np.bool_],
+    ) -> None:
+        p = self.params.reference
+        zs = depth_m[mask]
+        near, far = float(np.percentile(zs, 2)), float(np.percentile(zs, 98))
+        # The object may turn or come nearer by a few centimetres before it is lost.
+        window = (max(0.0, near - 0.05), far + 0.05)
+        depth = float(np.median(zs))
+        k = self._intrinsics
+        assert k is not None
+        reach_px = max(3, int(round(p.silhouette_reach_mm / 1000.0 * 0.5 * (k.fx + k.fy) / depth)))
+        size = 2 * reach_px + 1
+        region = cv2.dilate(
+            mask.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+        ).view(bool)
+        self._reference = _Reference(
+            frame=frame.index,
+            grey=normalise_brightness(grey, mask),
+            depth_m=depth_m.copy(),
+            mask=mask.copy(),
+            index=_sample_index(mask, p.sample_pixels, p.erode_px),
+            outline_distance=outline_distance(mask),
+            area=int(mask.sum()),
+            depth_window_m=window,
+            object_depth_m=depth,
+            region=region,
+        )
+        self._slipping = False
+        self._still_frames = 0
+        self._previous = None
+
+    def _judged(
+        self,
+        frame: Frame,
+        found: GeometryMask,
+        score_mm: float,
+        displacement: Displacement | None,
+        flow: tuple[NDArray[np.float32], tuple[int, int, int, int]] | None,
+        *,
+        lost: bool = False,
+    ) -> SlipAnalysis:
+        p = self.params.reference
+        slip = score_mm > p.threshold_mm
+        if slip and not self._slipping:
+            self._slipping = True
+            self._still_frames = 0
+            if found.mask is not None and frame.depth is not None:
+                self._previous = (to_grey(frame.colour), frame.depth, found.mask)
+        # After a slip, once the object has come to rest, measure from where it is now.
+        if (
+            not lost
+            and self._slipping
+            and self._still_frames >= p.rest_frames
+            and found.mask is not None
+            and frame.depth is not None
+        ):
+            self._take_reference(frame, to_grey(frame.colour), frame.depth, found.mask)
+        event = SlipEvent(
+            frame=frame.index,
+            stamp_s=frame.stamp_s,
+            slip=slip,
+            magnitude_px=None if displacement is None else displacement.image_px,
+            direction_deg=None if displacement is None else displacement.direction_deg,
+            layer=None,
+            valid=True,
+            reason="object lost" if lost else None,
+            displacement_mm=score_mm,
+        )
+        obj = ObjectMask(ellipse=None, mask=found.mask, finger_x_px=(None, None))
+        return SlipAnalysis(
+            event=event,
+            object=obj,
+            layers=(),
+            flow=None if flow is None else flow[0],
+            flow_box=None if flow is None else flow[1],
+        )
+
+    def _invalid(self, frame: Frame, reason: str, found: GeometryMask | None) -> SlipAnalysis:
+        obj = None
+        if found is not None:
+            obj = ObjectMask(
+                ellipse=None, mask=found.mask, finger_x_px=(None, None), reason=found.reason
+            )
+        return SlipAnalysis(
+            event=SlipEvent.invalid(frame.index, frame.stamp_s, reason),
+            object=obj,
+            layers=(),
+            flow=None,
+            flow_box=None,
+        )
+
+
+def slip_detector_for(
+    params: SlipParams,
+    *,
+    camera: CameraPlacement = "eye-in-hand",
+    intrinsics: Intrinsics | None = None,
+    has_depth: bool = True,
+) -> ReferenceSlipDetector | SlipDetector:
+    """The slip detector ``params`` asks for on this camera.
+
+    ``params.method == "reference"`` on a wrist camera (``eye-in-hand``) with depth gives
+    :class:`ReferenceSlipDetector`; S0's temporal layers (:class:`SlipDetector`)
+    otherwise: an external camera sees the gripper move and needs S0's stabilisation,
+    and a source without depth (a video) has no geometry to find the object by.
+    """
+    if params.method == "reference" and camera == "eye-in-hand" and has_depth:
+        return ReferenceSlipDetector(params, intrinsics=intrinsics)
+    return SlipDetector(params, camera=camera)
