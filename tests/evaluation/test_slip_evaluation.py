@@ -40,10 +40,32 @@ def fake_run(name: str, label: bool, scores: list[float], *, textured: bool | No
 
 
 def test_grasp_start_from_closure() -> None:
-    assert grasp_start_frame([0.2, 0.3, 0.6, 0.79, 0.8, 0.8]) == 3  # 0.2 + 0.95 * 0.6 = 0.77
+    # The first frame from which the closure stays within 2 % of its rise for 3 readings.
+    assert grasp_start_frame([0.2, 0.3, 0.6, 0.79, 0.8, 0.8, 0.8, 0.8]) == 3
+    assert grasp_start_frame([0.2, 0.2, 0.2, 0.5, 0.8, 0.8, 0.8, 0.8]) == 4  # open is no plateau
     assert grasp_start_frame([0.5] * 4) == 0
-    assert grasp_start_frame([None, 0.1, 0.9]) == 2
     assert grasp_start_frame([]) == 0
+    assert grasp_start_frame([None, None]) == 0
+    # Readings, not frames, fill the window.
+    assert grasp_start_frame([0.2, 0.5, None, 0.8, None, 0.8, 0.8, 0.8]) == 3
+
+
+def test_grasp_start_is_the_first_plateau_not_a_later_closure() -> None:
+    # Closed on the object at 0.6; after the lift the object drops and the fingers close
+    # on nothing to 1.0. The 95 % rule would give frame 12, past the drop.
+    drop = [0.0, 0.2, 0.4, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.7, 0.85, 0.98, 1.0, 1.0]
+    assert grasp_start_frame(drop) == 3
+    # A little sensor noise on the plateau (within 2 % of the 0.6 rise) still counts.
+    noisy = [0.0, 0.3, 0.6, 0.605, 0.598, 0.603, 0.601, 0.8, 1.0, 1.0, 1.0, 1.0]
+    assert grasp_start_frame(noisy) == 2
+
+
+def test_grasp_start_without_a_plateau_falls_back_to_95_percent_of_the_rise() -> None:
+    # Never settles (fewer than 3 still readings after any risen frame): the first frame
+    # at 95 % of the whole rise, 0.2 + 0.95 * 0.6 = 0.77.
+    assert grasp_start_frame([0.2, 0.3, 0.6, 0.79, 0.8, 0.8]) == 3
+    assert grasp_start_frame([None, 0.1, 0.9]) == 2
+    assert grasp_start_frame([0.1 * i for i in range(11)]) == 10
 
 
 def test_frames_before_the_grasp_do_not_count() -> None:

@@ -6,9 +6,11 @@ frame fires exactly when that statistic exceeds ``threshold_px``, every threshol
 be scored, and the best one found, without recomputing flow.
 
 A sequence is predicted to slip when any valid frame from the grasp start on fires. The
-grasp start is the first frame at which the mean finger closure of ``gripper.csv``
-reaches 95 % of its rise over the sequence (the fingers have closed on the object);
-without gripper readings, or when the closure never changes, it is frame 0.
+grasp start is the closure's first plateau: the first frame, once the mean finger closure
+of ``gripper.csv`` has risen, from which it stays still for a few frames (the fingers
+have closed on the object). A later closure, when the fingers close on nothing after a
+drop, does not move it. Without gripper readings, or when the closure never rises, it is
+frame 0; see :func:`grasp_start_frame` for the exact rule and its fallback.
 """
 
 from __future__ import annotations
@@ -48,11 +50,15 @@ __all__ = [
     "GRASP_CLOSED_FRACTION",
 ]
 
-#: The grasp counts as closed once the mean closure has risen by this fraction of its
-#: total rise over the sequence (*gripsight*).
+#: Fallback for a closure that never settles: the grasp counts as closed once the mean
+#: closure has risen by this fraction of its total rise over the sequence (*gripsight*).
 GRASP_CLOSED_FRACTION = 0.95
 #: A closure that changes by less than this over the whole sequence never closed.
 _MIN_CLOSURE_RISE = 0.01
+#: The closure has settled when it stays within this fraction of its rise so far ...
+_PLATEAU_TOLERANCE = 0.02
+#: ... over this many readings after the candidate frame (*gripsight*: 0.1 s at 30 fps).
+_PLATEAU_FRAMES = 3
 
 
 @dataclass(frozen=True)
@@ -106,7 +112,19 @@ class SequenceRun:
 
 
 def grasp_start_frame(closures: Sequence[float | None]) -> int:
-    """First frame at which the fingers have closed on the object.
+    """First frame at which the fingers have closed on the object: the first plateau.
+
+    Frame ``i`` (with a reading ``c[i]``) starts the plateau when
+
+    1. the closure has risen: ``c[i] - min(c[:i + 1]) >= 0.01``, and
+    2. it then stays still: ``c[i]`` and the next ``_PLATEAU_FRAMES`` (3) readings lie
+       within ``_PLATEAU_TOLERANCE`` (2 %) of that rise of each other (max - min).
+
+    The first such frame is returned. Frames without a reading are skipped, so the
+    window counts readings, not frames. A plateau is confirmed 3 readings after the frame
+    it returns (the latency, 0.1 s at 30 fps); the evaluation reads whole sequences, so
+    this only matters near a sequence's end. A later rise (the fingers closing on nothing
+    after the object dropped) does not move the grasp start.
 
     Parameters
     ----------
@@ -116,12 +134,17 @@ def grasp_start_frame(closures: Sequence[float | None]) -> int:
     Returns
     -------
     int
-        The first frame whose closure reaches ``GRASP_CLOSED_FRACTION`` of the rise from
-        the sequence's lowest to its highest closure; 0 without readings or rise.
+        The first plateau's frame; 0 without readings or when the closure never rises by
+        0.01. A closure that rises but never settles (no plateau, e.g. it keeps moving
+        to the last frame) falls back to the first frame whose closure reaches
+        ``GRASP_CLOSED_FRACTION`` (95 %) of the rise from the sequence's lowest to its
+        highest closure.
 
     Examples
     --------
-    >>> grasp_start_frame([0.2, 0.4, 0.7, 0.8, 0.8])
+    Closed at 0.6 on frame 3, then closed further after a drop: frame 3, not frame 9.
+
+    >>> grasp_start_frame([0.0, 0.2, 0.4, 0.6, 0.6, 0.6, 0.6, 0.6, 0.8, 1.0, 1.0])
     3
     >>> grasp_start_frame([None, None])
     0
@@ -133,6 +156,17 @@ def grasp_start_frame(closures: Sequence[float | None]) -> int:
     low, high = min(values), max(values)
     if high - low < _MIN_CLOSURE_RISE:
         return 0
+    lowest_so_far = values[0]
+    for k, (i, c) in enumerate(known):
+        lowest_so_far = min(lowest_so_far, c)
+        rise = c - lowest_so_far
+        window = values[k : k + _PLATEAU_FRAMES + 1]
+        if (
+            rise >= _MIN_CLOSURE_RISE
+            and len(window) == _PLATEAU_FRAMES + 1
+            and max(window) - min(window) <= _PLATEAU_TOLERANCE * rise
+        ):
+            return i
     level = low + GRASP_CLOSED_FRACTION * (high - low)
     return next(i for i, c in known if c >= level)
 
