@@ -14,6 +14,9 @@ a speed-up cannot hide a loss.
     python examples/synthetic_dataset.py /tmp/tune --sequences 32 --size 640x480 --seed 1
     python examples/synthetic_dataset.py /tmp/test --sequences 32 --size 640x480 --seed 2
     python benchmarks/slip_speed.py --tune /tmp/tune --dataset /tmp/test
+
+``--vote-only`` prints only the cost of one layer's vote and direction on a full 640x480
+mask, with ``slip.vote_pixels`` sampling and with every pixel.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import cv2
+import numpy as np
 
 import gripsight.slip.detector as detector_module
 from gripsight.config import FingerParams, FlowParams, SlipParams, load_config, preset_config
@@ -35,6 +39,7 @@ from gripsight.evaluation.execute import find_sequences, run_dataset
 from gripsight.evaluation.slip import confusions, optimize_threshold
 from gripsight.frames import Frame
 from gripsight.slip.detector import SlipDetector
+from gripsight.slip.voting import sample_pixels, vote_and_direction
 from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene, finger_calibration
 
 PAPER = "paper-literal (--paper)"
@@ -192,6 +197,30 @@ def accuracy_table(dataset: Path, tune: Path | None, chosen: dict[str, SlipParam
         print(line + f"{best_px:>9.3f}{100 * best:>7.1f}%{seconds:>9.1f}", flush=True)
 
 
+def vote_table(repeats: int = 30) -> None:
+    """ms of one layer's gather, vote and direction on a full 640x480 mask."""
+    rng = np.random.default_rng(5)
+    flow = rng.normal(0.0, 1.0, (480, 640, 2)).astype(np.float32)
+    flow[240:] += np.array([0.5, 2.5], np.float32)  # the lower half slips
+    every = np.flatnonzero(np.ones((480, 640), bool))
+    pairs = flow.reshape(-1).view(np.complex64)
+    print(f"vote + direction on a {every.size}-pixel mask, ms per layer "
+          f"(median of {repeats})")
+    print(f"  {'pixels':>8} {'ms':>7} {'magnitude_px':>13} {'direction_deg':>14}")
+    for budget in (SlipParams().vote_pixels, 0):
+        index = sample_pixels(every, vote_pixels=budget)
+        population = every.size if index.size < every.size else None
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            inside = pairs[index].view(np.float32).reshape(-1, 2)
+            vote, direction = vote_and_direction(inside, population=population)
+            times.append(time.perf_counter() - start)
+        assert direction is not None
+        print(f"  {index.size:>8} {1e3 * float(np.median(times)):>7.2f} "
+              f"{vote.magnitude_px:>13.3f} {direction.direction_deg:>14.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300,
@@ -204,11 +233,17 @@ def main() -> None:
                         "finger calibration (examples/synthetic_dataset.py writes one)")
     parser.add_argument("--no-timing", action="store_true", help="only the accuracy table")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--vote-only", action="store_true",
+                        help="only the vote's cost on a full-frame mask, sampled and not")
     parser.add_argument("--only", metavar="NAME", action="append", default=[],
                         help="run only the settings whose name contains NAME (repeatable; "
                         "the paper-literal baseline is always timed, and scored only when "
                         "NAME matches it)")
     args = parser.parse_args()
+    vote_table()
+    if args.vote_only:
+        return
+    print()
 
     chosen = {name: p for name, p in settings().items()
               if name == PAPER or not args.only or any(o in name for o in args.only)}

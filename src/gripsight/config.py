@@ -280,6 +280,10 @@ class SlipParams:
     horizontal_test: Literal["mean", "axis"] = "mean"
     #: S0 Algorithm 2: MAX_CALCULATIONS = 10,000 largest magnitudes give the direction.
     direction_pixels: Annotated[int, Range(ge=1)] = 10_000
+    #: The vote and direction run on at most this many of the mask's pixels, taken on a
+    #: regular stride (*gripsight*: a full 640x480 mask costs ~16 ms a layer every
+    #: pixel). 0: every pixel, as S0 (the ``paper`` preset).
+    vote_pixels: Annotated[int, Range(ge=0)] = 4096
     #: S0 §2.3.5: the current frame against 1, 2, 4 and 8 frames back.
     layers: tuple[Annotated[int, Range(ge=1)], ...] = (1, 2, 4, 8)
     #: Stop at the first layer (in ``layers`` order) that fires, skipping the rest of
@@ -305,6 +309,7 @@ class SlipParams:
             self.horizontal_band_deg,
         )
         _check(self.direction_pixels >= 1, "slip.direction_pixels", ">= 1", self.direction_pixels)
+        _check(self.vote_pixels >= 0, "slip.vote_pixels", ">= 0", self.vote_pixels)
         _check(
             len(self.layers) >= 1 and all(d >= 1 for d in self.layers),
             "slip.layers",
@@ -972,6 +977,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 horizontal_test="mean",
                 early_stop=False,
                 min_magnitude_px=0.0,
+                vote_pixels=0,  # every mask pixel votes, as S0
                 background=replace(slip.background, missing_depth="invalid"),
                 flow=FlowParams(method="farneback", crop_to_mask=False, scale=1.0),
             ),

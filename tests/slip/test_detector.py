@@ -18,9 +18,11 @@ from .conftest import SceneFn
 
 def S0(**kwargs: Any) -> SlipParams:
     """S0's detector as these tests of its behaviour expect: Farneback with S0's values in
-    the object box and a 1 px threshold (the defaults use DIS, with their own threshold)."""
+    the object box, every mask pixel voting and a 1 px threshold (the defaults use DIS,
+    with their own threshold, and vote with a sample of a large mask)."""
     kwargs.setdefault("flow", FlowParams(method="farneback"))
     kwargs.setdefault("threshold_px", 1.0)
+    kwargs.setdefault("vote_pixels", 0)
     return SlipParams(**kwargs)
 
 
@@ -288,6 +290,53 @@ def test_analyse_layer_on_a_known_shift() -> None:
     assert direction is not None
     assert direction.direction_deg == pytest.approx(np.degrees(np.arctan2(-1.5, 1.0)), abs=3)
     assert flow.shape[:2] == mask_box(mask)[3:1:-1]
+
+
+def _full_frame_lift_pair() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two 640x480 grey frames, content moved by (0.6, 2.0) px, and a mask over most of
+    the frame (what a real lift can give)."""
+    from .conftest import make_texture, shifted
+
+    tex = make_texture(12, (600, 760))
+    a, b = shifted(tex, 0, 0, (480, 640)), shifted(tex, 0.6, 2.0, (480, 640))
+    rows, cols = np.mgrid[0:480, 0:640]
+    mask = ((cols - 320) / 330.0) ** 2 + ((rows - 300) / 300.0) ** 2 <= 1.0
+    return a, b, mask
+
+
+def test_the_vote_on_a_sample_of_a_large_mask_is_close_to_every_pixel() -> None:
+    import dataclasses
+
+    from gripsight.slip.detector import analyse_layer, mask_box
+
+    a, b, mask = _full_frame_lift_pair()
+    params = SlipParams()  # DIS, 4096 voting pixels
+    assert 0 < params.vote_pixels < mask.sum() // 50
+    every = dataclasses.replace(params, vote_pixels=0)
+    vote, direction, _ = analyse_layer(a, b, mask, params=params, box=mask_box(mask))
+    full, full_dir, flow = analyse_layer(a, b, mask, params=every, box=mask_box(mask))
+    assert direction is not None and full_dir is not None
+    assert vote.magnitude_px == pytest.approx(full.magnitude_px, rel=0.02)
+    assert vote.voters == pytest.approx(full.voters, rel=0.02)
+    assert abs(direction.direction_deg - full_dir.direction_deg) < 2.0
+    # The same flow, so the same sample twice.
+    again = analyse_layer(a, b, mask, params=params, box=mask_box(mask))
+    assert again[0] == vote and again[1] == direction
+
+
+def test_the_paper_preset_votes_with_every_mask_pixel() -> None:
+    from gripsight.config import preset_config
+    from gripsight.slip.detector import analyse_layer
+    from gripsight.slip.voting import vote_and_direction
+
+    paper = preset_config("paper").slip
+    assert paper.vote_pixels == 0
+    a, b, mask = _full_frame_lift_pair()
+    vote, direction, flow = analyse_layer(a, b, mask, params=paper)
+    # The flow comes back zero outside the mask: the vote over every mask pixel of it.
+    expected, expected_dir = vote_and_direction(flow[mask], max_pixels=paper.direction_pixels)
+    assert vote == expected and direction == expected_dir
+    assert vote.voters > 0.9 * mask.sum()
 
 
 @pytest.mark.parametrize("flow", [

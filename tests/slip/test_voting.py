@@ -84,3 +84,70 @@ def test_one_pass_vote_without_voters() -> None:
 
     vote, direction = vote_and_direction(np.zeros((50, 2), np.float32))
     assert (vote.voters, vote.magnitude_px, direction) == (0, 0.0, None)
+
+
+def test_sampled_pixels_are_a_deterministic_regular_stride() -> None:
+    from gripsight.slip.voting import sample_pixels
+
+    index = np.flatnonzero(np.ones((480, 640), bool))
+    sample = sample_pixels(index, vote_pixels=4096)
+    assert sample.size == 4096 and sample[0] == 0
+    steps = np.diff(sample)
+    assert set(steps.tolist()) == {75}  # 307200 / 4096 = 75 exactly
+    assert np.array_equal(sample, sample_pixels(index, vote_pixels=4096))  # no random draw
+    odd = sample_pixels(index[:100_003], vote_pixels=4096)
+    assert odd.size == 4096 and set(np.diff(odd).tolist()) <= {24, 25}
+    # 0, or a mask no larger than the budget: every pixel.
+    assert sample_pixels(index, vote_pixels=0) is index
+    assert sample_pixels(index[:4096], vote_pixels=4096).size == 4096
+
+
+def _large_mask_flow() -> tuple[np.ndarray, np.ndarray]:
+    """Flow of a 640x480 frame and a mask over most of it: a box slipping down and to
+    the right with noise, a table sliding straight down above it, still pixels between."""
+    rng = np.random.default_rng(11)
+    rows, cols = np.mgrid[0:480, 0:640]
+    mask = ((cols - 320) / 330.0) ** 2 + ((rows - 300) / 300.0) ** 2 <= 1.0
+    flow = np.zeros((480, 640, 2), np.float32)
+    box = rows >= 200
+    flow[box] = np.array([0.8, 2.6], np.float32)
+    flow[rows < 150] = np.array([0.0, 4.0], np.float32)
+    flow += rng.normal(0.0, 0.4, flow.shape).astype(np.float32)
+    flow[(rows >= 150) & (rows < 200)] = 0.0  # untextured band: no flow, no vote
+    return flow, mask
+
+
+def test_sampled_vote_is_close_to_the_every_pixel_vote_on_a_large_mask() -> None:
+    from gripsight.slip.voting import sample_pixels, vote_and_direction
+
+    flow, mask = _large_mask_flow()
+    every = np.flatnonzero(mask)
+    assert every.size > 250_000
+    pairs = flow.reshape(-1, 2)
+    full_vote, full_dir = vote_and_direction(pairs[every])
+    sample = sample_pixels(every, vote_pixels=4096)
+    vote, direction = vote_and_direction(pairs[sample], population=every.size)
+    assert full_dir is not None and direction is not None
+    assert vote.magnitude_px == pytest.approx(full_vote.magnitude_px, rel=0.02)
+    assert vote.voters == pytest.approx(full_vote.voters, rel=0.02)
+    assert abs(direction.direction_deg - full_dir.direction_deg) < 2.0
+    assert direction.coherence == pytest.approx(full_dir.coherence, abs=0.02)
+    assert abs(direction.axis_deg - full_dir.axis_deg) < 2.0
+    # The direction comes from the same fraction of the strongest pixels: the table's
+    # straight-down flow, the largest here, gives it in both.
+    assert full_dir.direction_deg == pytest.approx(90.0, abs=3.0)
+
+
+def test_a_sample_stands_for_its_population_in_the_direction() -> None:
+    from gripsight.slip.voting import vote_and_direction
+
+    # 10 % strong pixels pointing down, the rest weaker pointing right. With max_pixels
+    # at 10 % of the population the direction is straight down, sampled or not.
+    flow = np.zeros((1000, 2), np.float32)
+    flow[::10] = (0.0, 3.0)
+    flow[flow[:, 1] == 0] = (1.0, 0.0)
+    _, whole = vote_and_direction(flow, max_pixels=100)
+    _, sampled = vote_and_direction(flow, max_pixels=1000, population=10_000)
+    assert whole is not None and sampled is not None
+    assert whole.direction_deg == pytest.approx(90.0)
+    assert sampled.direction_deg == pytest.approx(90.0)

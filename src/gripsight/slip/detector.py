@@ -18,7 +18,13 @@ from gripsight.slip.flow import compute_flow, to_grey
 from gripsight.slip.masks import Ellipse, clean_mask, ellipse_mask, fit_object_ellipse
 from gripsight.slip.stabilise import Stabiliser
 from gripsight.slip.temporal import StreamingLowpass
-from gripsight.slip.voting import Direction, Vote, is_horizontal, vote_and_direction
+from gripsight.slip.voting import (
+    Direction,
+    Vote,
+    is_horizontal,
+    sample_pixels,
+    vote_and_direction,
+)
 
 __all__ = [
     "ObjectMask",
@@ -147,7 +153,7 @@ def analyse_layer(
         if box is not None:
             box = mask_box(mask, params=params.flow)
     x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
-    region = _Region.of(mask[y : y + h, x : x + w], (x, y, w, h))
+    region = _Region.of(mask[y : y + h, x : x + w], (x, y, w, h), params.vote_pixels)
     vote, direction, flow = _vote_on_flow(
         region.masked(previous), region.masked(current), region, params
     )
@@ -173,16 +179,24 @@ def shrink_mask(mask: NDArray[np.bool_], scale: float) -> NDArray[np.bool_]:
 
 @dataclass(frozen=True)
 class _Region:
-    """The flow region of one frame, shared by every layer: box, mask in it, its pixels."""
+    """The flow region of one frame, shared by every layer: box, mask in it, its pixels.
+
+    ``index`` holds the flat indices (in the box) of the pixels that vote: every mask
+    pixel, or ``vote_pixels`` of them on a regular stride (:func:`sample_pixels`);
+    ``pixels`` counts the mask's pixels.
+    """
 
     box: Box
     mask: NDArray[np.bool_]
     mask_u8: NDArray[np.uint8]
     index: NDArray[np.intp]
+    pixels: int
 
     @classmethod
-    def of(cls, mask: NDArray[np.bool_], box: Box) -> _Region:
-        return cls(box, mask, mask.view(np.uint8), np.flatnonzero(mask))
+    def of(cls, mask: NDArray[np.bool_], box: Box, vote_pixels: int) -> _Region:
+        every = np.flatnonzero(mask)
+        index = sample_pixels(every, vote_pixels=vote_pixels)
+        return cls(box, mask, mask.view(np.uint8), index, int(every.size))
 
     def masked(self, grey: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """``grey`` cut to the box, zero outside the mask."""
@@ -211,6 +225,7 @@ def _vote_on_flow(
         majority=params.majority,
         min_magnitude_px=params.min_magnitude_px,
         max_pixels=params.direction_pixels,
+        population=region.pixels if region.index.size < region.pixels else None,
     )
     return vote, direction, flow
 
@@ -396,7 +411,7 @@ class SlipDetector:
                     obj,
                 )
         x, y, w, h = box
-        region = _Region.of(mask[y : y + h, x : x + w], box)
+        region = _Region.of(mask[y : y + h, x : x + w], box, params.vote_pixels)
         current = region.masked(grey)  # once per frame, shared by every layer
         layers: list[LayerResult] = []
         flows: dict[int, NDArray[np.float32]] = {}

@@ -16,6 +16,7 @@ __all__ = [
     "Direction",
     "flow_direction",
     "vote_and_direction",
+    "sample_pixels",
     "is_horizontal",
 ]
 
@@ -34,7 +35,8 @@ class Vote:
         ``magnitude_px > threshold``, so this one number lets a threshold be changed
         afterwards without recomputing flow.
     voters : int
-        Pixels inside the mask with magnitude above the floor.
+        Pixels inside the mask with magnitude above the floor (estimated from the sample
+        when the vote ran on one, see ``slip.vote_pixels``).
     """
 
     magnitude_px: float
@@ -157,12 +159,49 @@ def _direction(cos: NDArray[np.floating[Any]], sin: NDArray[np.floating[Any]]) -
     return Direction(float(np.degrees(np.arctan2(uy, ux))), float(np.hypot(ux, uy)), axis)
 
 
+def sample_pixels(
+    index: NDArray[np.intp], *, vote_pixels: int = _DEFAULTS.vote_pixels
+) -> NDArray[np.intp]:
+    """At most ``vote_pixels`` of the mask's pixels, on a regular stride, for the vote.
+
+    Deterministic (no random draw): element ``floor(j * N / vote_pixels)`` of ``index``
+    for ``j = 0 .. vote_pixels - 1``, evenly spread over the mask in row order. The vote's
+    majority magnitude is a quantile of the mask's magnitudes and the direction a mean of
+    unit vectors; both are estimated from such a sample with a small error (tested
+    against the every-pixel vote), at a cost that no longer grows with the mask.
+
+    Parameters
+    ----------
+    index : ndarray, shape (N,), intp
+        Flat indices of the mask's pixels, ascending (``np.flatnonzero(mask)``).
+    vote_pixels : int
+        The most pixels kept (*gripsight*); 0 keeps every pixel, as S0.
+
+    Returns
+    -------
+    ndarray, shape (min(N, vote_pixels),), intp
+        ``index`` itself when it has no more than ``vote_pixels`` pixels or when
+        ``vote_pixels`` is 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sample_pixels(np.arange(10), vote_pixels=4)
+    array([0, 2, 5, 7])
+    """
+    n = int(index.size)
+    if vote_pixels <= 0 or n <= vote_pixels:
+        return index
+    return index[(np.arange(vote_pixels, dtype=np.int64) * n) // vote_pixels]
+
+
 def vote_and_direction(
     flow_px: NDArray[np.float32],
     *,
     majority: float = _DEFAULTS.majority,
     min_magnitude_px: float = _DEFAULTS.min_magnitude_px,
     max_pixels: int = _DEFAULTS.direction_pixels,
+    population: int | None = None,
 ) -> tuple[Vote, Direction | None]:
     """:func:`vote_slip` and :func:`flow_direction` of the voting pixels, in one pass.
 
@@ -173,11 +212,18 @@ def vote_and_direction(
     Parameters
     ----------
     flow_px : ndarray, shape (N, 2), float32
-        ``(dx, dy)`` of the pixels inside the object mask.
+        ``(dx, dy)`` of the pixels inside the object mask, or of a sample of them
+        (:func:`sample_pixels`).
     majority, min_magnitude_px : float
         As :func:`vote_slip`.
     max_pixels : int
-        As :func:`flow_direction`.
+        As :func:`flow_direction`: the direction of the ``max_pixels`` largest of the
+        mask's pixels.
+    population : int or None
+        How many mask pixels ``flow_px`` was sampled from; None when it holds them all.
+        A sample stands for its population: the direction takes the same fraction of
+        the sample's largest magnitudes, ``ceil(max_pixels * N / population)``, and
+        ``voters`` is scaled up to the population.
 
     Returns
     -------
@@ -191,6 +237,10 @@ def vote_and_direction(
     n = int(np.count_nonzero(voting))
     if n == 0:
         return Vote(0.0, 0), None
+    voters = n
+    if population is not None and population > squared.size:
+        voters = max(1, round(n * population / squared.size))
+        max_pixels = max(1, -(-max_pixels * squared.size // population))
     if n < squared.size:
         squared, flow_px = squared[voting], flow_px[voting]
     k = max(1, int(n * majority))
@@ -200,7 +250,7 @@ def vote_and_direction(
         squared, flow_px = squared[top], flow_px[top]
     magnitude = np.sqrt(squared)
     cos, sin = flow_px[:, 0] / magnitude, flow_px[:, 1] / magnitude
-    return Vote(kth, n), _direction(cos, sin)
+    return Vote(kth, voters), _direction(cos, sin)
 
 
 def is_horizontal(
