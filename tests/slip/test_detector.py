@@ -155,10 +155,44 @@ def test_no_object_is_reported(scene: SceneFn) -> None:
     frames = []
     for f in scene(3):
         assert f.depth is not None
-        far = np.full_like(f.depth, 2.0)
-        frames.append(Frame(f.colour, far, f.stamp_s, f.index))
+        speck = np.full_like(f.depth, 2.0)
+        speck[100:102, 100:102] = 0.2  # near, but too small to survive the morphology
+        frames.append(Frame(f.colour, speck, f.stamp_s, f.index))
     events = run(frames, S0())
     assert [e.reason for e in events[1:]] == ["no object pixels"] * 2
+
+
+def _with_depth(frames: Iterable[Frame], value: float) -> list[Frame]:
+    out = []
+    for f in frames:
+        assert f.depth is not None
+        out.append(Frame(f.colour, np.full_like(f.depth, value), f.stamp_s, f.index))
+    return out
+
+
+@pytest.mark.parametrize("missing", [0.0, np.nan])
+def test_a_frame_without_any_depth_reading_is_not_judged(scene: SceneFn, missing: float) -> None:
+    # S0 counts a pixel without a reading as near (no_reading_as_near): a frame with no
+    # reading at all would be one whole-frame mask. It carries no information instead.
+    frames = list(scene(6, object_motion=lambda i: (0.0, 2.0 * i)))
+    frames[2:4] = _with_depth(frames[2:4], missing)
+    detector = SlipDetector(S0())
+    assert detector.params.background.no_reading_as_near
+    analyses = [detector.analyse(f) for f in frames]
+    events = [a.event for a in analyses]
+    assert [e.reason for e in events[2:4]] == ["no depth readings"] * 2
+    assert not any(e.valid for e in events[2:4])
+    assert all(a.object is not None and a.object.mask is None for a in analyses[2:4])
+    assert events[4].valid and events[5].valid  # judged again once depth is back
+
+
+def test_a_frame_with_everything_beyond_range_is_not_judged(scene: SceneFn) -> None:
+    frames = _with_depth(scene(3), 2.0)
+    events = run(frames, S0())
+    assert [e.reason for e in events[1:]] == [
+        "nothing within range: no depth reading nearer than 0.3 m"
+    ] * 2
+    assert not any(e.valid for e in events)
 
 
 def test_crop_gives_the_same_verdicts_as_full_frame(scene: SceneFn) -> None:

@@ -75,9 +75,16 @@ def find_object(
     Returns
     -------
     ObjectMask
+        ``reason="no depth readings"`` when the depth image holds no reading at all (every
+        pixel 0 or NaN: it carries no information, so it is not judged, even with
+        ``no_reading_as_near``), ``"nothing within range: ..."`` when no reading is
+        nearer than ``max_depth_m`` and no pixel counts as near.
     """
     if frame.depth is not None:
         near = remove_background(frame.depth, params=params.background)
+        empty = _empty_depth(frame.depth, near, params.background.max_depth_m)
+        if empty is not None:
+            return ObjectMask(ellipse=None, mask=None, finger_x_px=(None, None), reason=empty)
     elif params.background.missing_depth == "whole-frame":
         near = np.ones(frame.colour.shape[:2], dtype=bool)
     else:
@@ -95,6 +102,20 @@ def find_object(
     if not mask.any():
         return ObjectMask(ellipse=None, mask=None, finger_x_px=finger_x, reason="no object pixels")
     return ObjectMask(ellipse=ellipse, mask=mask, finger_x_px=finger_x)
+
+
+def _empty_depth(
+    depth_m: NDArray[np.float32], near: NDArray[np.bool_], max_depth_m: float
+) -> str | None:
+    """Why a depth image gives nothing to judge, or None when it does."""
+    if near.any() and not near.all():
+        return None  # some near, some not: there are readings
+    with np.errstate(invalid="ignore"):
+        if not np.any(depth_m > 0):  # False for NaN: no reading
+            return "no depth readings"
+    if not near.any():
+        return f"nothing within range: no depth reading nearer than {max_depth_m:g} m"
+    return None
 
 
 def mask_box(mask: NDArray[np.bool_], *, params: FlowParams = FlowParams()) -> Box:
