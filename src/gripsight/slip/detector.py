@@ -18,7 +18,13 @@ from gripsight.slip.flow import compute_flow, to_grey
 from gripsight.slip.masks import Ellipse, clean_mask, ellipse_mask, fit_object_ellipse
 from gripsight.slip.stabilise import Stabiliser
 from gripsight.slip.temporal import StreamingLowpass
-from gripsight.slip.voting import Direction, Vote, is_horizontal, vote_and_direction
+from gripsight.slip.voting import (
+    Direction,
+    Vote,
+    is_horizontal,
+    sample_pixels,
+    vote_and_direction,
+)
 
 __all__ = [
     "ObjectMask",
@@ -69,9 +75,16 @@ def find_object(
     Returns
     -------
     ObjectMask
+        ``reason="no depth readings"`` when the depth image holds no reading at all (every
+        pixel 0 or NaN: it carries no information, so it is not judged, even with
+        ``no_reading_as_near``), ``"nothing within range: ..."`` when no reading is
+        nearer than ``max_depth_m`` and no pixel counts as near.
     """
     if frame.depth is not None:
         near = remove_background(frame.depth, params=params.background)
+        empty = _empty_depth(frame.depth, near, params.background.max_depth_m)
+        if empty is not None:
+            return ObjectMask(ellipse=None, mask=None, finger_x_px=(None, None), reason=empty)
     elif params.background.missing_depth == "whole-frame":
         near = np.ones(frame.colour.shape[:2], dtype=bool)
     else:
@@ -89,6 +102,20 @@ def find_object(
     if not mask.any():
         return ObjectMask(ellipse=None, mask=None, finger_x_px=finger_x, reason="no object pixels")
     return ObjectMask(ellipse=ellipse, mask=mask, finger_x_px=finger_x)
+
+
+def _empty_depth(
+    depth_m: NDArray[np.float32], near: NDArray[np.bool_], max_depth_m: float
+) -> str | None:
+    """Why a depth image gives nothing to judge, or None when it does."""
+    if near.any() and not near.all():
+        return None  # some near, some not: there are readings
+    with np.errstate(invalid="ignore"):
+        if not np.any(depth_m > 0):  # False for NaN: no reading
+            return "no depth readings"
+    if not near.any():
+        return f"nothing within range: no depth reading nearer than {max_depth_m:g} m"
+    return None
 
 
 def mask_box(mask: NDArray[np.bool_], *, params: FlowParams = FlowParams()) -> Box:
@@ -147,7 +174,7 @@ def analyse_layer(
         if box is not None:
             box = mask_box(mask, params=params.flow)
     x, y, w, h = box if box is not None else (0, 0, mask.shape[1], mask.shape[0])
-    region = _Region.of(mask[y : y + h, x : x + w], (x, y, w, h))
+    region = _Region.of(mask[y : y + h, x : x + w], (x, y, w, h), params.vote_pixels)
     vote, direction, flow = _vote_on_flow(
         region.masked(previous), region.masked(current), region, params
     )
@@ -173,16 +200,24 @@ def shrink_mask(mask: NDArray[np.bool_], scale: float) -> NDArray[np.bool_]:
 
 @dataclass(frozen=True)
 class _Region:
-    """The flow region of one frame, shared by every layer: box, mask in it, its pixels."""
+    """The flow region of one frame, shared by every layer: box, mask in it, its pixels.
+
+    ``index`` holds the flat indices (in the box) of the pixels that vote: every mask
+    pixel, or ``vote_pixels`` of them on a regular stride (:func:`sample_pixels`);
+    ``pixels`` counts the mask's pixels.
+    """
 
     box: Box
     mask: NDArray[np.bool_]
     mask_u8: NDArray[np.uint8]
     index: NDArray[np.intp]
+    pixels: int
 
     @classmethod
-    def of(cls, mask: NDArray[np.bool_], box: Box) -> _Region:
-        return cls(box, mask, mask.view(np.uint8), np.flatnonzero(mask))
+    def of(cls, mask: NDArray[np.bool_], box: Box, vote_pixels: int) -> _Region:
+        every = np.flatnonzero(mask)
+        index = sample_pixels(every, vote_pixels=vote_pixels)
+        return cls(box, mask, mask.view(np.uint8), index, int(every.size))
 
     def masked(self, grey: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """``grey`` cut to the box, zero outside the mask."""
@@ -211,6 +246,7 @@ def _vote_on_flow(
         majority=params.majority,
         min_magnitude_px=params.min_magnitude_px,
         max_pixels=params.direction_pixels,
+        population=region.pixels if region.index.size < region.pixels else None,
     )
     return vote, direction, flow
 
@@ -396,7 +432,7 @@ class SlipDetector:
                     obj,
                 )
         x, y, w, h = box
-        region = _Region.of(mask[y : y + h, x : x + w], box)
+        region = _Region.of(mask[y : y + h, x : x + w], box, params.vote_pixels)
         current = region.masked(grey)  # once per frame, shared by every layer
         layers: list[LayerResult] = []
         flows: dict[int, NDArray[np.float32]] = {}
