@@ -110,6 +110,14 @@ def add_simulate_parser(
         help="make every trial this kind (default: drawn, about half held)",
     )
     parser.add_argument(
+        "--world",
+        default="preset",
+        metavar="{preset,A,B}",
+        help="the look of the trials: preset (one fixed camera, gripper look and depth "
+        "model; the default) or the randomised worlds A and B, which share the physics "
+        "and draw disjoint looks (docs/simulate.md): choose on one, report on the other",
+    )
+    parser.add_argument(
         "--overwrite",
         action="store_true",
         help="write into a folder that has files, replacing its trials",
@@ -140,8 +148,11 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
     )
     from gripsight.synthetic.physics.scenario import draw_trial
 
-    for flag, value, least in (("--trials", args.trials, 1), ("--workers", args.workers, 1),
-                               ("--seed", args.seed, 0)):
+    for flag, value, least in (
+        ("--trials", args.trials, 1),
+        ("--workers", args.workers, 1),
+        ("--seed", args.seed, 0),
+    ):
         if value < least:
             raise UsageError(f"{flag}: expected {least} or more, got {value}")
     if not args.fps > 0:
@@ -149,6 +160,10 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
     for flag, value in (("--fps", args.fps), ("--duration-s", args.duration_s)):
         if not math.isfinite(value):
             raise UsageError(f"{flag}: expected a finite number, got {value}")
+    from gripsight.synthetic.physics.scenario import WORLD_NAMES
+
+    if args.world not in WORLD_NAMES:
+        raise UsageError(f"--world: expected one of {', '.join(WORLD_NAMES)}, got {args.world!r}")
     width, height = _parse_size(args.size)
     cameras = ("wrist", "head") if args.camera == "both" else (args.camera,)
     try:
@@ -158,6 +173,7 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
             cameras=cameras,  # type: ignore[arg-type]
             duration_s=args.duration_s,
             fps=args.fps,
+            world=args.world,
         )
         # The trial limits (a trial must be long enough to close, lift and hold).
         draw_trial(args.seed, 0, kind=args.kind, duration_s=params.duration_s, fps=params.fps)
@@ -203,6 +219,8 @@ def _command(out: Path, settings: object) -> str:
         ]  # fmt: skip
         if settings["kind"] is not None:
             words += ["--kind", str(settings["kind"])]
+        if sim.get("world", "preset") != "preset":
+            words += ["--world", str(sim["world"])]
     except (AssertionError, KeyError, TypeError, IndexError, ValueError):
         return f"gripsight simulate {out} with the settings in {out / INCOMPLETE_FILE}"
     return " ".join(words)
@@ -260,7 +278,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     lines = [
         f"dataset           {args.out}",
         f"trials            {len(results)} (seed {args.seed}), {params.width}x{params.height} "
-        f"at {params.fps:g} fps, {results[0].frames} frames each, camera {args.camera}",
+        f"at {params.fps:g} fps, {results[0].frames} frames each, camera {args.camera}, "
+        f"world {params.world}",
         f"labels            {slips} slip, {len(results) - slips} no slip; "
         f"{held} held at the end, {len(results) - held} dropped",
         f"time              {elapsed:.1f} s in all, {per_trial:.1f} s per trial in one process"
@@ -272,7 +291,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         slipped = sum(r.slip for r in results if r.kind == kind)
         lines.append(f"  {kind:<15} {count:>3}, {slipped:>3}")
     lines.append(f"per trial         {args.out / 'trials.csv'}")
-    if "wrist" in cameras:
+    if "wrist" in cameras and params.world != "preset":
+        lines.append(
+            f"calibration       each trial's own: {args.out / 'wrist'}/TRIAL/gripper.toml "
+            f"(world {params.world}: the camera differs per trial)"
+        )
+    elif "wrist" in cameras:
         lines.append(
             f"try               gripsight evaluate {args.out / 'wrist'} "
             f"--config {args.out / 'gripper.toml'}"

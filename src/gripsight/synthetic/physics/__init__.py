@@ -7,6 +7,7 @@
 - :mod:`~gripsight.synthetic.physics.depth`: the depth-sensor model;
 - :mod:`~gripsight.synthetic.physics.textures`: generated textures;
 - :mod:`~gripsight.synthetic.physics.labels`: slip, onset and held, read from the physics;
+- :mod:`~gripsight.synthetic.physics.worlds`: the randomised looks of worlds A and B;
 - :mod:`~gripsight.synthetic.physics.generate`: trials written as a dataset in the sequence format.
 """
 
@@ -28,6 +29,9 @@ _HOMES = {
     "TRIAL_KINDS": "scenario",
     "TrialSpec": "scenario",
     "draw_trial": "scenario",
+    "WORLD_NAMES": "scenario",
+    "TrialLook": "worlds",
+    "draw_look": "worlds",
 }
 
 __all__ = [
@@ -43,6 +47,9 @@ __all__ = [
     "TRIAL_KINDS",
     "TrialSpec",
     "draw_trial",
+    "WORLD_NAMES",
+    "TrialLook",
+    "draw_look",
 ]
 
 if TYPE_CHECKING:
@@ -54,7 +61,13 @@ if TYPE_CHECKING:
         simulate_trial,
     )
     from gripsight.synthetic.physics.labels import LabelParams, TrialLabels, label_trial
-    from gripsight.synthetic.physics.scenario import TRIAL_KINDS, TrialSpec, draw_trial
+    from gripsight.synthetic.physics.scenario import (
+        TRIAL_KINDS,
+        WORLD_NAMES,
+        TrialSpec,
+        draw_trial,
+    )
+    from gripsight.synthetic.physics.worlds import TrialLook, draw_look
 
 
 def __getattr__(name: str) -> Any:

@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -48,14 +49,17 @@ from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.sources.base import ObjectInfo, SequenceLabel
 from gripsight.synthetic.physics.depth import DepthSensorParams, apply_depth_model
 from gripsight.synthetic.physics.labels import LabelParams, TrialLabels, label_trial
-from gripsight.synthetic.physics.scenario import TRIAL_KINDS, TrialSpec, draw_trial
+from gripsight.synthetic.physics.scenario import TRIAL_KINDS, WORLD_NAMES, TrialSpec, draw_trial
 from gripsight.synthetic.physics.world import (
+    CameraView,
     GraspWorld,
+    Rendered,
     WorldState,
     finger_calibration,
     import_pybullet,
     intrinsics_for,
 )
+from gripsight.synthetic.physics.worlds import TrialLook, draw_look
 
 __all__ = [
     "CameraName",
@@ -118,6 +122,11 @@ class SimulationParams:
         When the physics counts as slip.
     calibration_images : int
         Head camera: how many frames (spread over the trial) go into ``calibration/``.
+    world : {"preset", "A", "B"}
+        The look of the trials (:mod:`~gripsight.synthetic.physics.worlds`): ``preset``,
+        one fixed camera, gripper look and depth model (``vertical_fov_deg``,
+        ``colour_noise_std`` and ``depth`` apply); ``A`` or ``B``, drawn per trial (the
+        wrist camera's field of view, the colour noise and the depth model are drawn).
     """
 
     width: int = 640
@@ -131,8 +140,11 @@ class SimulationParams:
     depth: DepthSensorParams = field(default_factory=DepthSensorParams)
     labels: LabelParams = field(default_factory=LabelParams)
     calibration_images: int = 3
+    world: str = "preset"
 
     def __post_init__(self) -> None:
+        if self.world not in WORLD_NAMES:
+            raise InputError(f"world: expected one of {list(WORLD_NAMES)}, got {self.world!r}")
         if self.width < 64 or self.height < 48:
             raise InputError(f"size: expected at least 64x48, got {self.width}x{self.height}")
         if not self.cameras or any(c not in CAMERA_NAMES for c in self.cameras):
@@ -221,8 +233,16 @@ def _frame_times(spec: TrialSpec) -> NDArray[np.float64]:
     return np.arange(spec.frames, dtype=np.float64) / spec.fps
 
 
-def _run_physics(spec: TrialSpec) -> list[WorldState]:
-    with GraspWorld(spec) as world:
+def _params_document(params: SimulationParams) -> dict[str, object]:
+    """``params`` as recorded; the preset world's without ``world``, as before worlds were."""
+    document = asdict(params)
+    if params.world == "preset":
+        del document["world"]
+    return document
+
+
+def _run_physics(spec: TrialSpec, look: TrialLook | None = None) -> list[WorldState]:
+    with GraspWorld(spec, look) as world:
         states = []
         for t in _frame_times(spec):
             world.step_to(float(t))
@@ -291,6 +311,63 @@ def _spec_document(spec: TrialSpec) -> dict[str, object]:
     return document
 
 
+def _see_through(
+    world: GraspWorld,
+    view: CameraView,
+    look: TrialLook,
+    rng: np.random.Generator,
+    *,
+    light: float,
+) -> Rendered:
+    """A transparent object as a stereo RGB-D camera sees it.
+
+    Colour: what is behind it (the frame rendered without it), shifted a little as by
+    refraction, with a faint tint of its own render inside and a brighter rim. Depth:
+    inside it, most pixels read nothing (in blobs), some read what is behind it, a few
+    its surface.
+    """
+    assert look.transparent is not None
+    clear = look.transparent
+    seen = world.render(view, light=light, masks=True)
+    behind = world.render(view, light=light, without_object=True)
+    mask = seen.object_mask
+    if mask is None or not mask.any():
+        return Rendered(behind.colour, behind.depth_m, seen.gripper_mask, mask)
+    height, width = mask.shape
+    shift = int(round(clear.refraction_px * width / 640))
+    shifted = np.roll(behind.colour, shift, axis=1)
+    rim = mask & ~np.asarray(cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
+    alpha = np.where(rim, clear.edge_alpha, clear.tint_alpha).astype(np.float32)[:, :, None]
+    own = seen.colour.astype(np.float32)
+    mixed = (1 - alpha) * shifted.astype(np.float32) + alpha * own
+    colour = np.where(mask[:, :, None], np.clip(np.rint(mixed), 0, 255), behind.colour)
+    # Blobs of missing depth: coarse uniform noise, smoothed up to the image's size.
+    coarse = rng.random((max(2, height // 8), max(2, width // 8))).astype(np.float32)
+    blobs = np.asarray(cv2.resize(coarse, (width, height), interpolation=cv2.INTER_LINEAR))
+    order = np.argsort(np.argsort(blobs[mask]))  # ranks inside the mask
+    rank = order.astype(np.float32) / max(order.size - 1, 1)
+    pick = np.full(mask.shape, np.inf, dtype=np.float32)
+    pick[mask] = rank
+    surface = rng.random(mask.shape) < clear.surface_fraction
+    depth = behind.depth_m.copy()
+    depth[mask & surface] = seen.depth_m[mask & surface]
+    depth[pick < clear.missing_fraction] = np.nan
+    return Rendered(np.ascontiguousarray(colour.astype(np.uint8)), depth, seen.gripper_mask, mask)
+
+
+def _gripper_toml(intrinsics: Intrinsics, look: TrialLook | None, comment: str) -> str:
+    left, right = finger_calibration(intrinsics, look=look)
+
+    def pairs(values: tuple[tuple[float, float], ...]) -> str:
+        return "[" + ", ".join(f"[{c:g}, {x:.2f}]" for c, x in values) + "]"
+
+    return (
+        comment + "[slip.fingers]\n"
+        f"left_closure_to_x_px = {pairs(left)}\n"
+        f"right_closure_to_x_px = {pairs(right)}\n"
+    )
+
+
 def simulate_trial(
     spec: TrialSpec,
     out: str | os.PathLike[str],
@@ -334,19 +411,36 @@ def simulate_trial(
             f"spec: expected {params.duration_s} s at {params.fps} fps like the "
             f"simulation, got {spec.duration_s} s at {spec.fps} fps"
         )
-    states = _run_physics(spec)
+    look = draw_look(spec, params.world)
+    states = _run_physics(spec, look)
     labels = _labels(spec, states, params.labels)
     times = _frame_times(spec)
     intrinsics = params.intrinsics
+    wrist_intrinsics = (
+        intrinsics
+        if look is None
+        else intrinsics_for(params.width, params.height, look.mount.vertical_fov_deg)
+    )
+    camera_intrinsics = {"wrist": wrist_intrinsics, "head": intrinsics}
     label = SequenceLabel(
         slip=labels.slip, onset_frame=labels.onset_frame, held_at_end=labels.held_at_end
     )
-    info = ObjectInfo(
-        name=spec.object.name,
-        textured=spec.object.texture is not None,
-        transparent=False,
-        compliant=False,
-    )
+    if look is None:
+        info = ObjectInfo(
+            name=spec.object.name,
+            textured=spec.object.texture is not None,
+            transparent=False,
+            compliant=False,
+        )
+    else:
+        info = ObjectInfo(
+            name=look.object_name(spec),
+            textured=look.object_texture is not None,
+            transparent=look.transparent is not None,
+            compliant=False,
+        )
+    depth_params = params.depth if look is None else look.depth
+    noise_std = params.colour_noise_std if look is None else look.colour_noise_std
     root = Path(out)
     folders = {camera: root / camera / spec.name for camera in params.cameras}
     rngs = {
@@ -354,10 +448,7 @@ def simulate_trial(
         for i, camera in enumerate(CAMERA_NAMES)
     }
     shape = (intrinsics.height, intrinsics.width, 3)
-    noises = {
-        camera: _ColourNoise(rngs[camera], shape, params.colour_noise_std)
-        for camera in params.cameras
-    }
+    noises = {camera: _ColourNoise(rngs[camera], shape, noise_std) for camera in params.cameras}
     count = params.calibration_images
     calibration_frames = {int(round(v)) for v in np.linspace(0, spec.frames - 1, count)}
     calibration: list[tuple[NDArray[np.uint8], NDArray[np.uint8]]] = []
@@ -374,8 +465,15 @@ def simulate_trial(
             "max_displacement_m": max_displacement_m,
             "max_rotation_deg": max_rotation_deg,
         },
-        "simulation": asdict(params),
+        "simulation": _params_document(params),
     }
+    if look is not None:
+        calibrated = finger_calibration(wrist_intrinsics, look=look)
+        document["world"] = {
+            **look.document(),
+            "wrist_intrinsics": asdict(wrist_intrinsics),
+            "wrist_finger_calibration": {"left": calibrated[0], "right": calibrated[1]},
+        }
     writers: dict[CameraName, SequenceWriter] = {}
     try:
         for camera, folder in folders.items():
@@ -383,13 +481,13 @@ def simulate_trial(
                 folder,
                 fps=spec.fps,
                 depth_scale=params.depth_scale,
-                intrinsics=intrinsics,
+                intrinsics=camera_intrinsics[camera],
                 camera=_PLACEMENT[camera],  # type: ignore[arg-type]
                 label=label,
                 object=info,
                 overwrite=overwrite,
             )
-        with GraspWorld(spec) as world:
+        with GraspWorld(spec, look) as world:
             head_view = world.head_view(intrinsics)
             for i, t in enumerate(times):
                 world.step_to(float(t))
@@ -400,18 +498,21 @@ def simulate_trial(
                         f"the labelling run's at frame {i}"
                     )
                 left, right = state.closures
-                light = spec.light_at(float(t))
+                light = spec.light_at(float(t)) if look is None else look.light_at(float(t))
                 for camera, writer in writers.items():
                     rng = rngs[camera]
                     if camera == "wrist":
-                        view = world.wrist_view(intrinsics, state.palm2world)
+                        view = world.wrist_view(wrist_intrinsics, state.palm2world)
                         want_masks = False
                     else:
                         view = head_view
                         want_masks = i in calibration_frames
-                    rendered = world.render(view, light=light, masks=want_masks)
+                    if look is not None and look.transparent is not None:
+                        rendered = _see_through(world, view, look, rng, light=light)
+                    else:
+                        rendered = world.render(view, light=light, masks=want_masks)
                     colour = noises[camera](rendered.colour)
-                    depth = apply_depth_model(rendered.depth_m, rng, params.depth)
+                    depth = apply_depth_model(rendered.depth_m, rng, depth_params)
                     if want_masks and rendered.gripper_mask is not None:
                         mask = np.where(rendered.gripper_mask, 255, 0).astype(np.uint8)
                         calibration.append((colour, mask))
@@ -440,6 +541,16 @@ def simulate_trial(
             _write_text(work / "object_pose.csv", pose_text)
             if camera == "head" and calibration:
                 write_calibration_images(work, calibration)
+            if camera == "wrist" and look is not None:
+                _write_text(
+                    work / "gripper.toml",
+                    _gripper_toml(
+                        wrist_intrinsics,
+                        look,
+                        f"# This trial's finger calibration for its wrist camera (S0 §2.2; world\n"
+                        f"# {look.world}: each trial's camera differs), closure -> x in pixels.\n",
+                    ),
+                )
         for camera, writer in writers.items():
             if overwrite and camera == "head":
                 _remove_folder(writer.path / "calibration")  # replaced by the new one
@@ -481,20 +592,18 @@ def _abandon(writers: dict[CameraName, SequenceWriter], err: BaseException) -> N
 
 
 def _write_gripper_toml(root: Path, params: SimulationParams) -> None:
-    left, right = finger_calibration(params.intrinsics)
-
-    def pairs(values: tuple[tuple[float, float], ...]) -> str:
-        return "[" + ", ".join(f"[{c:g}, {x:.2f}]" for c, x in values) + "]"
-
+    """The dataset's finger calibration: the preset world's only (in worlds A and B each
+    trial's camera differs, and each wrist trial folder has its own ``gripper.toml``)."""
+    if params.world != "preset":
+        return
     _write_text(
         root / "gripper.toml",
-        (
+        _gripper_toml(
+            params.intrinsics,
+            None,
             "# The simulated gripper's finger calibration for the wrist camera (S0 §2.2),\n"
             "# closure -> x of each finger's contact in pixels. Use it with --config:\n"
-            "#   gripsight evaluate DATASET/wrist --config DATASET/gripper.toml\n"
-            "[slip.fingers]\n"
-            f"left_closure_to_x_px = {pairs(left)}\n"
-            f"right_closure_to_x_px = {pairs(right)}\n"
+            "#   gripsight evaluate DATASET/wrist --config DATASET/gripper.toml\n",
         ),
     )
 
@@ -502,7 +611,8 @@ def _write_gripper_toml(root: Path, params: SimulationParams) -> None:
 def write_dataset_files(
     out: str | os.PathLike[str], results: Sequence[TrialResult], params: SimulationParams
 ) -> None:
-    """Write ``gripper.toml`` (the wrist camera's finger calibration) and ``trials.csv``."""
+    """Write ``gripper.toml`` (the wrist camera's finger calibration; preset world only)
+    and ``trials.csv``."""
     root = Path(out)
     _write_gripper_toml(root, params)
     text = io.StringIO()
@@ -518,7 +628,12 @@ def dataset_settings(
 ) -> dict[str, object]:
     """What a dataset is made from, as :data:`INCOMPLETE_FILE` records it: a run with the
     same settings writes the same trials (``workers`` does not count)."""
-    document = {"trials": trials, "seed": seed, "kind": kind, "simulation": asdict(params)}
+    document = {
+        "trials": trials,
+        "seed": seed,
+        "kind": kind,
+        "simulation": _params_document(params),
+    }
     # As read back from JSON (tuples become lists), so that the two compare.
     loaded: dict[str, object] = json.loads(json.dumps(document))
     return loaded
@@ -589,7 +704,7 @@ def _finished_trial(
         document = json.loads(path.read_text(encoding="utf-8"))
         labels = document["labels"]
         same = document["trial"] == json.loads(json.dumps(_spec_document(spec))) and (
-            document["simulation"] == json.loads(json.dumps(asdict(params)))
+            document["simulation"] == json.loads(json.dumps(_params_document(params)))
         )
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
         raise SourceError(f"{path}: cannot read the trial written before: {err}") from err

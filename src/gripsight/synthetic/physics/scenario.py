@@ -26,6 +26,8 @@ __all__ = [
     "DistractorSpec",
     "TrialSpec",
     "draw_trial",
+    "draw_distractors",
+    "WORLD_NAMES",
     "GRAVITY_MPS2",
     "FINGER_FRICTION",
 ]
@@ -40,6 +42,10 @@ TRIAL_KINDS: dict[str, float] = {
     "shake": 0.11,
     "regrasp": 0.11,
 }
+#: The looks a dataset can be drawn in: ``preset`` (one fixed camera, gripper look and
+#: depth model) and the two randomised worlds of
+#: :mod:`~gripsight.synthetic.physics.worlds`.
+WORLD_NAMES: tuple[str, ...] = ("preset", "A", "B")
 GRAVITY_MPS2 = 9.81
 #: Friction coefficient of the finger pads; PyBullet multiplies it with the object's.
 FINGER_FRICTION = 1.0
@@ -276,7 +282,9 @@ def _draw_object(rng: np.random.Generator, kind: str) -> ObjectSpec:
     return ObjectSpec(shape, half, mass, friction, texture=texture, rgba=rgba)
 
 
-def _draw_distractors(rng: np.random.Generator, duration_s: float) -> tuple[DistractorSpec, ...]:
+def draw_distractors(rng: np.random.Generator, duration_s: float) -> tuple[DistractorSpec, ...]:
+    """Up to two boxes moving behind the grasp, and in a quarter of trials a bar passing
+    in front of the cameras, drawn from ``rng``."""
     out: list[DistractorSpec] = []
     for _ in range(int(rng.integers(0, 3))):
         # A box sliding across the far table, behind the grasp.
@@ -395,7 +403,7 @@ def draw_trial(
             loosen_s=float(rng.uniform(0.08, 0.2)),
             loosen_force_n=force_for(weight, float(rng.uniform(0.6, 0.95))),
         )
-    distractors = _draw_distractors(rng, duration_s)
+    distractors = draw_distractors(rng, duration_s)
     light = float(rng.uniform(0.2, 0.5)) if rng.random() < 0.25 else 0.0
     return TrialSpec(
         seed=seed,

@@ -23,6 +23,8 @@ __all__ = [
     "plain_colour",
     "background_texture",
     "table_texture",
+    "SURFACE_FAMILIES",
+    "surface_texture",
 ]
 
 RgbImage = NDArray[np.uint8]
@@ -402,3 +404,152 @@ def table_texture(rng: np.random.Generator, size_px: int = 512) -> RgbImage:
     mix = np.clip(rings + np.float32(0.12) * streaks, 0.0, 1.0)[:, :, None]
     image = light * (1 - mix) + dark * mix
     return _to_uint8(image)
+
+
+#: The table and wall texture families :func:`surface_texture` draws.
+SURFACE_FAMILIES: tuple[str, ...] = (
+    "wood",
+    "paint",
+    "tiles",
+    "brick",
+    "fabric",
+    "concrete",
+    "panels",
+    "wallpaper",
+)
+
+
+def _shade(pattern: NDArray[np.floating]) -> FloatImage:
+    """A pattern scaled to mean 1, for multiplying a colour with."""
+    out = np.asarray(pattern, dtype=np.float32)
+    return out / np.float32(max(float(out.mean()), 1e-6))
+
+
+def _grey(image: RgbImage) -> FloatImage:
+    return np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), dtype=np.float32)
+
+
+def _tiles_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    cell = int(rng.integers(s // 8, s // 3))
+    grout = max(1, cell // 14)
+    yy, xx = np.mgrid[0:s, 0:s]
+    per_tile = rng.uniform(0.85, 1.1, size=(s // cell + 2, s // cell + 2)).astype(np.float32)
+    shade = per_tile[yy // cell, xx // cell]
+    lines = ((yy % cell) < grout) | ((xx % cell) < grout)
+    shade = np.where(lines, np.float32(rng.uniform(0.45, 0.7)), shade)
+    return np.asarray(
+        shade + np.float32(0.03) * _smooth_noise(rng, s, (3.0, 3.0)), dtype=np.float32
+    )
+
+
+def _brick_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    row = int(rng.integers(s // 16, s // 8))
+    length = row * int(rng.integers(2, 4))
+    mortar = max(1, row // 8)
+    yy, xx = np.mgrid[0:s, 0:s]
+    course = yy // row
+    shifted = xx + (course % 2) * (length // 2)
+    brick = shifted // length
+    per_brick = rng.uniform(0.75, 1.15, size=(s // row + 2, s // length + 3)).astype(np.float32)
+    shade = per_brick[course, brick]
+    joints = ((yy % row) < mortar) | ((shifted % length) < mortar)
+    shade = np.where(joints, np.float32(rng.uniform(1.2, 1.5)), shade)
+    return np.asarray(
+        shade + np.float32(0.06) * _smooth_noise(rng, s, (2.0, 2.0)), dtype=np.float32
+    )
+
+
+def _fabric_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    period = float(rng.uniform(3.0, 7.0))
+    yy, xx = np.mgrid[0:s, 0:s].astype(np.float32)
+    weave = np.sin(2 * np.pi * xx / period) * np.sin(2 * np.pi * yy / period)
+    folds = _smooth_noise(rng, s, (s / 3, s / 3))
+    return np.asarray(
+        np.float32(1.0) + np.float32(0.12) * weave + np.float32(0.08) * folds, dtype=np.float32
+    )
+
+
+def _concrete_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    shade = np.ones((s, s), dtype=np.float32)
+    for cell, weight in ((2.0, 0.05), (8.0, 0.05), (s / 6, 0.08)):
+        shade += np.float32(weight) * _smooth_noise(rng, s, (cell, cell))
+    pits = rng.random((s, s)) < 0.01
+    return np.asarray(np.where(pits, np.float32(0.6), shade), dtype=np.float32)
+
+
+def _panels_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    width = int(rng.integers(s // 10, s // 4))
+    gap = max(1, width // 20)
+    xx = np.mgrid[0:s, 0:s][1]
+    per_panel = rng.uniform(0.9, 1.08, size=s // width + 2).astype(np.float32)
+    shade = per_panel[xx // width]
+    shade = np.where((xx % width) < gap, np.float32(0.55), shade)
+    return np.asarray(
+        shade + np.float32(0.05) * _smooth_noise(rng, s, (1.5, s / 4)), dtype=np.float32
+    )
+
+
+def _wallpaper_shade(rng: np.random.Generator, s: int) -> FloatImage:
+    width = float(rng.uniform(s / 24, s / 8))
+    xx = np.mgrid[0:s, 0:s][1].astype(np.float32)
+    stripes = (np.floor(xx / np.float32(width)) % 2).astype(np.float32)
+    return np.asarray(
+        np.float32(1.0) - np.float32(rng.uniform(0.1, 0.3)) * stripes, dtype=np.float32
+    )
+
+
+def surface_texture(
+    family: str,
+    rng: np.random.Generator,
+    colour: tuple[float, float, float],
+    size_px: int = 256,
+) -> RgbImage:
+    """A table or wall texture of one family, in one colour.
+
+    Parameters
+    ----------
+    family : str
+        One of :data:`SURFACE_FAMILIES`: ``wood`` (growth rings), ``paint`` (a wall with
+        blotches and shapes), ``tiles`` (square tiles and grout), ``brick`` (courses and
+        mortar), ``fabric`` (a fine weave with folds), ``concrete`` (multi-scale
+        mottling and pits), ``panels`` (vertical boards), ``wallpaper`` (broad stripes).
+    rng : numpy.random.Generator
+        Source of every random choice; the same state gives the same texture.
+    colour : (float, float, float)
+        The surface's mean RGB colour in ``[0, 1]``; the pattern shades it.
+    size_px : int
+        Side of the square texture in pixels, at least 16.
+
+    Returns
+    -------
+    ndarray, shape (size_px, size_px, 3), uint8
+
+    Raises
+    ------
+    InputError
+        For an unknown ``family``, a bad ``size_px`` or ``rng``.
+
+    Examples
+    --------
+    >>> surface_texture("tiles", np.random.default_rng(0), (0.5, 0.4, 0.3), 32).shape
+    (32, 32, 3)
+    """
+    if family not in SURFACE_FAMILIES:
+        raise InputError(f"family: expected one of {list(SURFACE_FAMILIES)}, got {family!r}")
+    _check_rng(rng)
+    s = _check_size(size_px)
+    if family == "wood":
+        shade = _shade(_grey(table_texture(rng, s)))
+    elif family == "paint":
+        shade = _shade(_grey(background_texture(rng, s)))
+    else:
+        maker = {
+            "tiles": _tiles_shade,
+            "brick": _brick_shade,
+            "fabric": _fabric_shade,
+            "concrete": _concrete_shade,
+            "panels": _panels_shade,
+            "wallpaper": _wallpaper_shade,
+        }[family]
+        shade = _shade(maker(rng, s))
+    return _to_uint8(_rgb255(colour)[None, None, :] * shade[:, :, None])

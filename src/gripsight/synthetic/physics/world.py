@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -28,7 +28,15 @@ from gripsight.errors import InputError
 from gripsight.frames import Intrinsics
 from gripsight.synthetic.physics.depth import linearise_depth_buffer
 from gripsight.synthetic.physics.scenario import FINGER_FRICTION, GRAVITY_MPS2, TrialSpec
-from gripsight.synthetic.physics.textures import background_texture, make_texture, table_texture
+from gripsight.synthetic.physics.textures import (
+    background_texture,
+    make_texture,
+    surface_texture,
+    table_texture,
+)
+
+if TYPE_CHECKING:
+    from gripsight.synthetic.physics.worlds import TrialLook, WristMount
 
 __all__ = [
     "GraspWorld",
@@ -38,6 +46,7 @@ __all__ = [
     "import_pybullet",
     "intrinsics_for",
     "wrist_camera_view",
+    "mounted_wrist_view",
     "finger_edge_in_palm_m",
     "finger_calibration",
     "OPEN_HALF_GAP_M",
@@ -213,7 +222,35 @@ def wrist_camera_view(intrinsics: Intrinsics, palm2world: NDArray[np.float64]) -
     )
 
 
-def finger_edge_in_palm_m(closure: float, side: int) -> NDArray[np.float64]:
+def mounted_wrist_view(
+    intrinsics: Intrinsics, palm2world: NDArray[np.float64], mount: WristMount
+) -> CameraView:
+    """The wrist camera of a randomised world: at ``mount``'s place on the palm, tilted
+    down by ``mount.tilt_deg`` from the fingers' direction.
+
+    Parameters
+    ----------
+    intrinsics : Intrinsics
+        Of ``mount.vertical_fov_deg``.
+    palm2world : ndarray, shape (4, 4)
+    mount : WristMount
+    """
+    tilt = math.radians(mount.tilt_deg)
+    eye = palm2world @ np.array([-mount.behind_m, mount.side_m, mount.above_m, 1.0])
+    forward = palm2world[:3, :3] @ np.array([math.cos(tilt), 0.0, -math.sin(tilt)])
+    up = palm2world[:3, :3] @ np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    target = eye[:3] + 0.5 * forward
+    return CameraView(
+        (float(eye[0]), float(eye[1]), float(eye[2])),
+        (float(target[0]), float(target[1]), float(target[2])),
+        (float(up[0]), float(up[1]), float(up[2])),
+        intrinsics,
+    )
+
+
+def finger_edge_in_palm_m(
+    closure: float, side: int, half_height_m: float = _FINGER_HALF_HEIGHT_M
+) -> NDArray[np.float64]:
     """The top inner edge of a finger's pad, in the palm's frame, at a closure.
 
     Parameters
@@ -222,28 +259,40 @@ def finger_edge_in_palm_m(closure: float, side: int) -> NDArray[np.float64]:
         In [0, 1]: 0 open, 1 the inner faces meet in the middle.
     side : {1, -1}
         1 for the left finger (+y, the image's left in the wrist camera), -1 the right.
+    half_height_m : float
+        The finger's visible half height (its top edge's height above the palm's centre).
     """
     x = _PALM_HALF_M[0] + _FINGER_LENGTH_M - _PAD_LENGTH_M / 2
     y = side * OPEN_HALF_GAP_M * (1.0 - closure)
-    return np.array([x, y, _FINGER_HALF_HEIGHT_M])
+    return np.array([x, y, half_height_m])
 
 
 def finger_calibration(
-    intrinsics: Intrinsics, closures: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+    intrinsics: Intrinsics,
+    closures: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+    *,
+    look: TrialLook | None = None,
 ) -> tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]]:
     """Closure-to-pixel pairs of each finger in the wrist camera (S0 §2.2's calibration).
 
-    The camera is fixed to the palm, so one calibration holds for every trial.
+    The camera is fixed to the palm, so one calibration holds for a trial; in the preset
+    world (``look`` None) it is the same for every trial, in worlds A and B each trial's
+    camera mount, field of view and finger size give its own.
 
     Returns
     -------
     left, right : tuple of (closure, x_px)
         For :class:`~gripsight.config.FingerParams`.
     """
-    view = wrist_camera_view(intrinsics, np.eye(4))
+    if look is None:
+        view = wrist_camera_view(intrinsics, np.eye(4))
+        half_height = _FINGER_HALF_HEIGHT_M
+    else:
+        view = mounted_wrist_view(intrinsics, np.eye(4), look.mount)
+        half_height = look.fingers.half_height_m
     out = []
     for side in (1, -1):
-        points = np.array([finger_edge_in_palm_m(c, side) for c in closures])
+        points = np.array([finger_edge_in_palm_m(c, side, half_height) for c in closures])
         xs = view.project(points)[:, 0]
         out.append(tuple((float(c), round(float(x), 2)) for c, x in zip(closures, xs, strict=True)))
     return out[0], out[1]
@@ -255,15 +304,26 @@ class GraspWorld:
     Parameters
     ----------
     spec : TrialSpec
+    look : TrialLook, optional
+        A randomised world's look of the trial (None: the preset world's). It changes
+        what is seen, never what collides.
     """
 
-    def __init__(self, spec: TrialSpec) -> None:
+    def __init__(self, spec: TrialSpec, look: TrialLook | None = None) -> None:
         self.spec = spec
+        self.look = look
         self._p = import_pybullet()
         p = self._p
         self._client = p.connect(p.DIRECT)
         self._textures = tempfile.TemporaryDirectory(prefix="gripsight-sim-")
-        self._rng = np.random.default_rng([spec.seed, spec.index, 1])
+        if look is None:
+            self._rng = np.random.default_rng([spec.seed, spec.index, 1])
+        else:
+            from gripsight.synthetic.physics.worlds import WORLD_CODES, WORLD_TAG
+
+            code = WORLD_CODES[look.world]
+            self._rng = np.random.default_rng([spec.seed, spec.index, 1, WORLD_TAG, code])
+        self._ghost: int | None = None
         self._time_s = 0.0
         self._steps = 0
         cid = self._client
@@ -370,35 +430,58 @@ class GraspWorld:
     def _build_room(self) -> None:
         p = self._p
         rng = self._rng
+        look = self.look
+        # With a plinth the table is drawn lower; what the object stands on (the
+        # collision) stays at z = 0 in every world.
+        drop = look.room.table_drop_m if look is not None else 0.0
         # The table top is the floor of the whole room, so nothing is drawn twice under it.
         table_collision = self._call(
             "createCollisionShape",
             p.GEOM_BOX,
             halfExtents=(1.6, 1.6, 0.02),
-            collisionFramePosition=(0.0, 0.0, -0.02),
+            collisionFramePosition=(0.0, 0.0, -0.02 + drop),
         )
+        if look is None:
+            table_image = table_texture(rng)
+        else:
+            table_image = surface_texture(look.room.table_family, rng, look.room.table_rgb, 512)
         self.table = self._grid_panel(
             1.6,
             1.6,
-            (0.0, 0.0, 0.0),
+            (0.0, 0.0, -drop),
             2,
-            self._texture(table_texture(rng), "table"),
+            self._texture(table_image, "table"),
             collision=table_collision,
         )
         self._call("changeDynamics", self.table, -1, lateralFriction=0.6)
-        wall = self._texture(background_texture(rng), "wall")
-        # Walls all round, so that no camera sees past the room.
-        for half_u, half_v, centre, axis in (
+        if look is None:
+            wall = self._texture(background_texture(rng), "wall")
+        else:
+            wall = self._texture(
+                surface_texture(look.room.wall_family, rng, look.room.wall_rgb, 512), "wall"
+            )
+            if drop > 0:
+                self._static_box(
+                    (0.16, 0.16, drop / 2),
+                    (0.0, 0.0, -drop / 2),
+                    (*look.room.plinth_rgb, 1.0),
+                    collide=False,
+                    texture=self._texture(
+                        surface_texture("concrete", rng, look.room.plinth_rgb, 64), "plinth"
+                    ),
+                )
+        # Walls all round, so that no camera sees past the room (down to the table).
+        for half_u, half_v, (x, y, z), axis in (
             (1.6, 0.8, (1.3, 0.0, 0.8), 0),
             (1.6, 0.8, (0.0, 1.6, 0.8), 1),
             (1.6, 0.8, (0.0, -1.6, 0.8), 1),
             (1.6, 0.8, (-1.6, 0.0, 0.8), 0),
         ):
-            self._grid_panel(half_u, half_v, centre, axis, wall)
+            self._grid_panel(half_u, half_v, (x, y, z - drop), axis, wall)
         # A few still things on the far table.
         for i in range(int(rng.integers(2, 5))):
             hx, hy, hz = (float(v) for v in rng.uniform(0.02, 0.07, size=3))
-            pos = (float(rng.uniform(0.55, 1.1)), float(rng.uniform(-0.6, 0.6)), hz)
+            pos = (float(rng.uniform(0.55, 1.1)), float(rng.uniform(-0.6, 0.6)), hz - drop)
             r, g, b = (float(v) for v in rng.uniform(0.1, 0.9, size=3))
             self._static_box(
                 (hx, hy, hz),
@@ -413,6 +496,9 @@ class GraspWorld:
     def _build_object(self) -> None:
         p = self._p
         obj = self.spec.object
+        look = self.look
+        if look is not None:
+            obj = replace(obj, texture=look.object_texture, rgba=look.object_rgba)
         hx, hy, hz = obj.half_extents_m
         if obj.shape == "box":
             collision = self._call("createCollisionShape", p.GEOM_BOX, halfExtents=(hx, hy, hz))
@@ -433,15 +519,32 @@ class GraspWorld:
                 length=2 * hz,
                 rgbaColor=obj.rgba if obj.texture is None else (1, 1, 1, 1),
             )
+        transparent = look is not None and look.transparent is not None
+        if transparent:
+            # A body without a visual shape is drawn as its collision shape: a speck
+            # inside it draws nothing seen.
+            hidden_visual = self._call("createVisualShape", p.GEOM_SPHERE, radius=1e-5)
         self.object = int(
             self._call(
                 "createMultiBody",
                 baseMass=obj.mass_kg,
                 baseCollisionShapeIndex=collision,
-                baseVisualShapeIndex=visual,
+                baseVisualShapeIndex=hidden_visual if transparent else visual,
                 basePosition=(0.0, 0.0, hz + 1e-4),
             )
         )
+        if transparent:
+            # A transparent object is drawn as a visual-only copy that follows it, so that
+            # a frame can also be rendered without it (what is seen through it).
+            self._ghost = int(
+                self._call(
+                    "createMultiBody",
+                    baseMass=0,
+                    baseCollisionShapeIndex=-1,
+                    baseVisualShapeIndex=visual,
+                    basePosition=(0.0, 0.0, hz + 1e-4),
+                )
+            )
         self._call(
             "changeDynamics",
             self.object,
@@ -457,6 +560,11 @@ class GraspWorld:
             self._call(
                 "changeVisualShape", self.object, -1, textureUniqueId=self._texture(image, "object")
             )
+
+    @property
+    def object_body(self) -> int:
+        """The body that draws the object (its visual copy when transparent)."""
+        return self._ghost if self._ghost is not None else self.object
 
     def _build_gripper(self) -> None:
         p = self._p
@@ -475,7 +583,13 @@ class GraspWorld:
         palm_x = grip_x - pad_in_palm_x
         self.max_travel_m = OPEN_HALF_GAP_M
         self.palm_start_m = np.array([palm_x, 0.0, grip_z])
-        finger_half = (_FINGER_LENGTH_M / 2, _FINGER_THICKNESS_M / 2, _FINGER_HALF_HEIGHT_M)
+        look = self.look
+        colour = GRIPPER_RGBA if look is None else look.fingers.rgba
+        thickness = _FINGER_THICKNESS_M if look is None else look.fingers.thickness_m
+        half_height = _FINGER_HALF_HEIGHT_M if look is None else look.fingers.half_height_m
+        finger_half = (_FINGER_LENGTH_M / 2, thickness / 2, half_height)
+        # A finger drawn thicker or thinner keeps its inner face (the pad) in place.
+        outward = (thickness - _FINGER_THICKNESS_M) / 2
         pad_half = (_PAD_LENGTH_M / 2, _FINGER_THICKNESS_M / 2, _FINGER_HALF_HEIGHT_M)
         finger_centre_x = _PALM_HALF_M[0] + _FINGER_LENGTH_M / 2
         finger_y = OPEN_HALF_GAP_M + _FINGER_THICKNESS_M / 2
@@ -492,14 +606,34 @@ class GraspWorld:
             "palm": (
                 self._call("createCollisionShape", p.GEOM_BOX, halfExtents=palm_half),
                 self._call(
-                    "createVisualShape", p.GEOM_BOX, halfExtents=palm_half, rgbaColor=GRIPPER_RGBA
+                    "createVisualShape", p.GEOM_BOX, halfExtents=palm_half, rgbaColor=colour
                 ),
             ),
             "finger": (
                 pad_shape,
                 self._call(
-                    "createVisualShape", p.GEOM_BOX, halfExtents=finger_half, rgbaColor=GRIPPER_RGBA
+                    "createVisualShape", p.GEOM_BOX, halfExtents=finger_half, rgbaColor=colour
+                )
+                if look is None
+                else self._call(
+                    "createVisualShape",
+                    p.GEOM_BOX,
+                    halfExtents=finger_half,
+                    rgbaColor=colour,
+                    visualFramePosition=(0.0, outward, 0.0),
                 ),
+            ),
+            "right": (
+                pad_shape,
+                self._call(
+                    "createVisualShape",
+                    p.GEOM_BOX,
+                    halfExtents=finger_half,
+                    rgbaColor=colour,
+                    visualFramePosition=(0.0, -outward, 0.0),
+                )
+                if look is not None
+                else -1,
             ),
             "arm": (
                 -1,
@@ -540,7 +674,7 @@ class GraspWorld:
                     shapes["palm"][1],
                     shapes["arm"][1],
                     shapes["finger"][1],
-                    shapes["finger"][1],
+                    shapes["right"][1] if look is not None else shapes["finger"][1],
                 ],
                 linkPositions=[
                     (0, 0, 0),
@@ -589,7 +723,15 @@ class GraspWorld:
 
     def _build_distractors(self) -> None:
         self._distractors: list[tuple[int, Any]] = []
-        for i, d in enumerate(self.spec.distractors):
+        distractors = self.spec.distractors if self.look is None else self.look.distractors
+        drop = self.look.room.table_drop_m if self.look is not None else 0.0
+        for i, d in enumerate(distractors):
+            if d.kind == "background" and drop > 0:  # on the lowered table
+                d = replace(
+                    d,
+                    start_m=(d.start_m[0], d.start_m[1], d.start_m[2] - drop),
+                    end_m=(d.end_m[0], d.end_m[1], d.end_m[2] - drop),
+                )
             texture = None
             if d.kind == "background" and self._rng.random() < 0.5:
                 texture = self._texture(make_texture("stripes", self._rng, 64), f"moving{i}")
@@ -658,6 +800,9 @@ class GraspWorld:
             self._call(
                 "resetBasePositionAndOrientation", body, d.position_m(self._time_s), (0, 0, 0, 1)
             )
+        if self._ghost is not None:
+            position, orientation = self._call("getBasePositionAndOrientation", self.object)
+            self._call("resetBasePositionAndOrientation", self._ghost, position, orientation)
 
     def state(self) -> WorldState:
         """The poses, finger travel and finger contacts now."""
@@ -683,7 +828,10 @@ class GraspWorld:
     # -- cameras --------------------------------------------------------------------
 
     def wrist_view(self, intrinsics: Intrinsics, palm2world: NDArray[np.float64]) -> CameraView:
-        """The wrist camera at the palm pose ``palm2world`` (see :func:`wrist_camera_view`)."""
+        """The wrist camera at the palm pose ``palm2world`` (see :func:`wrist_camera_view`,
+        and :func:`mounted_wrist_view` for a randomised world's)."""
+        if self.look is not None:
+            return mounted_wrist_view(intrinsics, palm2world, self.look.mount)
         return wrist_camera_view(intrinsics, palm2world)
 
     def head_view(self, intrinsics: Intrinsics) -> CameraView:
@@ -693,7 +841,14 @@ class GraspWorld:
         target = (start[0] + 0.12, 0.0, 0.08)
         return CameraView(eye, target, (0.0, 0.0, 1.0), intrinsics)
 
-    def render(self, view: CameraView, *, light: float = 1.0, masks: bool = False) -> Rendered:
+    def render(
+        self,
+        view: CameraView,
+        *,
+        light: float = 1.0,
+        masks: bool = False,
+        without_object: bool = False,
+    ) -> Rendered:
         """Render ``view`` with PyBullet's CPU renderer.
 
         Parameters
@@ -703,6 +858,8 @@ class GraspWorld:
             Light level (1 = normal); it also turns the light a little as it dims.
         masks : bool
             Also return which pixels show the gripper and the object.
+        without_object : bool
+            Leave a transparent object out (what is seen through it).
         """
         p = self._p
         k = view.intrinsics
@@ -714,6 +871,10 @@ class GraspWorld:
         turn = (1.0 - light) * 2.0
         direction = (math.cos(turn) * -0.5, 0.6 + math.sin(turn), 1.0)
         flags = p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if masks else p.ER_NO_SEGMENTATION_MASK
+        hidden = without_object and self._ghost is not None
+        if hidden:
+            position, orientation = self._call("getBasePositionAndOrientation", self.object)
+            self._call("resetBasePositionAndOrientation", self._ghost, (0, 0, -50.0), orientation)
         _, _, rgba, depth, seg = self._call(
             "getCameraImage",
             k.width,
@@ -730,6 +891,8 @@ class GraspWorld:
             renderer=p.ER_TINY_RENDERER,
             flags=flags,
         )
+        if hidden:
+            self._call("resetBasePositionAndOrientation", self._ghost, position, orientation)
         colour = np.reshape(np.asarray(rgba, dtype=np.uint8), (k.height, k.width, 4))[..., :3]
         depth_m = linearise_depth_buffer(
             np.reshape(np.asarray(depth, dtype=np.float32), (k.height, k.width)), _NEAR_M, _FAR_M
@@ -742,7 +905,7 @@ class GraspWorld:
             gripper_mask = (
                 (body == self.gripper) & np.isin(link, (_PALM, _LEFT, _RIGHT)) & (seg_arr >= 0)
             )
-            object_mask = (body == self.object) & (seg_arr >= 0)
+            object_mask = (body == self.object_body) & (seg_arr >= 0)
         return Rendered(np.ascontiguousarray(colour), depth_m, gripper_mask, object_mask)
 
     def close(self) -> None:
