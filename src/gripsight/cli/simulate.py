@@ -48,9 +48,17 @@ in the palm after the lift started, with that frame as the onset; held = both fi
 touch it. Trial i is drawn from (--seed, i): the same data on any run, with any
 --workers.
 
+--world picks the look: preset (one fixed camera, gripper look and depth model), or
+the randomised worlds A and B, drawn per trial: wrist camera mount, tilt and field of
+view, finger colour and size, table, walls and plinth, object looks (some transparent),
+light dimming and brightening, distractors, and the depth sensor (D435-like in A,
+D405-like in B). A and B share the physics and draw disjoint looks: choose defaults on
+one, report them on the other (docs/simulate.md lists what differs).
+
 Layout: OUT/wrist/trial-NNNN/ (eye-in-hand, S0's view) and OUT/head/trial-NNNN/
 (external, S2's view, with calibration/ gripper images and masks); OUT/gripper.toml,
-the wrist camera's finger calibration; OUT/trials.csv, one row per trial, written once
+the wrist camera's finger calibration (preset world; in A and B each wrist trial folder
+has its own gripper.toml, as its camera differs); OUT/trials.csv, one row per trial, written once
 every trial is. Until then (a run under way, interrupted or failed) OUT/INCOMPLETE.json
 lists the trials finished and missing; the same command again finishes the dataset,
 keeping the finished trials (--overwrite starts again). A trial folder is under its
@@ -63,6 +71,7 @@ twice that with --camera both; --workers 2 halves the wall time), and about 55 M
 Examples:
   gripsight simulate sim/ --trials 50 --seed 1 --workers 2
   gripsight evaluate sim/wrist --config sim/gripper.toml --optimize accuracy
+  gripsight simulate simA/ --world A --trials 200 --seed 1 --workers 2
   gripsight simulate sim_head/ --trials 20 --camera head --size 320x240
   gripsight evaluate sim_head/head --task grasp
 """

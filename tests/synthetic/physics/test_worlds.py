@@ -253,3 +253,38 @@ def test_the_command_rejects_an_unknown_world_in_one_line(
     err = capsys.readouterr().err
     assert err == "gripsight: error: --world: expected one of preset, A, B, got 'C'\n"
     assert not (tmp_path / "x").exists()
+
+
+def test_the_head_camera_moves_and_its_calibration_masks_still_fit(tmp_path: Path) -> None:
+    from gripsight.sources.calibration import calibrate_folder
+
+    # World A: saturated grippers that colour calibration can tell from the room (B's
+    # grey ones against grey rooms are meant to be hard).
+    params = SimulationParams(width=160, height=120, duration_s=2.0, cameras=("head",), world="A")
+    spec = draw_trial(1, 0, kind="stable", duration_s=2.0)
+    looks = [draw_look(draw_trial(1, i, duration_s=2.0), "A") for i in range(2)]
+    assert looks[0] is not None and looks[1] is not None
+    assert looks[0].head != looks[1].head
+    result = simulate_trial(spec, tmp_path, params)
+    folder = result.sequences[0]
+    doc = json.loads((folder / "simulation.json").read_text())
+    fov = doc["world"]["head"]["vertical_fov_deg"]
+    assert SequenceSource(folder).info.intrinsics == intrinsics_for(160, 120, fov)
+    assert doc["world"]["head_intrinsics"] == json.loads(
+        json.dumps(intrinsics_for(160, 120, fov).__dict__)
+    )
+    # The first calibration mask is the gripper as the moved head camera saw it.
+    import cv2
+
+    written = cv2.imread(str(folder / "calibration/000_mask.png"), cv2.IMREAD_GRAYSCALE) > 0
+    with GraspWorld(spec, looks[0]) as world:
+        world.step_to(0.0)
+        intrinsics = SequenceSource(folder).info.intrinsics
+        assert intrinsics is not None
+        rendered = world.render(world.head_view(intrinsics), masks=True)
+    assert rendered.gripper_mask is not None and rendered.gripper_mask.sum() > 100
+    assert np.array_equal(written, rendered.gripper_mask)
+    # Colour calibration finds the gripper inside its masks (A's warm tables, like the
+    # gripper, are what make its false alarms).
+    _, report, _ = calibrate_folder(folder / "calibration")
+    assert report.true_positive_rate > 0.95

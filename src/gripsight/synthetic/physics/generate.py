@@ -9,13 +9,17 @@ Layout written (``CAMERA`` is ``wrist`` or ``head``)::
 
     OUT/
       gripper.toml            the wrist camera's finger calibration (S0 §2.2), for --config
+                              (preset world only: in worlds A and B the camera differs
+                              per trial, and each wrist trial folder has its own)
       trials.csv              one row per trial: kind, labels, how far the object moved
                               (written once every trial is)
       INCOMPLETE.json         only while unfinished (running, or stopped early): the
                               settings, the trials finished and those missing
       CAMERA/trial-0000/      a sequence (docs/sequence-format.md) with, besides,
         object_pose.csv       the object's pose in the palm at every frame
-        simulation.json       everything the trial was drawn with, and its labels
+        simulation.json       everything the trial was drawn with (``world``: its look in
+                              worlds A and B), and its labels
+        gripper.toml          worlds A and B, wrist camera: this trial's finger calibration
         calibration/          head camera: gripper images and masks (S2's calibration)
 
 A trial's folders appear under their final names only when whole (each sequence is
@@ -421,7 +425,12 @@ def simulate_trial(
         if look is None
         else intrinsics_for(params.width, params.height, look.mount.vertical_fov_deg)
     )
-    camera_intrinsics = {"wrist": wrist_intrinsics, "head": intrinsics}
+    head_intrinsics = (
+        intrinsics
+        if look is None
+        else intrinsics_for(params.width, params.height, look.head.vertical_fov_deg)
+    )
+    camera_intrinsics = {"wrist": wrist_intrinsics, "head": head_intrinsics}
     label = SequenceLabel(
         slip=labels.slip, onset_frame=labels.onset_frame, held_at_end=labels.held_at_end
     )
@@ -472,6 +481,7 @@ def simulate_trial(
         document["world"] = {
             **look.document(),
             "wrist_intrinsics": asdict(wrist_intrinsics),
+            "head_intrinsics": asdict(head_intrinsics),
             "wrist_finger_calibration": {"left": calibrated[0], "right": calibrated[1]},
         }
     writers: dict[CameraName, SequenceWriter] = {}
@@ -488,7 +498,7 @@ def simulate_trial(
                 overwrite=overwrite,
             )
         with GraspWorld(spec, look) as world:
-            head_view = world.head_view(intrinsics)
+            head_view = world.head_view(head_intrinsics)
             for i, t in enumerate(times):
                 world.step_to(float(t))
                 state = world.state()

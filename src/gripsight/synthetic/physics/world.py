@@ -835,8 +835,20 @@ class GraspWorld:
         return wrist_camera_view(intrinsics, palm2world)
 
     def head_view(self, intrinsics: Intrinsics) -> CameraView:
-        """The head camera: fixed, behind and above the robot's hand, looking at the grasp."""
+        """The head camera: fixed, behind and above the robot's hand, looking at the grasp
+        (in worlds A and B where the trial's look puts it)."""
         start = self.palm_start_m
+        if self.look is not None:
+            head = self.look.head
+            drop = self.look.room.table_drop_m  # heights are above the drawn table
+            ex, ey, ez = head.eye_m
+            tx, ty, tz = head.target_m
+            return CameraView(
+                (float(start[0] + ex), float(start[1] + ey), ez - drop),
+                (float(start[0] + tx), ty, tz),
+                (0.0, 0.0, 1.0),
+                intrinsics,
+            )
         eye = (start[0] - 0.48, start[1] - 0.18, 0.52)
         target = (start[0] + 0.12, 0.0, 0.08)
         return CameraView(eye, target, (0.0, 0.0, 1.0), intrinsics)

@@ -40,6 +40,7 @@ __all__ = [
     "WORLDS",
     "WorldRanges",
     "WristMount",
+    "HeadMount",
     "FingerLook",
     "RoomLook",
     "TransparentLook",
@@ -111,6 +112,13 @@ class WorldRanges:
     edge_hole_fraction: Range
     speckle_fraction: Range
     colour_noise_std: Range
+    #: Head camera: behind the palm's start (-x), beside it (y), its height above the
+    #: table, metres; its field of view; how far its aim moves from the grasp (m).
+    head_behind_m: Range
+    head_side_m: Range
+    head_height_m: Range
+    head_fov_deg: Range
+    head_aim_m: Range
 
 
 #: Disjoint looks: warm saturated fingers and objects, wood or tiles, paint or brick, a
@@ -154,6 +162,11 @@ WORLDS: dict[str, WorldRanges] = {
         edge_hole_fraction=(0.3, 0.8),
         speckle_fraction=(0.001, 0.01),
         colour_noise_std=(1.5, 3.0),
+        head_behind_m=(0.35, 0.6),
+        head_side_m=(-0.3, -0.12),
+        head_height_m=(0.4, 0.65),
+        head_fov_deg=(40.0, 58.0),
+        head_aim_m=(-0.04, 0.04),
     ),
     "B": WorldRanges(
         behind_m=(0.09, 0.17),
@@ -192,6 +205,11 @@ WORLDS: dict[str, WorldRanges] = {
         edge_hole_fraction=(0.2, 0.5),
         speckle_fraction=(0.003, 0.02),
         colour_noise_std=(1.0, 4.0),
+        head_behind_m=(0.45, 0.75),
+        head_side_m=(0.12, 0.3),
+        head_height_m=(0.45, 0.8),
+        head_fov_deg=(50.0, 70.0),
+        head_aim_m=(-0.05, 0.05),
     ),
 }
 
@@ -213,6 +231,24 @@ class WristMount:
     above_m: float
     side_m: float
     tilt_deg: float
+    vertical_fov_deg: float
+
+
+@dataclass(frozen=True)
+class HeadMount:
+    """Where the head camera is, relative to the palm's start, and its field of view.
+
+    Parameters
+    ----------
+    eye_m : (float, float, float)
+        Its position: x and y from the palm's start, z above the table.
+    target_m : (float, float, float)
+        The point it looks at, likewise.
+    vertical_fov_deg : float
+    """
+
+    eye_m: tuple[float, float, float]
+    target_m: tuple[float, float, float]
     vertical_fov_deg: float
 
 
@@ -279,6 +315,7 @@ class TrialLook:
     depth_model: str
     depth: DepthSensorParams
     colour_noise_std: float
+    head: HeadMount
 
     def light_at(self, time_s: float) -> float:
         """Light level at ``time_s``: ``base_light``, changing over 0.3 s by
@@ -441,6 +478,17 @@ def draw_look(spec: TrialSpec, world: str) -> TrialLook | None:
         edge_hole_fraction=_uniform(rng, ranges.edge_hole_fraction),
         speckle_fraction=_uniform(rng, ranges.speckle_fraction),
     )
+    colour_noise_std = _uniform(rng, ranges.colour_noise_std)
+    aim = [_uniform(rng, ranges.head_aim_m) for _ in range(3)]
+    head = HeadMount(
+        eye_m=(
+            -_uniform(rng, ranges.head_behind_m),
+            _uniform(rng, ranges.head_side_m),
+            _uniform(rng, ranges.head_height_m),
+        ),
+        target_m=(0.12 + aim[0], aim[1], 0.08 + aim[2]),
+        vertical_fov_deg=_uniform(rng, ranges.head_fov_deg),
+    )
     return TrialLook(
         world=world,
         mount=mount,
@@ -455,5 +503,6 @@ def draw_look(spec: TrialSpec, world: str) -> TrialLook | None:
         distractors=distractors,
         depth_model=ranges.depth_model,
         depth=depth,
-        colour_noise_std=_uniform(rng, ranges.colour_noise_std),
+        colour_noise_std=colour_noise_std,
+        head=head,
     )
