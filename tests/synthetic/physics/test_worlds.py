@@ -176,6 +176,22 @@ def test_trial_zero_of_a_and_b_records_different_looks(datasets: dict[str, Path]
 
 
 @pytest.mark.parametrize("name", ["A", "B"])
+def test_trials_csv_and_sequence_json_describe_the_worlds_object(
+    datasets: dict[str, Path], name: str
+) -> None:
+    import csv
+
+    look = draw_look(draw_trial(1, 0, duration_s=2.0), name)
+    assert look is not None
+    (row,) = csv.DictReader((datasets[name] / "trials.csv").open())
+    assert row["object"] == look.object_name(draw_trial(1, 0, duration_s=2.0))
+    assert row["textured"] == str(int(look.object_texture is not None))
+    info = SequenceSource(datasets[name] / "wrist/trial-0000").info.object
+    assert info.name == row["object"]
+    assert info.transparent is (look.transparent is not None)
+
+
+@pytest.mark.parametrize("name", ["A", "B"])
 def test_intrinsics_match_the_trials_field_of_view(datasets: dict[str, Path], name: str) -> None:
     folder = datasets[name] / "wrist/trial-0000"
     doc = json.loads((folder / "simulation.json").read_text())

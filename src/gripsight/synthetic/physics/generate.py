@@ -188,6 +188,8 @@ class TrialResult:
     sequences : tuple of Path
         The sequence folders written (one per camera).
     spec : TrialSpec
+    look : TrialLook or None
+        Its look in world A or B (None: the preset world).
     """
 
     slip: bool
@@ -198,6 +200,7 @@ class TrialResult:
     seconds: float
     sequences: tuple[Path, ...]
     spec: TrialSpec
+    look: TrialLook | None = None
 
     @property
     def name(self) -> str:
@@ -217,6 +220,9 @@ class TrialResult:
     def row(self) -> dict[str, str]:
         """This trial as a row of ``trials.csv``."""
         obj = self.spec.object
+        name, textured = obj.name, obj.texture is not None
+        if self.look is not None:
+            name, textured = self.look.object_name(self.spec), self.look.object_texture is not None
         return {
             "trial": self.name,
             "kind": self.kind,
@@ -225,8 +231,8 @@ class TrialResult:
             "held_at_end": str(int(self.held_at_end)),
             "max_displacement_mm": f"{self.max_displacement_m * 1000:.2f}",
             "max_rotation_deg": f"{self.max_rotation_deg:.2f}",
-            "object": obj.name,
-            "textured": str(int(obj.texture is not None)),
+            "object": name,
+            "textured": str(int(textured)),
             "mass_kg": f"{obj.mass_kg:.3f}",
             "grip_force_n": f"{self.spec.grip_force_n:.3f}",
             "seconds": f"{self.seconds:.2f}",
@@ -577,6 +583,7 @@ def simulate_trial(
         seconds=time.perf_counter() - started,
         sequences=tuple(folders.values()),
         spec=spec,
+        look=look,
     )
 
 
@@ -732,6 +739,7 @@ def _finished_trial(
         seconds=seconds,
         sequences=folders,
         spec=spec,
+        look=draw_look(spec, params.world),
     )
 
 

@@ -58,6 +58,9 @@ _PAD_CENTRE_X_M = 0.012 + 0.09 - 0.03 / 2
 #: Half the gap between the open fingers (``world.OPEN_HALF_GAP_M``).
 _OPEN_HALF_GAP_M = 0.054
 
+#: The wrist camera's tilt is kept in this range (degrees down from the fingers).
+_TILT_DEG = (5.0, 40.0)
+
 Range = tuple[float, float]
 HueRanges = tuple[Range, ...]
 
@@ -72,7 +75,8 @@ class WorldRanges:
     side_m: Range
     vertical_fov_deg: Range
     #: Where the pads' top edges sit in the image, as a fraction of its height from the
-    #: top; the camera's tilt is what puts them there (so the fingers are always in view).
+    #: top; the camera's tilt is what puts them there (so the fingers are always in view),
+    #: kept within 5-40 degrees (then the pads sit higher).
     pad_row: Range
     #: Fingers: hue bands, saturation, value; visible thickness and half height (m).
     finger_hues: HueRanges
@@ -363,13 +367,22 @@ def _colour(
 
 
 def _tilt_deg(ranges: WorldRanges, rng: np.random.Generator, mount: dict[str, float]) -> float:
-    """The tilt that puts the pads' top edges (open, their middle) at a drawn image row."""
+    """A tilt, uniform over those that put the pads' top edges (open, their middle)
+    within the world's image rows, and within 5-40 degrees."""
     half_height = mount["half_height_m"]
-    below = math.atan2(mount["above_m"] - half_height, mount["behind_m"] + _PAD_CENTRE_X_M)
-    row = _uniform(rng, ranges.pad_row)
+    below = math.degrees(
+        math.atan2(mount["above_m"] - half_height, mount["behind_m"] + _PAD_CENTRE_X_M)
+    )
     half_fov = math.radians(mount["vertical_fov_deg"]) / 2
-    off_axis = math.atan((2 * row - 1) * math.tan(half_fov))
-    return math.degrees(below - off_axis)
+
+    def tilt_for(row: float) -> float:
+        return below - math.degrees(math.atan((2 * row - 1) * math.tan(half_fov)))
+
+    # Further down the image is less tilt; tilting further down moves the pads up it.
+    low = max(tilt_for(ranges.pad_row[1]), _TILT_DEG[0])
+    high = min(max(tilt_for(ranges.pad_row[0]), _TILT_DEG[0]), _TILT_DEG[1])
+    u = float(rng.random())
+    return low + u * (high - low) if high > low else low
 
 
 def draw_look(spec: TrialSpec, world: str) -> TrialLook | None:
