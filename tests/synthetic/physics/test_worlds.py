@@ -304,3 +304,16 @@ def test_the_head_camera_moves_and_its_calibration_masks_still_fit(tmp_path: Pat
     # gripper, are what make its false alarms).
     _, report, _ = calibrate_folder(folder / "calibration")
     assert report.true_positive_rate > 0.95
+
+
+def test_the_command_to_finish_an_unfinished_dataset_keeps_its_world() -> None:
+    from gripsight.cli.simulate import _command
+    from gripsight.synthetic.physics.generate import dataset_settings
+
+    for world, expected in (("B", " --world B"), ("preset", "")):
+        params = SimulationParams(**TINY, world=world)
+        settings = dataset_settings(3, seed=1, params=params, kind=None)
+        line = _command(Path("sim"), settings)
+        assert line.endswith("--fps 30" + expected)
+    preset = dataset_settings(3, seed=1, params=SimulationParams(**TINY), kind=None)
+    assert "world" not in preset["simulation"]  # type: ignore[operator]
