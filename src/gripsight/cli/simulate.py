@@ -48,9 +48,17 @@ in the palm after the lift started, with that frame as the onset; held = both fi
 touch it. Trial i is drawn from (--seed, i): the same data on any run, with any
 --workers.
 
+--world picks the look: preset (one fixed camera, gripper look and depth model), or
+the randomised worlds A and B, drawn per trial: wrist camera mount, tilt and field of
+view, finger colour and size, table, walls and plinth, object looks (some transparent),
+light dimming and brightening, distractors, and the depth sensor (D435-like in A,
+D405-like in B). A and B share the physics and draw disjoint looks: choose defaults on
+one, report them on the other (docs/simulate.md lists what differs).
+
 Layout: OUT/wrist/trial-NNNN/ (eye-in-hand, S0's view) and OUT/head/trial-NNNN/
 (external, S2's view, with calibration/ gripper images and masks); OUT/gripper.toml,
-the wrist camera's finger calibration; OUT/trials.csv, one row per trial, written once
+the wrist camera's finger calibration (preset world; in A and B each wrist trial folder
+has its own gripper.toml, as its camera differs); OUT/trials.csv, one row per trial, written once
 every trial is. Until then (a run under way, interrupted or failed) OUT/INCOMPLETE.json
 lists the trials finished and missing; the same command again finishes the dataset,
 keeping the finished trials (--overwrite starts again). A trial folder is under its
@@ -63,6 +71,7 @@ twice that with --camera both; --workers 2 halves the wall time), and about 55 M
 Examples:
   gripsight simulate sim/ --trials 50 --seed 1 --workers 2
   gripsight evaluate sim/wrist --config sim/gripper.toml --optimize accuracy
+  gripsight simulate simA/ --world A --trials 200 --seed 1 --workers 2
   gripsight simulate sim_head/ --trials 20 --camera head --size 320x240
   gripsight evaluate sim_head/head --task grasp
 """
@@ -110,6 +119,14 @@ def add_simulate_parser(
         help="make every trial this kind (default: drawn, about half held)",
     )
     parser.add_argument(
+        "--world",
+        default="preset",
+        metavar="{preset,A,B}",
+        help="the look of the trials: preset (one fixed camera, gripper look and depth "
+        "model; the default) or the randomised worlds A and B, which share the physics "
+        "and draw disjoint looks (docs/simulate.md): choose on one, report on the other",
+    )
+    parser.add_argument(
         "--overwrite",
         action="store_true",
         help="write into a folder that has files, replacing its trials",
@@ -140,8 +157,11 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
     )
     from gripsight.synthetic.physics.scenario import draw_trial
 
-    for flag, value, least in (("--trials", args.trials, 1), ("--workers", args.workers, 1),
-                               ("--seed", args.seed, 0)):
+    for flag, value, least in (
+        ("--trials", args.trials, 1),
+        ("--workers", args.workers, 1),
+        ("--seed", args.seed, 0),
+    ):
         if value < least:
             raise UsageError(f"{flag}: expected {least} or more, got {value}")
     if not args.fps > 0:
@@ -149,6 +169,10 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
     for flag, value in (("--fps", args.fps), ("--duration-s", args.duration_s)):
         if not math.isfinite(value):
             raise UsageError(f"{flag}: expected a finite number, got {value}")
+    from gripsight.synthetic.physics.scenario import WORLD_NAMES
+
+    if args.world not in WORLD_NAMES:
+        raise UsageError(f"--world: expected one of {', '.join(WORLD_NAMES)}, got {args.world!r}")
     width, height = _parse_size(args.size)
     cameras = ("wrist", "head") if args.camera == "both" else (args.camera,)
     try:
@@ -158,6 +182,7 @@ def _check_options(args: argparse.Namespace) -> SimulationParams:
             cameras=cameras,  # type: ignore[arg-type]
             duration_s=args.duration_s,
             fps=args.fps,
+            world=args.world,
         )
         # The trial limits (a trial must be long enough to close, lift and hold).
         draw_trial(args.seed, 0, kind=args.kind, duration_s=params.duration_s, fps=params.fps)
@@ -203,6 +228,8 @@ def _command(out: Path, settings: object) -> str:
         ]  # fmt: skip
         if settings["kind"] is not None:
             words += ["--kind", str(settings["kind"])]
+        if sim.get("world", "preset") != "preset":
+            words += ["--world", str(sim["world"])]
     except (AssertionError, KeyError, TypeError, IndexError, ValueError):
         return f"gripsight simulate {out} with the settings in {out / INCOMPLETE_FILE}"
     return " ".join(words)
@@ -260,7 +287,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     lines = [
         f"dataset           {args.out}",
         f"trials            {len(results)} (seed {args.seed}), {params.width}x{params.height} "
-        f"at {params.fps:g} fps, {results[0].frames} frames each, camera {args.camera}",
+        f"at {params.fps:g} fps, {results[0].frames} frames each, camera {args.camera}, "
+        f"world {params.world}",
         f"labels            {slips} slip, {len(results) - slips} no slip; "
         f"{held} held at the end, {len(results) - held} dropped",
         f"time              {elapsed:.1f} s in all, {per_trial:.1f} s per trial in one process"
@@ -272,7 +300,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         slipped = sum(r.slip for r in results if r.kind == kind)
         lines.append(f"  {kind:<15} {count:>3}, {slipped:>3}")
     lines.append(f"per trial         {args.out / 'trials.csv'}")
-    if "wrist" in cameras:
+    if "wrist" in cameras and params.world != "preset":
+        lines.append(
+            f"calibration       each trial's own: {args.out / 'wrist'}/TRIAL/gripper.toml "
+            f"(world {params.world}: the camera differs per trial)"
+        )
+    elif "wrist" in cameras:
         lines.append(
             f"try               gripsight evaluate {args.out / 'wrist'} "
             f"--config {args.out / 'gripper.toml'}"
