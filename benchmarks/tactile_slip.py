@@ -1,6 +1,6 @@
 """Tactile slip on the GelSight Mini clips: in-sample and leave-one-object-out accuracy.
 
-    python benchmarks/tactile_slip.py [DATA] [--cache FILE] [--train]
+    python benchmarks/tactile_slip.py [DATA] [--cache FILE] [--train] [--per-clip]
 
 Runs :class:`gripsight.tactile.slip.TactileSlipDetector` over every labelled clip of DATA
 (default shared/data/tactile/gelsight; objects = its top-level folders) and keeps each
@@ -12,6 +12,13 @@ clip slips when its most slip-like frame does) and prints
 - the accuracy of a model fitted on all clips, scored on them (in-sample),
 - leave-one-object-out: fitted on the other objects' clips, scored on the held-out
   object's, in turn.
+
+and the recall (slip clips called slip) of each, then, per held-out object, its clips,
+slip clips and accuracy. ``--per-clip`` lists each clip's verdict from the shipped model
+(:func:`gripsight.tactile.slip.judge_sequence`) and the index of its most slip-like
+frame, which shows whether a verdict comes from the contact's end or from the grasp at
+a short clip's start. A clip with no judged frame (or
+one that cannot be read) is one line naming it, never a traceback.
 
 ``--train`` also prints the fitted model as the ``SLIP_MODEL`` literal to paste into
 ``src/gripsight/tactile/slip.py``. ``--cache FILE`` keeps the features (an ``.npz``) so
@@ -32,12 +39,15 @@ from scipy.optimize import minimize
 from scipy.special import logsumexp
 
 from gripsight.config import TactileParams
+from gripsight.errors import GripsightError
 from gripsight.sources import open_source
 from gripsight.tactile.slip import (
     FEATURE_NAMES,
     SLIP_MODEL,
+    SequenceVerdict,
     SlipModel,
     TactileSlipDetector,
+    judge_sequence,
     trailing_mean,
 )
 
@@ -50,9 +60,11 @@ L2 = 1.0
 Clip = tuple[str, str, bool, NDArray[np.float64]]  # name, object, label, (frames, features)
 
 
-def collect(root: Path, params: TactileParams) -> list[Clip]:
-    """Every labelled clip's per-frame features (frames that could not be judged left out)."""
+def collect(root: Path, params: TactileParams) -> tuple[list[Clip], list[SequenceVerdict]]:
+    """Every labelled clip's per-frame features (frames that could not be judged left out)
+    and the shipped model's verdict on it."""
     clips: list[Clip] = []
+    verdicts: list[SequenceVerdict] = []
     for document in sorted(root.glob("*/*/sequence.json")):
         folder = document.parent
         if folder.parent.name == "excluded":
@@ -60,17 +72,24 @@ def collect(root: Path, params: TactileParams) -> list[Clip]:
         label = json.loads(document.read_text())["label"]["slip"]
         if label is None:
             continue
+        name = f"{folder.parent.name}/{folder.name}"
         detector = TactileSlipDetector(params)
         rows = []
-        for frame in open_source(folder):
-            detector.update(frame)
-            if detector.last_features is not None:
-                rows.append(detector.last_features)
+        events = []
+        try:
+            for frame in open_source(folder):
+                events.append(detector.update(frame))
+                if detector.last_features is not None:
+                    rows.append(detector.last_features)
+        except GripsightError as err:
+            print(f"  {name}: left out: {err}", flush=True)
+            continue
         features = np.array(rows, dtype=np.float64).reshape(-1, len(FEATURE_NAMES))
-        name = f"{folder.parent.name}/{folder.name}"
         clips.append((name, folder.parent.name, bool(label), features))
-        print(f"  {name}: {len(rows)} frames judged", flush=True)
-    return clips
+        verdict = judge_sequence(events, name=name)
+        verdicts.append(verdict)
+        print(f"  {verdict.reason or f'{name}: {len(rows)} frames judged'}", flush=True)
+    return clips, verdicts
 
 
 def fit(clips: list[Clip]) -> SlipModel:
@@ -114,26 +133,41 @@ def accuracy(clips: list[Clip], model: SlipModel, threshold: float) -> float:
     return 100.0 * sum(right) / len(right)
 
 
+def recall(clips: list[Clip], model: SlipModel, threshold: float) -> float:
+    """Per cent of the slip clips called slip (nan when there are none)."""
+    slips = [c for c in clips if c[2]]
+    if not slips:
+        return math.nan
+    return 100.0 * sum(clip_probability(c[3], model) > threshold for c in slips) / len(slips)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", nargs="?", type=Path, default=DATA)
     parser.add_argument("--cache", type=Path, help="keep the features in this .npz")
     parser.add_argument("--train", action="store_true", help="print the fitted SLIP_MODEL")
+    parser.add_argument(
+        "--per-clip", action="store_true", help="list the shipped model's verdict per clip"
+    )
     args = parser.parse_args()
     params = TactileParams()
     threshold = params.slip.threshold_px
+    verdicts: list[SequenceVerdict] = []
     if args.cache is not None and args.cache.exists():
         stored = np.load(args.cache, allow_pickle=False)
         meta = json.loads(str(stored["meta"]))
         clips = [(m[0], m[1], bool(m[2]), stored[f"f{i}"]) for i, m in enumerate(meta)]
-        print(f"features of {len(clips)} clips read from {args.cache}")
+        print(f"features of {len(clips)} clips read from {args.cache} (no per-clip verdicts)")
     else:
         print(f"tracking the clips of {args.data} ...")
-        clips = collect(args.data, params)
+        clips, verdicts = collect(args.data, params)
         if args.cache is not None:
             arrays = {f"f{i}": c[3] for i, c in enumerate(clips)}
             meta = json.dumps([[c[0], c[1], c[2]] for c in clips])
             np.savez(args.cache, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
+    if not clips:
+        print(f"{args.data}: no labelled clip could be judged")
+        return
     # the detector scores each frame on its features' trailing mean: so does the fit
     clips = [(c[0], c[1], c[2], _averaged(c[3], params.slip.smooth_frames)) for c in clips]
     objects = sorted({c[1] for c in clips})
@@ -145,24 +179,46 @@ def main() -> None:
 
     full = fit(clips)
     right_held_out = 0
+    slips_found = 0
     per_object = []
     for name in objects:
         model = fit([c for c in clips if c[1] != name])
         test = [c for c in clips if c[1] == name]
         acc = accuracy(test, model, threshold)
         right_held_out += round(acc * len(test) / 100.0)
-        per_object.append((name, len(test), acc))
+        found = sum(clip_probability(c[3], model) > threshold for c in test if c[2])
+        slips_found += found
+        per_object.append((name, len(test), sum(c[2] for c in test), found, acc))
     looo = 100.0 * right_held_out / len(clips)
+    looo_recall = 100.0 * slips_found / slips if slips else math.nan
 
-    print(f"\n| model | accuracy at threshold {threshold} |")
-    print("|---|---|")
-    print(f"| shipped SLIP_MODEL, all clips | {accuracy(clips, SLIP_MODEL, threshold):.1f} % |")
-    print(f"| fitted on all clips, in-sample | {accuracy(clips, full, threshold):.1f} % |")
-    print(f"| leave-one-object-out | {looo:.1f} % |")
-    print("\n| held-out object | clips | accuracy |")
+    print(f"\n| model | accuracy at threshold {threshold} | recall |")
     print("|---|---|---|")
-    for name, count, acc in per_object:
-        print(f"| {name} | {count} | {acc:.0f} % |")
+    print(
+        f"| shipped SLIP_MODEL, all clips | {accuracy(clips, SLIP_MODEL, threshold):.1f} % "
+        f"| {recall(clips, SLIP_MODEL, threshold):.1f} % |"
+    )
+    print(
+        f"| fitted on all clips, in-sample | {accuracy(clips, full, threshold):.1f} % "
+        f"| {recall(clips, full, threshold):.1f} % |"
+    )
+    print(f"| leave-one-object-out | {looo:.1f} % | {looo_recall:.1f} % |")
+    print("\n| held-out object | clips | slip clips | slips found | accuracy |")
+    print("|---|---|---|---|---|")
+    for name, count, slip_count, found, acc in per_object:
+        print(f"| {name} | {count} | {slip_count} | {found} | {acc:.0f} % |")
+    if args.per_clip and verdicts:
+        labels = {c[0]: c[2] for c in clips}
+        print("\n| clip | label | verdict | probability | at frame | judged |")
+        print("|---|---|---|---|---|---|")
+        for v in verdicts:
+            probability = "-" if v.probability is None else f"{v.probability:.2f}"
+            at = "-" if v.frame is None else str(v.frame)
+            print(
+                f"| {v.name} | {'slip' if labels[v.name] else 'no slip'} "
+                f"| {'slip' if v.slip else 'no slip'} | {probability} | {at} "
+                f"| {v.judged_frames} |"
+            )
     if args.train:
         print("\nSLIP_MODEL = SlipModel(")
         print(f"    mean={_tuple(full.mean)},")

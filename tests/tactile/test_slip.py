@@ -14,6 +14,7 @@ from gripsight.tactile.slip import (
     SlipModel,
     TactileSlipDetector,
     image_change,
+    judge_sequence,
     marker_field_features,
     slip_probability,
 )
@@ -169,6 +170,53 @@ def test_threshold_decides_a_frame(affine):
         detector = TactileSlipDetector(params, model=always)
         events = [detector.update(f) for f in frames]
         assert [e.slip for e in events if e.valid] == [fires] * 7
+
+
+def test_a_clip_shorter_than_the_window_gets_one_line_naming_it(affine):
+    frames = motion_frames([affine(0.0, 0.5 * k) for k in range(9)])
+    detector = TactileSlipDetector(TactileParams())  # 6 warm-up frames, then 3 of 5
+    verdict = judge_sequence((detector.update(f) for f in frames), name="cup/e1")
+    assert not verdict.slip and verdict.probability is None and verdict.frame is None
+    assert verdict.judged_frames == 0
+    assert verdict.reason == "cup/e1: no frame judged: fewer than 5 frames in the window (9 frames)"
+    assert "\n" not in verdict.reason
+    only_warm_up = judge_sequence(
+        (TactileSlipDetector(TactileParams()).update(f) for f in frames[:4]), name="short"
+    )
+    assert only_warm_up.reason == "short: no frame judged: warm-up (4 frames)"
+    assert judge_sequence([], name="empty").reason == "empty: no frame judged: no frames (0 frames)"
+
+
+def test_a_reference_without_markers_gets_one_line_naming_the_sequence(affine):
+    blank = np.full((240, 320, 3), 128, dtype=np.uint8)
+    frames = [Frame(blank, None, 0.0, 0)] + motion_frames([affine(0.0)] * 8)[1:]
+    detector = TactileSlipDetector(NO_WARMUP)
+    verdict = judge_sequence((detector.update(f) for f in frames), name="blank")
+    assert verdict.judged_frames == 0 and not verdict.slip
+    assert verdict.reason is not None
+    assert verdict.reason.startswith("blank: no frame judged: no markers on the reference frame 0")
+
+
+def test_the_sequence_verdict_is_its_most_slip_like_frame(affine):
+    steps = [affine(0.0)] * 10 + [affine(0.0, 1.0 * k) for k in range(1, 8)]
+    frames = motion_frames(steps)
+    params = TactileParams(slip=TactileSlipParams(warmup_frames=0, smooth_frames=1))
+    moving = SlipModel(
+        mean=(0.0,) * 6, scale=(1.0,) * 6, weights=(4.0, 0, 0, 0, 0, 0), intercept=-2.0
+    )
+    events = _run(TactileSlipDetector(params, model=moving), frames)
+    verdict = judge_sequence(events, name="drag")
+    judged = [e for e in events if e.valid]
+    best = max(judged, key=lambda e: e.magnitude_px)
+    assert verdict.judged_frames == len(judged) == len(frames) - 5
+    assert verdict.probability == best.magnitude_px and verdict.frame == best.frame
+    assert verdict.frame >= 10  # the drag, not the held start
+    assert verdict.slip and not any(e.slip for e in judged if e.frame < 10)
+    assert verdict.reason is None
+
+
+def _run(detector, frames):
+    return [detector.update(f) for f in frames]
 
 
 @pytest.mark.parametrize(

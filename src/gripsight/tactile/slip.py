@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
@@ -72,11 +73,13 @@ __all__ = [
     "FEATURE_NAMES",
     "MIN_COMMON_POINTS",
     "SLIP_MODEL",
+    "SequenceVerdict",
     "SlipModel",
     "TactileSlipDetector",
     "coherent_motion",
     "image_change",
     "marker_field_features",
+    "judge_sequence",
     "slip_probability",
     "trailing_mean",
 ]
@@ -359,3 +362,87 @@ class TactileSlipDetector:
             layer=slip.window_frames if fired else None,
             valid=True,
         )
+
+
+@dataclass(frozen=True)
+class SequenceVerdict:
+    """A whole sequence's slip verdict from its per-frame events.
+
+    Parameters
+    ----------
+    name : str
+        The sequence, as the caller names it (a folder, a topic).
+    slip : bool
+        True when any judged frame slipped.
+    probability : float or None
+        The largest slip probability of a judged frame; None when none was judged.
+    frame : int or None
+        The frame index of that largest probability.
+    judged_frames : int
+        How many frames were valid.
+    reason : str or None
+        One line naming the sequence when no frame was judged, with the first reason
+        its frames gave after the warm-up (``"glass_box/e1: no frame judged: fewer than 5 frames in
+        the window (4 frames)"``); None otherwise.
+    """
+
+    name: str
+    slip: bool
+    probability: float | None
+    frame: int | None
+    judged_frames: int
+    reason: str | None = None
+
+
+def judge_sequence(events: Iterable[SlipEvent], *, name: str) -> SequenceVerdict:
+    """The verdict of a sequence: the maximum over its judged frames.
+
+    The sequence slips when any judged frame slipped; its probability is the largest
+    judged frame's. A sequence with no judged frame (shorter than the warm-up and the
+    window, or a reference frame without markers) is no error: its verdict says so in
+    ``reason``, one line that names it.
+
+    Parameters
+    ----------
+    events : iterable of SlipEvent
+        :meth:`TactileSlipDetector.update`'s events for the sequence's frames, in order.
+    name : str
+        What to call the sequence in ``reason``.
+
+    Returns
+    -------
+    SequenceVerdict
+    """
+    frames = 0
+    first_reason: str | None = None
+    best: SlipEvent | None = None
+    judged = 0
+    fired = False
+    for event in events:
+        frames += 1
+        if not event.valid or event.magnitude_px is None:
+            reason = event.reason or "not valid"
+            if first_reason is None or first_reason == "warm-up":
+                first_reason = reason
+            continue
+        judged += 1
+        fired = fired or event.slip
+        if best is None or best.magnitude_px is None or event.magnitude_px > best.magnitude_px:
+            best = event
+    if best is None:
+        reason = first_reason or "no frames"
+        return SequenceVerdict(
+            name=name,
+            slip=False,
+            probability=None,
+            frame=None,
+            judged_frames=0,
+            reason=f"{name}: no frame judged: {reason} ({frames} frames)",
+        )
+    return SequenceVerdict(
+        name=name,
+        slip=fired,
+        probability=best.magnitude_px,
+        frame=best.frame,
+        judged_frames=judged,
+    )
