@@ -1,6 +1,6 @@
 """Tactile slip on the GelSight Mini clips: in-sample and leave-one-object-out accuracy.
 
-    python benchmarks/tactile_slip.py [DATA] [--cache FILE] [--train] [--per-clip]
+    python benchmarks/tactile_slip.py [DATA] [--cache FILE] [--train] [--per-clip] [--features a,b]
 
 Runs :class:`gripsight.tactile.slip.TactileSlipDetector` over every labelled clip of DATA
 (default shared/data/tactile/gelsight; objects = its top-level folders) and keeps each
@@ -16,9 +16,12 @@ clip slips when its most slip-like frame does) and prints
 and the recall (slip clips called slip) of each, then, per held-out object, its clips,
 slip clips and accuracy. ``--per-clip`` lists each clip's verdict from the shipped model
 (:func:`gripsight.tactile.slip.judge_sequence`) and the index of its most slip-like
-frame, which shows whether a verdict comes from the contact's end or from the grasp at
-a short clip's start. A clip with no judged frame (or
-one that cannot be read) is one line naming it, never a traceback.
+frame, which shows whether a verdict comes from the contact's end or from a short clip's
+start. A clip with no judged frame (or one that cannot be read) is one line naming it,
+never a traceback.
+
+``--features a,b`` fits and scores on those of ``FEATURE_NAMES`` only (the shipped
+model's line still uses all of them), to see which features carry the decision.
 
 ``--train`` also prints the fitted model as the ``SLIP_MODEL`` literal to paste into
 ``src/gripsight/tactile/slip.py``. ``--cache FILE`` keeps the features (an ``.npz``) so
@@ -95,10 +98,13 @@ def collect(root: Path, params: TactileParams) -> tuple[list[Clip], list[Sequenc
 def fit(clips: list[Clip]) -> SlipModel:
     """The logistic model of clip labels from the soft maximum of frame logits."""
     everything = np.vstack([c[3] for c in clips])
+    if not len(everything):  # no judged frame to fit on: a model that never fires
+        zeros = (0.0,) * everything.shape[1]
+        return SlipModel(mean=zeros, scale=(1.0,) * len(zeros), weights=zeros, intercept=-50.0)
     mean, scale = everything.mean(axis=0), everything.std(axis=0) + 1e-9
     standard = [(c[3] - mean) / scale for c in clips]
     labels = np.array([c[2] for c in clips], dtype=np.float64)
-    n = len(FEATURE_NAMES)
+    n = everything.shape[1]
 
     def loss(theta: NDArray[np.float64]) -> float:
         w, b = theta[:n], theta[n]
@@ -147,9 +153,19 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, help="keep the features in this .npz")
     parser.add_argument("--train", action="store_true", help="print the fitted SLIP_MODEL")
     parser.add_argument(
+        "--features",
+        help="fit and score on these features only (comma-separated FEATURE_NAMES)",
+    )
+    parser.add_argument(
         "--per-clip", action="store_true", help="list the shipped model's verdict per clip"
     )
     args = parser.parse_args()
+    chosen = FEATURE_NAMES if args.features is None else tuple(args.features.split(","))
+    unknown = [name for name in chosen if name not in FEATURE_NAMES]
+    if unknown or not chosen:
+        parser.error(f"--features: expected names among {', '.join(FEATURE_NAMES)}, got {unknown}")
+    if args.train and chosen != FEATURE_NAMES:
+        parser.error("--train fits the shipped model: it takes every feature, not --features")
     params = TactileParams()
     threshold = params.slip.threshold_px
     verdicts: list[SequenceVerdict] = []
@@ -165,8 +181,8 @@ def main() -> None:
             arrays = {f"f{i}": c[3] for i, c in enumerate(clips)}
             meta = json.dumps([[c[0], c[1], c[2]] for c in clips])
             np.savez(args.cache, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
-    if not clips:
-        print(f"{args.data}: no labelled clip could be judged")
+    if not any(len(c[3]) for c in clips):
+        print(f"{args.data}: no labelled clip has a judged frame: nothing to fit")
         return
     # the detector scores each frame on its features' trailing mean: so does the fit
     clips = [(c[0], c[1], c[2], _averaged(c[3], params.slip.smooth_frames)) for c in clips]
@@ -177,7 +193,15 @@ def main() -> None:
         f"{len(objects)} objects"
     )
 
+    shipped_accuracy = accuracy(clips, SLIP_MODEL, threshold)
+    shipped_recall = recall(clips, SLIP_MODEL, threshold)
+    columns = [FEATURE_NAMES.index(name) for name in chosen]
+    clips = [(c[0], c[1], c[2], c[3][:, columns]) for c in clips]
+    print(f"fitted on: {', '.join(chosen)}")
     full = fit(clips)
+    if len(objects) < 2:
+        print(f"{args.data}: one object only: leave-one-object-out needs two or more")
+        objects = []
     right_held_out = 0
     slips_found = 0
     per_object = []
@@ -189,14 +213,13 @@ def main() -> None:
         found = sum(clip_probability(c[3], model) > threshold for c in test if c[2])
         slips_found += found
         per_object.append((name, len(test), sum(c[2] for c in test), found, acc))
-    looo = 100.0 * right_held_out / len(clips)
-    looo_recall = 100.0 * slips_found / slips if slips else math.nan
+    looo = 100.0 * right_held_out / len(clips) if objects else math.nan
+    looo_recall = 100.0 * slips_found / slips if slips and objects else math.nan
 
     print(f"\n| model | accuracy at threshold {threshold} | recall |")
     print("|---|---|---|")
     print(
-        f"| shipped SLIP_MODEL, all clips | {accuracy(clips, SLIP_MODEL, threshold):.1f} % "
-        f"| {recall(clips, SLIP_MODEL, threshold):.1f} % |"
+        f"| shipped SLIP_MODEL, all clips | {shipped_accuracy:.1f} % | {shipped_recall:.1f} % |"
     )
     print(
         f"| fitted on all clips, in-sample | {accuracy(clips, full, threshold):.1f} % "
@@ -227,7 +250,7 @@ def main() -> None:
         print(f"    intercept={full.intercept:.6g},")
         print(")")
     print("\nweights (standardised): " + ", ".join(
-        f"{n} {w:+.2f}" for n, w in zip(FEATURE_NAMES, full.weights, strict=True)
+        f"{n} {w:+.2f}" for n, w in zip(chosen, full.weights, strict=True)
     ))  # fmt: skip
 
 

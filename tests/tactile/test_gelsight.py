@@ -65,3 +65,19 @@ def test_slip_detector_skips_the_garbled_start_and_judges_the_rest():
     judged = events[warmup + window :]
     assert len(judged) == 78 - warmup - window and all(e.valid for e in judged)
     assert all(0.0 <= e.magnitude_px <= 1.0 for e in judged)
+
+
+def test_a_real_clip_cut_shorter_than_the_window_gets_one_line_naming_it():
+    # the first 9 frames of a drop clip: 6 warm-up frames, then 3 of the 5-frame window
+    from itertools import islice
+
+    from gripsight.tactile.slip import TactileSlipDetector, judge_sequence
+
+    detector = TactileSlipDetector(TactileParams())
+    events = [detector.update(f) for f in islice(open_source(DROP), 9)]
+    verdict = judge_sequence(events, name="glass_box/exp_num_1_camera_0")
+    assert verdict.judged_frames == 0 and not verdict.slip
+    assert verdict.reason == (
+        "glass_box/exp_num_1_camera_0: no frame judged: "
+        "fewer than 5 frames in the window (9 frames)"
+    )
