@@ -270,6 +270,11 @@ class ReferenceParams:
     #: The object is found on every n-th pixel of the depth image (2: a quarter of the
     #: pixels), its mask brought back to full size.
     mask_step_px: Annotated[int, Range(ge=1)] = 2
+    #: A large hole in the depth that reaches the image bottom is a surface too near to
+    #: measure (a D435 reads nothing nearer than 0.1 to 0.28 m; S0 §2.2), taken to lie
+    #: at ``hole_depth_m`` (which scales its motion to millimetres).
+    holes_as_near: bool = True
+    hole_depth_m: Annotated[float, Range(gt=0)] = 0.15
     #: Nothing farther from the camera than this can be between the fingers.
     max_range_m: Annotated[float, Range(gt=0)] = 0.6
     #: The object is sought in a band of this fraction of the image width centred on
@@ -307,8 +312,17 @@ class ReferenceParams:
     erode_px: Annotated[int, Range(ge=0)] = 3
     #: A pixel now nearer than its reference depth by more than this is occluded.
     occlusion_m: Annotated[float, Range(gt=0)] = 0.03
+    #: A pixel whose brightness (normalised: the object's spread is 40 levels) differs
+    #: by more than this where the flow takes it is not tracked and does not vote.
+    match_max_grey: Annotated[float, Range(gt=0)] = 30.0
     #: Fewer voters than this fraction of the samples: the frame is not judged.
     min_voters_fraction: Annotated[float, Range(gt=0, le=1)] = 0.25
+    #: Only pixels whose brightness gradient reaches this (grey levels per pixel) vote
+    #: on the flow: a plain surface's flow is only propagated from its edges.
+    texture_min_grey_per_px: Annotated[float, Range(ge=0)] = 6.0
+    #: With fewer textured pixels than this fraction of the object, flow is not used
+    #: (outline and depth only).
+    min_textured_fraction: Annotated[float, Range(ge=0, le=1)] = 0.1
     #: The texture-free cue: the object's outline against the reference outline.
     silhouette: bool = True
     #: The outline is compared within this distance of the reference outline (what

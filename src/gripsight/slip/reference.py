@@ -65,6 +65,8 @@ _DEFAULTS = ReferenceParams()
 _PLANE_SAMPLES = 1200
 _PLANE_ITERATIONS = 40
 _CROP_MARGIN_PX = 24
+#: A support plane has at least this fraction of the gap's pixels standing out of it.
+_SUPPORT_MIN_STANDING = 0.1
 #: DIS refuses images smaller than this.
 _DIS_MIN_SIDE_PX = 12
 
@@ -165,6 +167,37 @@ def fit_support_plane(
     )
 
 
+def fill_near_holes(
+    depth_m: NDArray[np.float32], *, params: ReferenceParams = _DEFAULTS
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """Depth with the holes that are a surface too near to measure set to
+    ``hole_depth_m``, and where that was done.
+
+    A stereo camera reads nothing nearer than its minimum range (a D435: 0.1 to 0.28 m),
+    so on a wrist camera the grasped object and the fingers are often one large hole
+    (S0 §2.2 relies on it). A hole counts as near when it is large (at least
+    ``min_object_fraction`` of the image) and reaches the image bottom, where the
+    gripper is; the holes of a far background (beyond range, at the top) and the small
+    holes along depth edges do not.
+    """
+    holes = ~(depth_m > 0)  # NaN too
+    if not params.holes_as_near or not holes.any():
+        return depth_m, np.zeros(depth_m.shape, dtype=bool)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(holes.view(np.uint8), connectivity=8)
+    h, w = depth_m.shape
+    bottom = np.unique(labels[-1, :])
+    big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
+    keep = np.zeros(count, dtype=bool)
+    keep[bottom] = True
+    keep &= big
+    keep[0] = False
+    near = keep[labels]
+    if not near.any():
+        return depth_m, near
+    filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32)
+    return filled, near
+
+
 @dataclass(frozen=True, kw_only=True)
 class GeometryMask:
     """The object found from depth on one frame; ``mask`` None with ``reason`` if not."""
@@ -173,6 +206,8 @@ class GeometryMask:
     plane: Plane | None
     depth_m: float | None
     reason: str | None = None
+    #: Pixels on the support plane (None without a plane).
+    support: NDArray[np.bool_] | None = None
 
 
 def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
@@ -188,6 +223,7 @@ def find_object_geometry(
     follow: NDArray[np.bool_] | None = None,
     depth_window_m: tuple[float, float] | None = None,
     fingers_x_px: tuple[float | None, float | None] = (None, None),
+    not_support: NDArray[np.bool_] | None = None,
 ) -> GeometryMask:
     """The grasped object from depth: within reach, off the support plane, one surface.
 
@@ -208,6 +244,10 @@ def find_object_geometry(
     fingers_x_px : (float or None, float or None)
         The fingers' contact columns (S0's finger model), when calibrated: what lies
         outside them is removed.
+    not_support : ndarray, shape (H, W), bool, or None
+        Pixels that are not used to fit the support plane: depth filled in
+        (:func:`fill_near_holes`), and the object and fingers as they were on the
+        reference frame (the fingers' flat faces are no support).
 
     Returns
     -------
@@ -226,6 +266,8 @@ def find_object_geometry(
     band = _gap_band(w, intrinsics, params.gap_width_fraction)
     outside = valid.copy()
     outside[:, band] = False
+    if not_support is not None:
+        outside &= ~not_support
     plane = None
     idx = np.flatnonzero(outside)
     if idx.size >= 50:
@@ -234,11 +276,15 @@ def find_object_geometry(
         plane = fit_support_plane(
             sample, tolerance_m=params.plane_tolerance_m, min_inliers=params.plane_min_inliers
         )
+    support = None
     if plane is not None:
         off_plane = plane.distance_m(points) > params.plane_tolerance_m
         in_band = valid[:, band]
-        # A "plane" that holds most of the gap is the object's own face, not a support.
-        if (in_band & ~off_plane[:, band]).sum() <= 0.5 * max(1, int(in_band.sum())):
+        # A support has the object standing out of it, towards the camera, in the gap.
+        # A plane that the gap's pixels lie on (or behind) is the object's own face seen
+        # beyond the gap, not a support.
+        if (in_band & off_plane[:, band]).sum() >= _SUPPORT_MIN_STANDING * in_band.sum():
+            support = valid & ~off_plane
             valid &= off_plane
         else:
             plane = None
@@ -275,7 +321,7 @@ def find_object_geometry(
     grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     mask = grown & valid
     depth = float(np.median(depth_m[mask]))
-    return GeometryMask(mask=mask, plane=plane, depth_m=depth)
+    return GeometryMask(mask=mask, plane=plane, depth_m=depth, support=support)
 
 
 def _find_object_at_step(
@@ -286,6 +332,7 @@ def _find_object_at_step(
     follow: NDArray[np.bool_] | None,
     depth_window_m: tuple[float, float] | None,
     fingers_x_px: tuple[float | None, float | None],
+    not_support: NDArray[np.bool_],
 ) -> GeometryMask:
     """:func:`find_object_geometry` on every ``mask_step_px``-th pixel, the mask brought
     back to full size (nearest neighbour)."""
@@ -298,6 +345,7 @@ def _find_object_at_step(
             follow=follow,
             depth_window_m=depth_window_m,
             fingers_x_px=fingers_x_px,
+            not_support=not_support,
         )
     small = np.ascontiguousarray(depth_m[::step, ::step])
     h, w = small.shape
@@ -317,15 +365,31 @@ def _find_object_at_step(
         follow=None if follow is None else follow[::step, ::step],
         depth_window_m=depth_window_m,
         fingers_x_px=(fingers[0], fingers[1]),
+        not_support=np.ascontiguousarray(not_support[::step, ::step]),
     )
     if found.mask is None:
         return found
-    full = cv2.resize(
-        found.mask.view(np.uint8),
-        (depth_m.shape[1], depth_m.shape[0]),
-        interpolation=cv2.INTER_NEAREST,
-    ).view(bool)
-    return GeometryMask(mask=full & (depth_m > 0), plane=found.plane, depth_m=found.depth_m)
+    size = (depth_m.shape[1], depth_m.shape[0])
+    full = cv2.resize(found.mask.view(np.uint8), size, interpolation=cv2.INTER_NEAREST).view(bool)
+    support = None
+    if found.support is not None:
+        support = cv2.resize(found.support.view(np.uint8), size, interpolation=cv2.INTER_NEAREST)
+    return GeometryMask(
+        mask=full & (depth_m > 0),
+        plane=found.plane,
+        depth_m=found.depth_m,
+        support=None if support is None else support.view(bool),
+    )
+
+
+def _near(mask: NDArray[np.bool_] | None, radius_px: int) -> NDArray[np.bool_] | None:
+    """``mask`` grown by ``radius_px`` (None stays None)."""
+    if mask is None or radius_px <= 0:
+        return mask
+    size = 2 * radius_px + 1
+    return np.asarray(
+        cv2.dilate(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool), dtype=bool
+    )
 
 
 def normalise_brightness(grey: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.uint8]:
@@ -453,9 +517,13 @@ def measure_displacement(
     lateral_mm = np.hypot(f[:, 0], f[:, 1]) * z_ref * np.float32(1000.0 / mean_f)
     voting = z_ref > 0
     dz_mm = np.zeros_like(lateral_mm)
+    r2 = np.clip(np.rint(rows + f[:, 1]).astype(np.intp), 0, height - 1)
+    c2 = np.clip(np.rint(cols + f[:, 0]).astype(np.intp), 0, width - 1)
+    # A pixel that does not look like itself where the flow takes it is not tracked
+    # (something passed in front, or the flow failed): it abstains.
+    residual = np.abs(ref_grey.ravel()[ref_index].astype(np.int16) - grey[r2, c2].astype(np.int16))
+    voting &= residual <= np.int16(params.match_max_grey)
     if depth_m is not None:
-        r2 = np.clip(np.rint(rows + f[:, 1]).astype(np.intp), 0, height - 1)
-        c2 = np.clip(np.rint(cols + f[:, 0]).astype(np.intp), 0, width - 1)
         z_now = depth_m[r2, c2]
         seen = z_now > 0
         occluded = seen & (z_now < z_ref - np.float32(params.occlusion_m))
@@ -529,6 +597,7 @@ def silhouette_shift_px(
     majority: float = 0.5,
     limit: int = _DEFAULTS.sample_pixels,
     region: NDArray[np.bool_] | None = None,
+    ignore: NDArray[np.bool_] | None = None,
 ) -> float:
     """How far ``mask``'s outline lies from the reference outline, in pixels: the
     distance the majority of outline pixels exceed.
@@ -538,10 +607,17 @@ def silhouette_shift_px(
     :func:`outline_distance` of the reference mask. With ``region``, only the outline
     inside it counts (``mask`` is cut to it): what joins the object far from where it
     was (an arm passing behind it) does not.
+
+    With ``ignore``, outline pixels there do not count: an edge against the support
+    surface moves when the support moves (the table receding at lift-off), not only when
+    the object does.
     """
     if region is not None:
         mask = mask & region
-    line = np.flatnonzero(_outline(mask, region))
+    outline = _outline(mask, region)
+    if ignore is not None:
+        outline &= ~ignore
+    line = np.flatnonzero(outline)
     if line.size == 0:
         return 0.0
     if line.size > limit:
@@ -613,6 +689,40 @@ class _Reference:
     depth_window_m: tuple[float, float]
     object_depth_m: float
     region: NDArray[np.bool_]
+    #: Every sampled object pixel in the gap, textured or not (the depth cue).
+    all_index: NDArray[np.intp]
+
+
+def textured_pixels(
+    grey: NDArray[np.uint8], mask: NDArray[np.bool_], *, min_grey_per_px: float
+) -> NDArray[np.bool_]:
+    """The pixels of ``mask`` whose brightness gradient is at least ``min_grey_per_px``
+    grey levels per pixel: where flow can be measured. A plain surface gives flow that is
+    only propagated from its edges and the background, and does not vote."""
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = cv2.magnitude(gx, gy) * np.float32(1.0 / 8.0)  # Sobel 3x3 gain
+    return np.asarray(mask & (magnitude >= np.float32(min_grey_per_px)), dtype=bool)
+
+
+def depth_shift_mm(
+    ref_depth_m: NDArray[np.float32],
+    depth_m: NDArray[np.float32],
+    index: NDArray[np.intp],
+    *,
+    occlusion_m: float = _DEFAULTS.occlusion_m,
+) -> float:
+    """The object's median change of depth at ``index`` in millimetres (positive: away
+    from the camera); pixels without a reading on either frame, or now occluded by
+    something nearer than ``occlusion_m``, do not count. 0.0 when fewer than a quarter
+    of the pixels count. A rigid object pulled out along the camera's axis changes depth
+    in place, with or without texture."""
+    z_ref = ref_depth_m.ravel()[index]
+    z_now = depth_m.ravel()[index]
+    ok = (z_ref > 0) & (z_now > 0) & (z_now >= z_ref - np.float32(occlusion_m))
+    if ok.sum() < 0.25 * max(1, index.size):
+        return 0.0
+    return float(np.median(z_now[ok] - z_ref[ok])) * 1000.0
 
 
 class ReferenceSlipDetector:
@@ -683,10 +793,15 @@ class ReferenceSlipDetector:
         if self._fingers.calibrated and frame.gripper is not None:
             fingers = self._fingers.positions_px(frame.gripper)
         ref = self._reference
+        raw_depth = frame.depth
+        if not (raw_depth > 0).any():
+            return self._invalid(frame, "no depth readings", None)
+        depth, filled = fill_near_holes(raw_depth, params=p)
         found = _find_object_at_step(
-            frame.depth,
+            depth,
             k,
             p,
+            not_support=filled if ref is None else filled | ref.region,
             follow=None if ref is None else ref.mask,
             depth_window_m=None if ref is None else ref.depth_window_m,
             fingers_x_px=fingers,
@@ -699,32 +814,36 @@ class ReferenceSlipDetector:
             if not self._settling.update(closure, found.mask):
                 return self._invalid(frame, found.reason or "grasp not settled", found)
             assert found.mask is not None
-            self._take_reference(frame, grey, frame.depth, found.mask)
-            return self._judged(frame, found, 0.0, None, None)
+            self._take_reference(frame, grey, depth, found.mask)
+            return self._judged(frame, found, 0.0, None, None, depth=depth)
         if found.mask is None:
             return self._judged(frame, found, p.lost_mm, None, None, lost=True)
         mask = found.mask & ref.region
         if mask.sum() < p.lost_fraction * ref.area:
             return self._judged(frame, found, p.lost_mm, None, None, lost=True)
         box = _box((ref.mask, mask), _CROP_MARGIN_PX)
-        # The same pixels on both frames set the brightness scale, so a change of mask
-        # does not read as a change of light.
-        current = normalise_brightness(grey, ref.mask)
-        displacement, flow = measure_displacement(
-            ref.grey,
-            ref.depth_m,
-            ref.index,
-            current,
-            frame.depth,
-            box,
-            k,
-            params=p,
-            majority=self.params.majority,
-            flow_engine=self._engine,
-        )
-        if displacement.voters < p.min_voters_fraction * max(1, displacement.samples):
-            return self._invalid(frame, "object occluded", found)
-        score = displacement.majority_mm
+        displacement: Displacement | None = None
+        flow: NDArray[np.float32] | None = None
+        score = abs(depth_shift_mm(ref.depth_m, depth, ref.all_index, occlusion_m=p.occlusion_m))
+        if ref.index.size:
+            # The same pixels on both frames set the brightness scale, so a change of
+            # mask does not read as a change of light.
+            current = normalise_brightness(grey, ref.mask)
+            displacement, flow = measure_displacement(
+                ref.grey,
+                ref.depth_m,
+                ref.index,
+                current,
+                depth,
+                box,
+                k,
+                params=p,
+                majority=self.params.majority,
+                flow_engine=self._engine,
+            )
+            if displacement.voters < p.min_voters_fraction * max(1, displacement.samples):
+                return self._invalid(frame, "object occluded", found)
+            score = max(score, displacement.majority_mm)
         if p.silhouette:
             shift_px = silhouette_shift_px(
                 ref.outline_distance,
@@ -732,12 +851,15 @@ class ReferenceSlipDetector:
                 majority=self.params.majority,
                 limit=p.sample_pixels,
                 region=ref.region,
+                ignore=_near(found.support, 3),
             )
             mean_f = 0.5 * (k.fx + k.fy)
             score = max(score, shift_px * ref.object_depth_m * 1000.0 / mean_f)
         if self._slipping:
-            self._follow_motion(grey, frame.depth, mask)
-        return self._judged(frame, found, score, displacement, (flow, box))
+            self._follow_motion(grey, depth, mask)
+        return self._judged(
+            frame, found, score, displacement, None if flow is None else (flow, box), depth=depth
+        )
 
     def _follow_motion(
         self, grey: NDArray[np.uint8], depth_m: NDArray[np.float32], mask: NDArray[np.bool_]
@@ -766,6 +888,16 @@ class ReferenceSlipDetector:
             self._still_frames = self._still_frames + 1 if step.majority_mm < p.rest_mm else 0
         self._previous = (grey, depth_m, mask)
 
+    def _in_gap(self, mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """``mask`` within the gap band, where it keeps enough pixels (the fingers and
+        what lies under them, outside the gap, do not vote)."""
+        k = self._intrinsics
+        assert k is not None
+        band = _gap_band(mask.shape[1], k, self.params.reference.gap_width_fraction)
+        inside = np.zeros_like(mask)
+        inside[:, band] = mask[:, band]
+        return inside if inside.sum() >= 0.2 * mask.sum() else mask
+
     def _take_reference(
         self,
         frame: Frame,
@@ -786,12 +918,18 @@ class ReferenceSlipDetector:
         region = cv2.dilate(
             mask.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
         ).view(bool)
+        gap = self._in_gap(mask)
+        textured = textured_pixels(grey, gap, min_grey_per_px=p.texture_min_grey_per_px)
+        index = _sample_index(textured, p.sample_pixels, p.erode_px)
+        if textured.sum() < p.min_textured_fraction * gap.sum():
+            index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
             depth_m=depth_m.copy(),
             mask=mask.copy(),
-            index=_sample_index(mask, p.sample_pixels, p.erode_px),
+            index=index,
+            all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
             outline_distance=outline_distance(mask),
             area=int(mask.sum()),
             depth_window_m=window,
@@ -810,6 +948,7 @@ class ReferenceSlipDetector:
         displacement: Displacement | None,
         flow: tuple[NDArray[np.float32], tuple[int, int, int, int]] | None,
         *,
+        depth: NDArray[np.float32] | None = None,
         lost: bool = False,
     ) -> SlipAnalysis:
         p = self.params.reference
@@ -817,17 +956,17 @@ class ReferenceSlipDetector:
         if slip and not self._slipping:
             self._slipping = True
             self._still_frames = 0
-            if found.mask is not None and frame.depth is not None:
-                self._previous = (to_grey(frame.colour), frame.depth, found.mask)
+            if found.mask is not None and depth is not None:
+                self._previous = (to_grey(frame.colour), depth, found.mask)
         # After a slip, once the object has come to rest, measure from where it is now.
         if (
             not lost
             and self._slipping
             and self._still_frames >= p.rest_frames
             and found.mask is not None
-            and frame.depth is not None
+            and depth is not None
         ):
-            self._take_reference(frame, to_grey(frame.colour), frame.depth, found.mask)
+            self._take_reference(frame, to_grey(frame.colour), depth, found.mask)
         event = SlipEvent(
             frame=frame.index,
             stamp_s=frame.stamp_s,

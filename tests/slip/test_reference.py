@@ -1,0 +1,217 @@
+"""The wrist-camera detector (slip.method = "reference"): geometry, cues, settling."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from gripsight.config import ReferenceParams, SlipParams, preset_config
+from gripsight.events import SlipEvent
+from gripsight.frames import Frame, Intrinsics
+from gripsight.slip.detector import SlipDetector
+from gripsight.slip.reference import (
+    ReferenceSlipDetector,
+    Settling,
+    find_object_geometry,
+    fit_support_plane,
+    normalise_brightness,
+    outline_distance,
+    silhouette_shift_px,
+    slip_detector_for,
+)
+from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource, demo_scene
+
+K = Intrinsics(width=320, height=240, fx=300.0, fy=300.0, cx=160.0, cy=120.0)
+
+
+def table_and_box(*, box_rows: slice = slice(40, 133), tilt: float = 0.6) -> np.ndarray:
+    """Depth of a table plane seen from above at an angle, a box standing on it in the
+    middle (its face at 0.2 m, down to the row where the table is at 0.2 m), and nothing
+    beyond 1 m (far wall)."""
+    h, w = K.height, K.width
+    v = (np.arange(h, dtype=np.float32)[:, None] - K.cy) / K.fy
+    # The plane y*cos + z*sin = d, seen at a downward tilt: nearer at the image bottom.
+    d, c, s = 0.12, np.cos(tilt), np.sin(tilt)
+    with np.errstate(divide="ignore"):
+        z = d / (v * c + s)
+    depth = np.broadcast_to(np.where((z > 0) & (z < 1.0), z, 0.0), (h, w)).astype(np.float32)
+    depth = depth.copy()
+    depth[box_rows, 120:200] = 0.2  # the box's front face, between the fingers
+    return depth
+
+
+def test_the_support_plane_is_found_among_outliers() -> None:
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-0.2, 0.2, size=(400, 2))
+    z = 0.5 + 0.3 * xy[:, 0] - 0.1 * xy[:, 1] + rng.normal(0, 0.002, 400)
+    pts = np.column_stack([xy, z]).astype(np.float32)
+    pts[:80] = rng.uniform(0.0, 0.3, size=(80, 3))  # outliers
+    plane = fit_support_plane(pts, tolerance_m=0.01, min_inliers=0.5)
+    assert plane is not None
+    n = np.asarray(plane.normal)
+    expected = np.array([0.3, -0.1, -1.0]) / np.linalg.norm([0.3, -0.1, -1.0])
+    assert abs(abs(float(n @ expected)) - 1.0) < 1e-3
+    assert plane.offset_m > 0  # the camera on the positive side
+    assert 0.75 < plane.inlier_fraction < 0.85
+    assert fit_support_plane(pts[:80], tolerance_m=0.001, min_inliers=0.9) is None
+
+
+def test_the_table_never_joins_the_object() -> None:
+    depth = table_and_box()
+    found = find_object_geometry(depth, K)
+    assert found.mask is not None and found.plane is not None
+    box = np.zeros_like(found.mask)
+    box[40:133, 120:200] = True
+    assert (found.mask & ~box).sum() < 0.02 * box.sum()  # no table
+    # Only the strip within plane_tolerance_m of the table is cut from its base.
+    assert (found.mask & box).sum() > 0.7 * box.sum()
+    assert found.depth_m == pytest.approx(0.2)
+
+
+def test_a_face_filling_the_gap_is_not_taken_for_the_support() -> None:
+    # No table: the object's flat face is the largest plane; it must stay the object.
+    depth = np.zeros((K.height, K.width), np.float32)
+    depth[20:240, 60:260] = 0.25
+    found = find_object_geometry(depth, K)
+    assert found.mask is not None and found.mask.sum() > 0.9 * 220 * 200
+
+
+def test_frames_without_usable_depth_are_refused_with_a_reason() -> None:
+    none = find_object_geometry(np.zeros((K.height, K.width), np.float32), K)
+    assert none.mask is None and none.reason == "no depth readings"
+    far = find_object_geometry(np.full((K.height, K.width), 2.0, np.float32), K)
+    assert far.mask is None and far.reason == "nothing within 0.6 m"
+
+
+def test_brightness_normalising_cancels_a_change_of_light() -> None:
+    rng = np.random.default_rng(1)
+    grey = rng.integers(40, 200, size=(60, 80)).astype(np.uint8)
+    mask = np.ones(grey.shape, bool)
+    dim = (grey.astype(np.float32) * 0.6 + 5).astype(np.uint8)
+    a, b = normalise_brightness(grey, mask), normalise_brightness(dim, mask)
+    assert np.abs(a.astype(int) - b.astype(int)).mean() < 1.5
+    assert np.abs(grey.astype(int) - dim.astype(int)).mean() > 30
+
+
+def test_the_outline_shift_is_measured_in_pixels() -> None:
+    ref = np.zeros((120, 160), bool)
+    ref[30:120, 50:110] = True  # cut by the image bottom: that edge does not count
+    moved = np.roll(ref, 6, axis=0)
+    moved[:36, :] = False
+    moved[36:, 50:110] = True
+    distance = outline_distance(ref)
+    assert silhouette_shift_px(distance, ref) == pytest.approx(0.0)
+    # Top edge moved by 6 px, the sides unchanged: the majority of the outline is still.
+    assert silhouette_shift_px(distance, moved) < 1.0
+    shifted = np.zeros_like(ref)
+    shifted[36:120, 56:116] = True  # moved down and right by 6 px
+    assert 5.0 <= silhouette_shift_px(distance, shifted) <= 7.0
+
+
+def test_settling_waits_for_the_closure_to_stop() -> None:
+    settle = Settling(ReferenceParams(settle_frames=3, settle_tolerance=0.002))
+    mask = np.ones((4, 4), bool)
+    closures = [0.0, 0.1, 0.3, 0.5, 0.6, 0.6, 0.6, 0.6, 0.9]
+    states = [settle.update(c, mask) for c in closures]
+    assert states == [False] * 7 + [True, True]  # settled 3 frames after the closure stopped
+    assert not Settling().update(0.0, mask)  # an open gripper never settles
+
+
+def test_settling_without_readings_waits_for_a_still_mask() -> None:
+    settle = Settling(ReferenceParams(settle_frames=2, settle_iou=0.9))
+    a = np.zeros((20, 20), bool)
+    a[5:15, 5:15] = True
+    b = np.roll(a, 5, axis=1)
+    states = [settle.update(None, m) for m in (a, b, b, b)]
+    assert states == [False, False, False, True]
+
+
+def events(scene: GraspScene, change: Callable[[Frame], Frame] = lambda f: f) -> list[SlipEvent]:
+    source = SyntheticGraspSource(scene)
+    detector = ReferenceSlipDetector(SlipParams(), intrinsics=source.info.intrinsics)
+    return [detector.update(change(frame)) for frame in source]
+
+
+@pytest.fixture(scope="module")
+def small() -> GraspScene:
+    return dataclasses.replace(demo_scene(), width=320, height=240, frames=130)
+
+
+def test_the_demo_slip_is_found_within_five_frames_and_the_lift_is_quiet(
+    small: GraspScene,
+) -> None:
+    out = events(small)
+    fired = [e.frame for e in out if e.slip]
+    assert fired and 95 <= fired[0] <= 100
+    held = events(dataclasses.replace(small, slip_onset_frame=None))
+    valid = [e for e in held if e.valid]
+    assert not any(e.slip for e in held)
+    assert len(valid) > 100 and max(e.displacement_mm or 0.0 for e in valid) < 1.0
+    # Before the closure settles nothing is judged.
+    assert all(not e.valid and e.reason == "grasp not settled" for e in held[:10])
+
+
+def test_a_plain_object_is_found_by_its_outline(small: GraspScene) -> None:
+    plain = dataclasses.replace(small, object_textured=False)
+    fired = [e.frame for e in events(plain) if e.slip]
+    assert fired and 95 <= fired[0] <= 102
+    still = dataclasses.replace(plain, slip_onset_frame=None)
+    assert not any(e.slip for e in events(still))
+
+
+def test_a_dimming_light_is_not_slip(small: GraspScene) -> None:
+    def dim(frame: Frame) -> Frame:
+        gain = max(0.5, 1.0 - 0.04 * max(0, frame.index - 50))
+        return dataclasses.replace(frame, colour=(frame.colour * gain).astype(np.uint8))
+
+    still = dataclasses.replace(small, slip_onset_frame=None)
+    assert not any(e.slip for e in events(still, dim))
+
+
+def test_without_gripper_readings_the_mask_settles_the_grasp(small: GraspScene) -> None:
+    out = events(small, lambda f: dataclasses.replace(f, gripper=None))
+    fired = [e.frame for e in out if e.slip]
+    assert fired and 95 <= fired[0] <= 100
+    assert not any(e.valid for e in out[:3])  # the mask has to stay still first
+
+
+def test_an_object_that_leaves_the_gap_is_lost_and_reported(small: GraspScene) -> None:
+    source = SyntheticGraspSource(dataclasses.replace(small, slip_onset_frame=None))
+    detector = ReferenceSlipDetector(SlipParams(), intrinsics=source.info.intrinsics)
+    out = []
+    for frame in source:
+        if frame.index >= 60:
+            assert frame.depth is not None
+            gone = np.where(frame.depth < 0.3, 0.0, frame.depth).astype(np.float32)
+            frame = dataclasses.replace(frame, depth=gone)
+        out.append(detector.update(frame))
+    assert not any(e.slip for e in out[:60])
+    assert all(e.slip and e.reason in ("object lost", None) for e in out[60:] if e.valid)
+    assert any(e.reason == "object lost" for e in out[60:])
+
+
+def test_bad_frames_are_not_judged_and_never_raise(small: GraspScene) -> None:
+    source = SyntheticGraspSource(small)
+    detector = ReferenceSlipDetector(SlipParams(), intrinsics=source.info.intrinsics)
+    frames: Iterator[Frame] = iter(source)
+    first = next(frames)
+    assert first.depth is not None
+    blank = dataclasses.replace(first, depth=np.zeros_like(first.depth))
+    assert detector.update(blank).reason == "no depth readings"
+    far = dataclasses.replace(first, depth=np.full_like(first.depth, 5.0))
+    assert detector.update(far).reason == "nothing within 0.6 m"
+    tiny = Frame(colour=np.zeros((4, 4, 3), np.uint8), depth=None, stamp_s=0.0, index=3)
+    event = detector.update(tiny)
+    assert not event.valid and "frame size changed" in (event.reason or "")
+    assert not detector.update(dataclasses.replace(tiny, index=4)).valid
+
+
+def test_the_method_chooses_the_detector() -> None:
+    params = SlipParams()
+    assert isinstance(slip_detector_for(params), ReferenceSlipDetector)
+    assert isinstance(slip_detector_for(params, camera="external"), SlipDetector)
+    assert isinstance(slip_detector_for(params, has_depth=False), SlipDetector)
+    assert isinstance(slip_detector_for(preset_config("paper").slip), SlipDetector)
