@@ -627,6 +627,40 @@ def silhouette_shift_px(
     return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k])
 
 
+def top_edge_rows(mask: NDArray[np.bool_], columns: slice) -> NDArray[np.float32]:
+    """The first row of ``mask`` in each of ``columns`` (NaN where the column is empty
+    or the mask reaches the image top, where the edge is a cut)."""
+    part = mask[:, columns]
+    has = part.any(axis=0)
+    first = np.argmax(part, axis=0).astype(np.float32)
+    first[~has | (first == 0)] = np.nan
+    return np.asarray(first, dtype=np.float32)
+
+
+def top_edge_shift_px(
+    reference_rows: NDArray[np.float32],
+    mask: NDArray[np.bool_],
+    columns: slice,
+    *,
+    majority: float = 0.5,
+) -> float:
+    """How far the object's top edge has moved from the reference's, in pixels: the
+    shift that the majority of the gap's columns exceed.
+
+    The texture-free cue. On a wrist camera the object's top edge is seen against what
+    lies beyond it; a plain object that slides moves that edge even where its surface
+    gives no flow, while the fingers' and the palm's outlines stay. Columns where
+    something passes in front change too, but only the majority counts.
+    """
+    now = top_edge_rows(mask, columns)
+    both = np.isfinite(now) & np.isfinite(reference_rows)
+    if both.sum() < 3:
+        return 0.0
+    d = np.abs(now[both] - reference_rows[both])
+    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
+    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k])
+
+
 class Settling:
     """When the grasp has settled: the closure (or, without readings, the mask) has
     stopped changing for ``settle_frames`` frames.
@@ -691,6 +725,8 @@ class _Reference:
     region: NDArray[np.bool_]
     #: Every sampled object pixel in the gap, textured or not (the depth cue).
     all_index: NDArray[np.intp]
+    #: The object's top edge in each column of the gap (the outline cue).
+    top_rows: NDArray[np.float32]
 
 
 def textured_pixels(
@@ -845,13 +881,9 @@ class ReferenceSlipDetector:
                 return self._invalid(frame, "object occluded", found)
             score = max(score, displacement.majority_mm)
         if p.silhouette:
-            shift_px = silhouette_shift_px(
-                ref.outline_distance,
-                mask,
-                majority=self.params.majority,
-                limit=p.sample_pixels,
-                region=ref.region,
-                ignore=_near(found.support, 3),
+            band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
+            shift_px = top_edge_shift_px(
+                ref.top_rows, found.mask, band, majority=self.params.majority
             )
             mean_f = 0.5 * (k.fx + k.fy)
             score = max(score, shift_px * ref.object_depth_m * 1000.0 / mean_f)
@@ -930,6 +962,7 @@ class ReferenceSlipDetector:
             mask=mask.copy(),
             index=index,
             all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
+            top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
             outline_distance=outline_distance(mask),
             area=int(mask.sum()),
             depth_window_m=window,

@@ -904,6 +904,11 @@ def simulate_dataset(
                 # Leaving the block (an error, Ctrl-C) ends the workers: terminate().
                 for result in pool.imap_unordered(_simulate_one, jobs):
                     finished(result)
+                # A normal end lets the workers take their stop sentinel and exit:
+                # terminate() can leave a worker blocked for ever on the task queue's
+                # lock, which a worker ending at the same moment held.
+                pool.close()
+                pool.join()
     except BaseException as err:
         stopped = "interrupted" if isinstance(err, KeyboardInterrupt) else str(err)
         try:
