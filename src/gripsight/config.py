@@ -288,8 +288,13 @@ class ReferenceParams:
     plane_min_inliers: Annotated[float, Range(gt=0, le=1)] = 0.3
     #: Fewer object pixels than this fraction of the image is no object.
     min_object_fraction: Annotated[float, Range(ge=0, lt=1)] = 0.002
-    #: Slip when the object's majority displacement since the reference exceeds this.
+    #: Slip when the object's displacement since the reference exceeds this on
+    #: ``persist_frames`` frames in a row. Both chosen on simulated world A (docs/slip.md).
     threshold_mm: Annotated[float, Range(ge=0)] = 2.0
+    persist_frames: Annotated[int, Range(ge=1)] = 2
+    #: The outline cue counts at this fraction of its displacement: an edge also moves
+    #: when what lies behind it changes (chosen on world A).
+    outline_gain: Annotated[float, Range(ge=0)] = 0.5
     #: The closure has settled when it changed by at most ``settle_tolerance`` (closure
     #: units per frame) over this many frames; decisions start then.
     settle_frames: Annotated[int, Range(ge=1)] = 3

@@ -67,6 +67,8 @@ _PLANE_ITERATIONS = 40
 _CROP_MARGIN_PX = 24
 #: A support plane has at least this fraction of the gap's pixels standing out of it.
 _SUPPORT_MIN_STANDING = 0.1
+#: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
+_SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: DIS refuses images smaller than this.
 _DIS_MIN_SIDE_PX = 12
 
@@ -183,17 +185,26 @@ def fill_near_holes(
     holes = ~(depth_m > 0)  # NaN too
     if not params.holes_as_near or not holes.any():
         return depth_m, np.zeros(depth_m.shape, dtype=bool)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(holes.view(np.uint8), connectivity=8)
-    h, w = depth_m.shape
+    # Found on every mask_step_px-th pixel, like the object.
+    step = params.mask_step_px
+    small = np.ascontiguousarray(holes[::step, ::step]).view(np.uint8)
+    # The thin lines of missing readings along depth edges would join far holes to the
+    # near one: an opening removes them and keeps the large holes' shape.
+    size = max(3, 2 * (4 // step) + 1)
+    opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((size, size), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    h, w = small.shape
     bottom = np.unique(labels[-1, :])
     big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
     keep = np.zeros(count, dtype=bool)
     keep[bottom] = True
     keep &= big
     keep[0] = False
-    near = keep[labels]
-    if not near.any():
-        return depth_m, near
+    near_small = keep[labels].view(np.uint8)
+    if not near_small.any():
+        return depth_m, np.zeros(depth_m.shape, dtype=bool)
+    full = (depth_m.shape[1], depth_m.shape[0])
+    near = cv2.resize(near_small, full, interpolation=cv2.INTER_NEAREST).view(bool) & holes
     filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32)
     return filled, near
 
@@ -277,6 +288,10 @@ def find_object_geometry(
             sample, tolerance_m=params.plane_tolerance_m, min_inliers=params.plane_min_inliers
         )
     support = None
+    # A plane facing the camera (an arm or a bar passing, a wall) is no support: a wrist
+    # camera sees the table at a slant.
+    if plane is not None and abs(plane.normal[2]) > _SUPPORT_MAX_FACING:
+        plane = None
     if plane is not None:
         off_plane = plane.distance_m(points) > params.plane_tolerance_m
         in_band = valid[:, band]
@@ -398,13 +413,14 @@ def normalise_brightness(grey: NDArray[np.uint8], mask: NDArray[np.bool_]) -> ND
     A global change of light (gain and offset) then leaves the image unchanged, so the
     flow from the reference does not read a dimming light as motion.
     """
-    values = grey[mask]
-    if values.size < 2:
+    mean_, std_ = cv2.meanStdDev(grey, mask=mask.view(np.uint8))
+    if np.count_nonzero(mask) < 2:
         return grey
-    mean = float(values.mean())
-    std = max(float(values.std()), 2.0)
-    out = (grey.astype(np.float32) - np.float32(mean)) * np.float32(40.0 / std) + np.float32(128.0)
-    return np.asarray(np.clip(out, 0, 255), dtype=np.uint8)
+    mean, std = float(mean_[0, 0]), max(float(std_[0, 0]), 2.0)
+    gain = 40.0 / std
+    # gain * grey + (128 - gain * mean), rounded and saturated to [0, 255].
+    out = cv2.addWeighted(grey, gain, grey, 0.0, 128.0 - gain * mean)
+    return np.asarray(out, dtype=np.uint8)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -794,6 +810,7 @@ class ReferenceSlipDetector:
         self._intrinsics: Intrinsics | None = None
         self._settling = Settling(self.params.reference)
         self._reference: _Reference | None = None
+        self._recent: deque[float] = deque(maxlen=self.params.reference.persist_frames)
         self._slipping = False
         self._still_frames = 0
         self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
@@ -886,7 +903,8 @@ class ReferenceSlipDetector:
                 ref.top_rows, found.mask, band, majority=self.params.majority
             )
             mean_f = 0.5 * (k.fx + k.fy)
-            score = max(score, shift_px * ref.object_depth_m * 1000.0 / mean_f)
+            outline_mm = shift_px * ref.object_depth_m * 1000.0 / mean_f
+            score = max(score, p.outline_gain * outline_mm)
         if self._slipping:
             self._follow_motion(grey, depth, mask)
         return self._judged(
@@ -972,6 +990,7 @@ class ReferenceSlipDetector:
         self._slipping = False
         self._still_frames = 0
         self._previous = None
+        self._recent.clear()
 
     def _judged(
         self,
@@ -985,6 +1004,10 @@ class ReferenceSlipDetector:
         lost: bool = False,
     ) -> SlipAnalysis:
         p = self.params.reference
+        # A slip is motion that lasts: the score is the displacement kept over the last
+        # persist_frames frames, so a one-frame glitch does not fire.
+        self._recent.append(score_mm)
+        score_mm = min(self._recent)
         slip = score_mm > p.threshold_mm
         if slip and not self._slipping:
             self._slipping = True
