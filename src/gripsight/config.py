@@ -366,6 +366,11 @@ class LabCalibrationParams:
     high_percentile: Annotated[float, Range(ge=0, le=100)] = 99.0
     #: Added below the low and above the high percentile, 8-bit Lab units (*gripsight*).
     margin: Annotated[int, Range(ge=0)] = 2
+    #: Also added on each side: this many times the channel's median absolute deviation
+    #: (MAD) of the gripper pixels, so the margin follows the spread of the calibration
+    #: (lighting, noise) rather than a fixed number (*gripsight*; 0 = the fixed margin
+    #: alone). Chosen on simulate head views, seed 11.
+    mad_k: Annotated[float, Range(ge=0)] = 0.5
 
     def __post_init__(self) -> None:
         _check(
@@ -375,6 +380,7 @@ class LabCalibrationParams:
             (self.low_percentile, self.high_percentile),
         )
         _check(self.margin >= 0, "grasp.calibration.margin", ">= 0", self.margin)
+        _check(self.mad_k >= 0, "grasp.calibration.mad_k", ">= 0", self.mad_k)
 
 
 @dataclass(frozen=True)
@@ -409,6 +415,33 @@ class GraspParams:
     #: Algorithm 1 reports their presence (1); 20 is *gripsight*'s default, calibrated
     #: on the synthetic head-camera scenes at 640 x 480 (see the grasp tests).
     min_contact_points: Annotated[int, Range(ge=1)] = 20
+    #: How ``held`` is decided: ``"length"`` = contact length in metres along the
+    #: gripper-object boundary (each boundary pixel counts depth / fx), at least
+    #: ``min_contact_length_m``, and the object at the gripper's depth there;
+    #: ``"points"`` = S2 Algorithm 1's pixel count, at least ``min_contact_points``
+    #: (the ``paper`` preset).
+    contact_rule: Literal["length", "points"] = "length"
+    #: ``held`` when the contact boundary is at least this long, metres (*gripsight*;
+    #: chosen on simulate head views, seed 11). In metres, it holds across distances
+    #: and resolutions, where a pixel count does not.
+    min_contact_length_m: Annotated[float, Range(gt=0)] = 0.02
+    #: A contact counts only where the object lies at the gripper's depth: within this
+    #: many metres behind the nearest part of the gripper (its 5th depth percentile),
+    #: about a gripper's size (*gripsight*). Contacts far behind the gripper (between
+    #: objects the gripper merely overlaps in the image) do not count.
+    gripper_depth_band_m: Annotated[float, Range(gt=0)] = 0.15
+    #: Focal length used when the camera intrinsics are unknown: from this horizontal
+    #: field of view, degrees (S2 §4 used a Kinect, whose depth camera sees 57 deg).
+    assumed_hfov_deg: Annotated[float, Range(gt=0, lt=180)] = 57.0
+    #: The per-frame colour check: a frame whose gripper pixels have their median L
+    #: this far from the middle of the calibrated L range, as a fraction of its half
+    #: width, gets the reason "gripper colour off calibration" (*gripsight*).
+    max_l_shift_fraction: Annotated[float, Range(gt=0)] = 0.8
+    #: Hysteresis: the held state is entered after this many consecutive held frames
+    #: (*gripsight*; 1 = per frame). Latency ``enter_frames - 1`` frames.
+    enter_frames: Annotated[int, Range(ge=1)] = 2
+    #: ... and left after this many consecutive not-held frames (*gripsight*).
+    leave_frames: Annotated[int, Range(ge=1)] = 3
     #: Also compute the Lab mask and the raw contact points outside the arm contour's
     #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
     #: either way; ``false`` computes them only where they can change it.
@@ -447,6 +480,14 @@ class GraspParams:
             ">= 1",
             self.min_contact_points,
         )
+        _check(
+            self.contact_rule in ("length", "points"),
+            "grasp.contact_rule",
+            "one of length, points",
+            self.contact_rule,
+        )
+        _check(self.enter_frames >= 1, "grasp.enter_frames", ">= 1", self.enter_frames)
+        _check(self.leave_frames >= 1, "grasp.leave_frames", ">= 1", self.leave_frames)
 
 
 @dataclass(frozen=True)
@@ -952,9 +993,10 @@ def preset_config(preset: Preset = "gripsight") -> Config:
     written, with every *gripsight* addition off: for S0, Farneback on the full frame at
     full size, every layer run, the mean-direction horizontal test, and a frame without
     depth reported invalid; for S2, contacts between immediate neighbours only and held
-    on any contact point; for S1, Lucas-Kanade from the reference position on every frame
-    without the forward-backward check, re-detection or contrast normalising; for S3, the
-    registration without the in-plane refinement.
+    on any contact point (a pixel count), each frame on its own; for S1, Lucas-Kanade
+    from the reference position on every frame without the forward-backward check,
+    re-detection or contrast normalising; for S3, the registration without the in-plane
+    refinement.
 
     Examples
     --------
@@ -976,7 +1018,14 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 flow=FlowParams(method="farneback", crop_to_mask=False, scale=1.0),
             ),
             # S2 Algorithm 1: immediate neighbours, any contact point means held.
-            grasp=replace(GraspParams(), contact_radius_px=1, min_contact_points=1),
+            grasp=replace(
+                GraspParams(),
+                contact_radius_px=1,
+                min_contact_points=1,
+                contact_rule="points",
+                enter_frames=1,
+                leave_frames=1,
+            ),
             # S1 §2.4.1: every frame searched from the reference, no consistency check,
             # corners found once.
             tactile=replace(

@@ -14,7 +14,9 @@ objects contained between the robot fingers". Here:
   the convex hull of the gripper (:func:`objects_between_fingers`), so the table or the
   wall seen between the fingers is not;
 - a contact point is a raw contact point on the arm contour within reach of both the
-  gripper and a contained object (:func:`count_contacts`).
+  gripper and a contained object (:func:`count_contacts`);
+- the contact is measured in metres along the gripper's boundary, only where the object
+  is at the gripper's depth (:func:`measure_contact`).
 
 Each step works inside the bounding box of the previous one, and on the whole image only
 when that box cannot decide, so the cost follows the size of the arm in the image rather
@@ -23,6 +25,7 @@ than the size of the image.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -41,6 +44,8 @@ __all__ = [
     "count_contacts",
     "grow_box",
     "reaches_cut",
+    "ContactLength",
+    "measure_contact",
 ]
 
 BoolImage = NDArray[np.bool_]
@@ -377,3 +382,102 @@ def count_contacts(
     found = candidates & (np.asarray(near_gripper) > 0) & (np.asarray(near_objects) > 0)
     points[roi] = found
     return points, int(np.count_nonzero(found))
+
+
+@dataclass(frozen=True, eq=False)
+class ContactLength:
+    """The contact between the gripper and the held object, measured in metres.
+
+    Parameters
+    ----------
+    boundary : ndarray, shape (H, W), bool
+        The gripper's boundary pixels (one pixel thick, on the gripper) that touch a
+        contained object at the gripper's depth.
+    length_m : float
+        Their length: each pixel counts its depth / fx metres (a pixel seen at depth
+        ``d`` spans ``d / fx`` metres); a diagonal run is counted about 1 / sqrt(2)
+        short.
+    gripper_near_m : float
+        The gripper's near depth (5th percentile of its depth readings), metres; NaN
+        without any.
+    """
+
+    boundary: BoolImage
+    length_m: float
+    gripper_near_m: float
+
+
+def measure_contact(
+    depth: NDArray[np.float32],
+    points: BoolImage,
+    gripper: BoolImage,
+    objects: BoolImage,
+    box: Box,
+    *,
+    fx_px: float,
+    contact_radius_px: int = _DEFAULT.contact_radius_px,
+    gripper_depth_band_m: float = _DEFAULT.gripper_depth_band_m,
+) -> ContactLength:
+    """Length in metres of the gripper's boundary in contact with a contained object.
+
+    A boundary pixel of the gripper counts when a counted contact point
+    (:func:`count_contacts`) and a contained object lie within ``contact_radius_px + 1``
+    of it, both at the gripper's depth: no farther than ``gripper_depth_band_m``
+    behind the gripper's near depth. So contacts between things behind the gripper
+    (which it merely overlaps in the image) do not count, whatever their pixel count.
+
+    Parameters
+    ----------
+    depth : ndarray, shape (H, W), float32
+        Metres, NaN or 0 where there is no reading.
+    points : ndarray, shape (H, W), bool
+        Counted contact points (:func:`count_contacts`).
+    gripper, objects : ndarray, shape (H, W), bool
+        The isolated gripper and the objects contained between its fingers.
+    box : (x, y, width, height)
+        Bounding box of ``gripper``.
+    fx_px : float
+        Horizontal focal length, pixels.
+    contact_radius_px : int
+    gripper_depth_band_m : float
+
+    Returns
+    -------
+    ContactLength
+
+    References
+    ----------
+    S2 §3 and Algorithm 1 count contact pixels; *gripsight* measures their length so a
+    threshold holds across distances and resolutions.
+
+    Examples
+    --------
+    >>> d = np.full((8, 8), 0.5, np.float32); g = np.zeros((8, 8), bool); g[:, :4] = True
+    >>> o = np.zeros((8, 8), bool); o[:, 6:] = True; p = np.zeros((8, 8), bool); p[:, 3:5] = True
+    >>> m = measure_contact(d, p, g, o, (0, 0, 4, 8), fx_px=500.0, contact_radius_px=2)
+    >>> round(m.length_m, 4)  # 8 boundary pixels at 0.5 m, 1 mm each
+    0.008
+    """
+    r = contact_radius_px + 1
+    shape = gripper.shape
+    none = np.zeros_like(gripper)
+    roi = _slices(grow_box(box, r, shape))
+    d = depth[roi]
+    g = np.ascontiguousarray(gripper[roi])
+    readings = d[g & (d > 0) & np.isfinite(d)]
+    if len(readings) == 0 or not points[roi].any():
+        near = float(np.percentile(readings, 5)) if len(readings) else math.nan
+        return ContactLength(none, 0.0, near)
+    near = float(np.percentile(readings, 5))
+    with np.errstate(invalid="ignore"):
+        at_gripper = d <= np.float32(near + gripper_depth_band_m)
+    kernel = np.ones((2 * r + 1, 2 * r + 1), dtype=np.uint8)
+    near_points = cv2.dilate((points[roi] & at_gripper).view(np.uint8), kernel)
+    near_objects = cv2.dilate(np.ascontiguousarray(objects[roi] & at_gripper).view(np.uint8), kernel)
+    inner = g & (np.asarray(cv2.erode(g.view(np.uint8), _NEIGHBOURS)) == 0)
+    found = inner & (np.asarray(near_points) > 0) & (np.asarray(near_objects) > 0)
+    seen = d[found]
+    seen = np.where((seen > 0) & np.isfinite(seen), seen, np.float32(near))
+    boundary = none
+    boundary[roi] = found
+    return ContactLength(boundary, float(seen.sum()) / fx_px, near)

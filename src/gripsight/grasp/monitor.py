@@ -10,25 +10,36 @@ Pipeline (S2 §3, Fig. 8):
 3. the contours that start at the image bottom (the arm), the Lab components on them
    (the gripper), the objects contained between the fingers and the contact points
    between the gripper and those objects (:mod:`~gripsight.grasp.contacts`);
-4. ``held`` when at least ``min_contact_points`` contact points were found.
+4. the contact measured in metres along the gripper's boundary, where the object is at
+   the gripper's depth (:func:`~gripsight.grasp.contacts.measure_contact`);
+   ``held`` when it is at least ``min_contact_length_m`` (``contact_rule = "length"``)
+   or, as S2, when at least ``min_contact_points`` contact pixels were found
+   (``"points"``);
+5. a colour check: how far the gripper's median L lies from the middle of the
+   calibrated L range;
+6. :class:`GraspMonitor` only: hysteresis over frames (``enter_frames``,
+   ``leave_frames``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.config import GraspParams
 from gripsight.errors import InputError
 from gripsight.events import GraspEvent
-from gripsight.frames import Frame
+from gripsight.frames import Frame, Intrinsics
 from gripsight.grasp.contacts import (
     arm_contour,
     count_contacts,
     grow_box,
     isolate_gripper,
+    measure_contact,
     objects_between_fingers,
     reaches_cut,
 )
@@ -52,7 +63,8 @@ class GraspStatus:
     Parameters
     ----------
     held : bool
-        ``contact_points >= min_contact_points``; False when not valid.
+        The verdict: from :func:`assess_grasp`, this frame's own (``raw_held``); from
+        :class:`GraspMonitor`, after hysteresis. False when not valid.
     contact_points : int
         Contact points between the gripper and the objects contained between its
         fingers (pixels).
@@ -61,7 +73,20 @@ class GraspStatus:
     valid : bool
     reason : str or None
         ``"no depth"``, ``"no depth readings"``, ``"no arm contour"`` or
-        ``"no gripper pixels"``.
+        ``"no gripper pixels"`` when not valid; on a valid frame ``"gripper colour off
+        calibration"`` when the colour check fails, else None.
+    raw_held : bool
+        This frame's own verdict: ``contact_length_m >= min_contact_length_m`` (rule
+        ``"length"``) or ``contact_points >= min_contact_points`` (``"points"``).
+    contact_length_m : float
+        Length of the gripper's boundary touching a contained object at the gripper's
+        depth, metres.
+    l_shift : float
+        Median L of the gripper pixels less the middle of the calibrated L range, as a
+        fraction of the range's half width (0 = as calibrated, +-1 = at a bound); NaN
+        without gripper pixels.
+    colour_ok : bool
+        ``abs(l_shift) <= max_l_shift_fraction``.
     lab_mask : ndarray or None
         Gripper-coloured pixels (S2's ``LAB_segmented``), distractors included.
     edges : ndarray or None
@@ -78,6 +103,8 @@ class GraspStatus:
         Objects contained between the fingers.
     contacts : ndarray or None
         The counted contact points.
+    contact_boundary : ndarray or None
+        The measured gripper boundary (:func:`~gripsight.grasp.contacts.measure_contact`).
 
     References
     ----------
@@ -89,6 +116,10 @@ class GraspStatus:
     gripper_pixels: int
     valid: bool
     reason: str | None = None
+    raw_held: bool = False
+    contact_length_m: float = 0.0
+    l_shift: float = math.nan
+    colour_ok: bool = True
     lab_mask: BoolImage | None = None
     edges: BoolImage | None = None
     arm: BoolImage | None = None
@@ -97,6 +128,7 @@ class GraspStatus:
     between: BoolImage | None = None
     objects: BoolImage | None = None
     contacts: BoolImage | None = None
+    contact_boundary: BoolImage | None = None
 
     def event(self, frame: int, stamp_s: float) -> GraspEvent:
         """This status as the per-frame record of frame number ``frame``."""
@@ -113,10 +145,38 @@ class GraspStatus:
 
 @dataclass(frozen=True, eq=False)
 class GraspAnalysis:
-    """The event of one frame and the status behind it."""
+    """The event of one frame and the status behind it.
+
+    ``event.held`` and ``status.held`` are the verdict after hysteresis;
+    ``status.raw_held`` is the frame's own, ``status.colour_ok`` / ``status.l_shift``
+    the colour check.
+    """
 
     event: GraspEvent
     status: GraspStatus
+
+    @property
+    def raw_held(self) -> bool:
+        """This frame's own verdict, before hysteresis."""
+        return self.status.raw_held
+
+    @property
+    def colour_ok(self) -> bool:
+        """Whether the gripper's colour still looks like the calibration."""
+        return self.status.colour_ok
+
+
+def focal_length_px(width_px: int, intrinsics: Intrinsics | None, hfov_deg: float) -> float:
+    """``intrinsics.fx``, or the focal length of a ``hfov_deg`` camera ``width_px`` wide.
+
+    Examples
+    --------
+    >>> round(focal_length_px(640, None, 90.0), 1)
+    320.0
+    """
+    if intrinsics is not None:
+        return float(intrinsics.fx) * width_px / intrinsics.width
+    return width_px / (2.0 * math.tan(math.radians(hfov_deg) / 2.0))
 
 
 def _check_depth(depth: object, shape: tuple[int, ...]) -> NDArray[np.float32]:
@@ -133,6 +193,7 @@ def assess_grasp(
     depth: NDArray[np.floating] | None,
     *,
     params: GraspParams = _DEFAULT,
+    intrinsics: Intrinsics | None = None,
 ) -> GraspStatus:
     """Is the gripper holding an object? S2 Algorithm 1 on one RGB-D frame.
 
@@ -145,6 +206,9 @@ def assess_grasp(
         Depth in metres registered to ``colour``; NaN or 0 where there is no reading.
         None: the frame is not valid (``reason="no depth"``).
     params : GraspParams
+    intrinsics : Intrinsics or None
+        The camera's, for contact lengths in metres (``fx``, scaled to the frame's
+        width); None: a camera of ``params.assumed_hfov_deg``.
 
     Returns
     -------
@@ -235,12 +299,32 @@ def assess_grasp(
     points, count = count_contacts(
         raw, arm, gripper, found.objects, box, contact_radius_px=params.contact_radius_px
     )
+    measured = measure_contact(
+        depth32,
+        points,
+        gripper,
+        found.objects,
+        box,
+        fx_px=focal_length_px(colour.shape[1], intrinsics, params.assumed_hfov_deg),
+        contact_radius_px=params.contact_radius_px,
+        gripper_depth_band_m=params.gripper_depth_band_m,
+    )
+    if params.contact_rule == "points":
+        held = count >= params.min_contact_points
+    else:
+        held = measured.length_m >= params.min_contact_length_m
+    shift = _l_shift(colour, gripper, box, params)
+    colour_ok = not abs(shift) > params.max_l_shift_fraction
     return GraspStatus(
-        held=count >= params.min_contact_points,
+        held=held,
         contact_points=count,
         gripper_pixels=gripper_pixels,
         valid=True,
-        reason=None,
+        reason=None if colour_ok else "gripper colour off calibration",
+        raw_held=held,
+        contact_length_m=measured.length_m,
+        l_shift=shift,
+        colour_ok=colour_ok,
         lab_mask=lab_mask,
         edges=cues.edges,
         arm=arm,
@@ -249,7 +333,23 @@ def assess_grasp(
         between=found.between,
         objects=found.objects,
         contacts=points,
+        contact_boundary=measured.boundary,
     )
+
+
+def _l_shift(
+    colour: NDArray[np.uint8], gripper: BoolImage, box: Box, params: GraspParams
+) -> float:
+    """Median L of the gripper less the middle of the L range, in half widths."""
+    roi = _slices(box)
+    inside = gripper[roi]
+    if not inside.any():
+        return math.nan
+    lightness = np.asarray(cv2.cvtColor(colour[roi], cv2.COLOR_RGB2Lab)[..., 0])[inside]
+    lab = params.gripper_lab
+    middle = (lab.l_min + lab.l_max) / 2.0
+    half = max((lab.l_max - lab.l_min) / 2.0, 0.5)
+    return (float(np.median(lightness)) - middle) / half
 
 
 def _find_gripper(
@@ -296,12 +396,20 @@ def _slices(box: Box) -> tuple[slice, slice]:
 class GraspMonitor:
     """Streaming S2 grasp monitor: feed frames, get one :class:`GraspEvent` each.
 
-    S2 judges every frame on its own, so the holder keeps only its parameters and the
-    last status (for drawing).
+    Each frame is judged on its own (:func:`assess_grasp`, ``status.raw_held``); the
+    reported ``held`` follows it with hysteresis: it turns held after
+    ``params.enter_frames`` consecutive held frames and not held after
+    ``params.leave_frames`` consecutive frames that are not (a frame that cannot be
+    judged counts as not held, and is still reported not valid). Latency: a grasp is
+    reported ``enter_frames - 1`` frames after the first held frame, a loss
+    ``leave_frames - 1`` frames after the first not-held one.
 
     Parameters
     ----------
     params : GraspParams
+    intrinsics : Intrinsics or None
+        The camera's (``source.info.intrinsics``), for contact lengths in metres;
+        None: a camera of ``params.assumed_hfov_deg``.
 
     Examples
     --------
@@ -310,13 +418,20 @@ class GraspMonitor:
     ...     event = monitor.update(frame)
     """
 
-    def __init__(self, params: GraspParams = _DEFAULT) -> None:
+    def __init__(
+        self, params: GraspParams = _DEFAULT, *, intrinsics: Intrinsics | None = None
+    ) -> None:
         self.params = params
+        self.intrinsics = intrinsics
         self.last: GraspStatus | None = None
+        self.held_ = False
+        self.run_ = 0  # consecutive frames disagreeing with held_
 
     def reset(self) -> None:
-        """Forget the last status."""
+        """Forget the last status and the held state."""
         self.last = None
+        self.held_ = False
+        self.run_ = 0
 
     def update(self, frame: Frame) -> GraspEvent:
         """Judge ``frame``."""
@@ -324,6 +439,17 @@ class GraspMonitor:
 
     def analyse(self, frame: Frame) -> GraspAnalysis:
         """Like :meth:`update`, also returning the status with its masks."""
-        status = assess_grasp(frame.colour, frame.depth, params=self.params)
+        status = assess_grasp(
+            frame.colour, frame.depth, params=self.params, intrinsics=self.intrinsics
+        )
+        raw = status.valid and status.raw_held
+        if raw == self.held_:
+            self.run_ = 0
+        else:
+            self.run_ += 1
+            need = self.params.leave_frames if self.held_ else self.params.enter_frames
+            if self.run_ >= need:
+                self.held_, self.run_ = raw, 0
+        status = replace(status, held=self.held_ and status.valid)
         self.last = status
         return GraspAnalysis(status.event(frame.index, frame.stamp_s), status)

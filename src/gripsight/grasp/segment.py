@@ -160,12 +160,15 @@ def calibrate_lab_range(
     low_percentile: float = LabCalibrationParams.low_percentile,
     high_percentile: float = LabCalibrationParams.high_percentile,
     margin: int = LabCalibrationParams.margin,
+    mad_k: float = LabCalibrationParams.mad_k,
 ) -> tuple[LabRange, SeparationReport]:
     """Derive the gripper's Lab range from images and their gripper masks.
 
     Each channel's interval runs from the ``low_percentile`` to the ``high_percentile``
-    of the gripper pixels of all images together (rounded outwards) and is widened by
-    ``margin`` on each side, clipped to ``[0, 255]``.
+    of the gripper pixels of all images together (rounded outwards) and is widened on
+    each side by ``margin`` plus ``mad_k`` times the channel's median absolute deviation
+    (so a spread-out calibration, several lightings, gets a wider margin), clipped to
+    ``[0, 255]``.
 
     Parameters
     ----------
@@ -177,6 +180,8 @@ def calibrate_lab_range(
         Percentiles of the gripper pixels that bound the range, in ``[0, 100]``.
     margin : int
         Widening on each side, 8-bit Lab units.
+    mad_k : float
+        Further widening on each side, in channel MADs.
 
     Returns
     -------
@@ -188,7 +193,8 @@ def calibrate_lab_range(
     ------
     InputError
         No images, a mask of the wrong size or with values other than 0 and 255, no
-        gripper pixels at all, or percentiles out of order.
+        gripper pixels at all, percentiles out of order, or a range that holds none of
+        the gripper pixels.
 
     References
     ----------
@@ -202,6 +208,8 @@ def calibrate_lab_range(
         )
     if margin < 0:
         raise InputError(f"margin: expected >= 0, got {margin}")
+    if not mad_k >= 0:
+        raise InputError(f"mad_k: expected >= 0, got {mad_k}")
     bools = _check_pairs(images, masks)
     labs = [rgb_to_lab(image) for image in images]
     gripper = np.concatenate([lab[mask] for lab, mask in zip(labs, bools, strict=True)])
@@ -209,12 +217,17 @@ def calibrate_lab_range(
         raise InputError("masks: expected some gripper pixels (255), got none in any mask")
     low = np.percentile(gripper, low_percentile, axis=0)
     high = np.percentile(gripper, high_percentile, axis=0)
-    lo = [max(0, math.floor(float(v)) - margin) for v in low]
-    hi = [min(255, math.ceil(float(v)) + margin) for v in high]
+    mad = np.median(np.abs(gripper - np.median(gripper, axis=0)), axis=0)
+    widen = margin + mad_k * mad
+    lo = [max(0, math.floor(float(v - w))) for v, w in zip(low, widen, strict=True)]
+    hi = [min(255, math.ceil(float(v + w))) for v, w in zip(high, widen, strict=True)]
     lab_range = LabRange(
         l_min=lo[0], l_max=hi[0], a_min=lo[1], a_max=hi[1], b_min=lo[2], b_max=hi[2]
     )
-    return lab_range, _report(labs, bools, lab_range)
+    report = _report(labs, bools, lab_range)
+    if report.true_positive_rate == 0:
+        raise InputError(f"masks: the calibrated range {lab_range} holds no gripper pixel")
+    return lab_range, report
 
 
 def separation_report(

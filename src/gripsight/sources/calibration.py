@@ -24,7 +24,7 @@ from gripsight.config import (
     load_config,
     read_toml,
 )
-from gripsight.errors import ConfigError, SourceError
+from gripsight.errors import ConfigError, InputError, SourceError
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range
 
 __all__ = [
@@ -175,17 +175,24 @@ def calibrate_folder(
     ------
     SourceError
         See :func:`load_calibration_folder`; also when no mask has gripper pixels.
+    InputError
+        The calibrated range holds none of the gripper pixels; the message names the
+        folder.
     """
     found = load_calibration_folder(path)
     if not any(mask.any() for mask in found.masks):
         raise SourceError(f"{found.folder}: no mask marks any gripper pixel (255)")
-    lab_range, report = calibrate_lab_range(
-        found.images,
-        found.masks,
-        low_percentile=params.low_percentile,
-        high_percentile=params.high_percentile,
-        margin=params.margin,
-    )
+    try:
+        lab_range, report = calibrate_lab_range(
+            found.images,
+            found.masks,
+            low_percentile=params.low_percentile,
+            high_percentile=params.high_percentile,
+            margin=params.margin,
+            mad_k=params.mad_k,
+        )
+    except InputError as err:
+        raise InputError(f"{found.folder}: {err}") from err
     return lab_range, report, found
 
 
