@@ -6,7 +6,11 @@ times with one OpenCV thread and with every core. Also times the monitor with
 ``full_frame_masks`` (the Lab mask and raw contact points over the whole image, for
 pictures) and, per stage, what the monitor spends its time on.
 
-    python benchmarks/grasp_speed.py [--repeat 50]
+    python benchmarks/grasp_speed.py [--repeat 50] [--sequence DIR ...]
+
+``--sequence`` also times every ``--every``-th frame of recorded head-camera sequences
+(e.g. ``gripsight simulate OUT --camera head`` trials), with the gripper colour from
+their ``calibration/`` folders and their intrinsics, one OpenCV thread.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import numpy as np
 
 import gripsight.grasp.monitor as monitor_module
 from gripsight.config import GraspParams
+from gripsight.frames import Intrinsics
 from gripsight.frames import Frame
 from gripsight.grasp.monitor import assess_grasp
 from gripsight.synthetic.head import HeadScene, render_head_view
@@ -37,8 +42,9 @@ SCENES = {
 }
 
 #: Functions the monitor calls, timed as stages.
-STAGES = ("rgb_to_lab", "segment_lab", "depth_edges", "arm_contour", "isolate_gripper",
-          "objects_between_fingers", "contact_points", "count_contacts")
+STAGES = ("gripper_colour_image", "segment_lab", "depth_edges", "arm_contour",
+          "isolate_gripper", "objects_between_fingers", "contact_points", "count_contacts",
+          "measure_contact", "_l_shift")
 
 
 @contextmanager
@@ -76,10 +82,51 @@ def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, f
     return 1000 * float(np.median(times)), 1000 * min(times), held
 
 
+def time_sequences(folders: list[str], every: int, repeat: int) -> None:
+    """Median, 90th percentile and largest ms per frame over recorded sequences."""
+    from gripsight.evaluation.grasp import sequence_lab_range
+    from gripsight.sources.sequence import SequenceSource
+
+    cv2.setNumThreads(1)
+    print(f"\nrecorded sequences, every {every}th frame, {repeat} calls each, one thread")
+    print(f"{'sequence':<28}{'frames':>7}{'median ms':>11}{'p90 ms':>8}{'max ms':>8}")
+    everything: list[float] = []
+    for folder in folders:
+        params = GraspParams()
+        lab = sequence_lab_range(folder, params)
+        if lab is not None:
+            params = dataclasses.replace(params, gripper_lab=lab)
+        source = SequenceSource(folder)
+        intrinsics: Intrinsics | None = source.info.intrinsics
+        times = []
+        for frame in source:
+            if frame.index % every:
+                continue
+            calls = []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                assess_grasp(frame.colour, frame.depth, params=params, intrinsics=intrinsics)
+                calls.append(time.perf_counter() - t0)
+            times.append(1000 * float(np.median(calls)))
+        everything += times
+        print(f"{str(folder)[-28:]:<28}{len(times):>7}{np.median(times):>11.2f}"
+              f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
+    if everything:
+        print(f"{'all':<28}{len(everything):>7}{np.median(everything):>11.2f}"
+              f"{np.percentile(everything, 90):>8.2f}{max(everything):>8.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--sequence", nargs="*", default=[], metavar="DIR")
+    parser.add_argument("--every", type=int, default=10)
+    parser.add_argument("--skip-scenes", action="store_true",
+                        help="time only the --sequence frames")
     args = parser.parse_args()
+    if args.skip_scenes:
+        time_sequences(args.sequence, args.every, args.repeat)
+        return
     frames = {name: render_head_view(scene, i).frame for name, (scene, i) in SCENES.items()}
     default = GraspParams()
     settings = {"default": default,
@@ -104,6 +151,8 @@ def main() -> None:
     calls = args.repeat * len(frames)
     for name in STAGES:
         print(f"  {name:<26}{1000 * spent[name] / calls:>7.2f}")
+    if args.sequence:
+        time_sequences(args.sequence, args.every, args.repeat)
     cv2.setNumThreads(cores)
 
 

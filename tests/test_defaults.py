@@ -32,6 +32,8 @@ NOT_TUNABLES = {
     "gripsight.slip.temporal.StreamingLowpass.__init__.channels",
     "gripsight.slip.voting.Direction.__init__.axis_deg",
     "gripsight.grasp.contacts._bounding_box.origin",
+    "gripsight.grasp.monitor.GraspStatus.__init__.contact_length_m",  # results, not tunables
+    "gripsight.grasp.monitor.GraspStatus.__init__.l_shift",
     "gripsight.tactile.blob.global_shift.iterations",  # median re-pairing, converged
     "gripsight.tactile.draw.draw_tactile.gain",  # drawing only
     "gripsight.tactile.lk.PointTracks.__init__.lost",

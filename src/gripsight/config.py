@@ -323,15 +323,18 @@ class LabRange:
     and b. S2 §2 sets the range for each gripper from about five images under different
     lighting (``gripsight grasp calibrate``); S2 publishes no values. The defaults fit
     the orange gripper of the synthetic head-camera scene (*gripsight*); calibrate for a
-    real gripper.
+    real gripper. With ``calibration.chroma_normalised`` (the default) a and b are those
+    of :func:`gripsight.grasp.segment.normalise_chroma` (chroma scaled to L = 100);
+    :data:`PLAIN_LAB_RANGE` is the synthetic gripper's range in plain Lab (the
+    ``paper`` preset).
     """
 
     l_min: Annotated[int, Range(ge=0, le=255)] = 70
     l_max: Annotated[int, Range(ge=0, le=255)] = 200
-    a_min: Annotated[int, Range(ge=0, le=255)] = 162
-    a_max: Annotated[int, Range(ge=0, le=255)] = 190
-    b_min: Annotated[int, Range(ge=0, le=255)] = 166
-    b_max: Annotated[int, Range(ge=0, le=255)] = 202
+    a_min: Annotated[int, Range(ge=0, le=255)] = 150
+    a_max: Annotated[int, Range(ge=0, le=255)] = 176
+    b_min: Annotated[int, Range(ge=0, le=255)] = 158
+    b_max: Annotated[int, Range(ge=0, le=255)] = 182
 
     def __post_init__(self) -> None:
         for channel in ("l", "a", "b"):
@@ -371,6 +374,11 @@ class LabCalibrationParams:
     #: (lighting, noise) rather than a fixed number (*gripsight*; 0 = the fixed margin
     #: alone). Chosen on simulate head views, seed 11.
     mad_k: Annotated[float, Range(ge=0)] = 0.5
+    #: Calibrate and segment a and b divided by lightness (``normalise_chroma`` in
+    #: ``gripsight.grasp.segment``), so one range holds the gripper under dim and bright
+    #: light without holding duller surfaces (*gripsight*; false = S2's plain Lab). The
+    #: ``[grasp.gripper_lab]`` a and b bounds are then in those units.
+    chroma_normalised: bool = True
 
     def __post_init__(self) -> None:
         _check(
@@ -404,8 +412,10 @@ class GraspParams:
     #: rows from it (*gripsight*).
     bottom_margin_px: Annotated[int, Range(ge=0)] = 2
     #: An object is contained between the fingers (S2 §3) when at least this fraction
-    #: of its pixels lies inside the convex hull of the gripper (*gripsight*).
-    min_inside_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
+    #: of its pixels lies inside the convex hull of the gripper (*gripsight*; chosen on
+    #: simulate head views, seed 11: a box taller than the fingers shows most of itself
+    #: above their hull from a head camera, 0.5 missed those).
+    min_inside_fraction: Annotated[float, Range(gt=0, le=1)] = 0.25
     #: Objects smaller than this (depth specks) are ignored (*gripsight*).
     min_object_pixels: Annotated[int, Range(ge=1)] = 30
     #: Fewer gripper pixels than this: the frame is not valid, "no gripper pixels"
@@ -424,11 +434,14 @@ class GraspParams:
     #: ``held`` when the contact boundary is at least this long, metres (*gripsight*;
     #: chosen on simulate head views, seed 11). In metres, it holds across distances
     #: and resolutions, where a pixel count does not.
-    min_contact_length_m: Annotated[float, Range(gt=0)] = 0.02
-    #: A contact counts only where the object lies at the gripper's depth: within this
-    #: many metres behind the nearest part of the gripper (its 5th depth percentile),
-    #: about a gripper's size (*gripsight*). Contacts far behind the gripper (between
-    #: objects the gripper merely overlaps in the image) do not count.
+    min_contact_length_m: Annotated[float, Range(gt=0)] = 0.03
+    #: Rule ``"length"``: a gripper boundary pixel touches the object when an object
+    #: pixel next to it is no more than this many metres nearer or farther (object and
+    #: gripper at one depth; *gripsight*, chosen on simulate head views, seed 11).
+    max_contact_gap_m: Annotated[float, Range(gt=0)] = 0.01
+    #: ... and when the boundary pixel is within this many metres behind the nearest
+    #: part of the gripper (its 5th depth percentile), about a gripper's size
+    #: (*gripsight*): contacts far behind the gripper do not count.
     gripper_depth_band_m: Annotated[float, Range(gt=0)] = 0.15
     #: Focal length used when the camera intrinsics are unknown: from this horizontal
     #: field of view, degrees (S2 §4 used a Kinect, whose depth camera sees 57 deg).
@@ -1022,6 +1035,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 GraspParams(),
                 contact_radius_px=1,
                 min_contact_points=1,
+                gripper_lab=PLAIN_LAB_RANGE,
+                calibration=LabCalibrationParams(mad_k=0.0, chroma_normalised=False),
                 contact_rule="points",
                 enter_frames=1,
                 leave_frames=1,
@@ -1049,6 +1064,10 @@ def preset_config(preset: Preset = "gripsight") -> Config:
 def _check(ok: bool, name: str, expected: str, got: object) -> None:
     if not ok:
         raise ConfigError(f"{name}: expected {expected}, got {got!r}")
+
+
+#: The synthetic gripper's colour in plain OpenCV 8-bit Lab (S2's segmentation).
+PLAIN_LAB_RANGE = LabRange(l_min=70, l_max=200, a_min=162, a_max=190, b_min=166, b_max=202)
 
 
 # --------------------------------------------------------------------------- loading

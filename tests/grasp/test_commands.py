@@ -54,6 +54,18 @@ def labels(folder: Path) -> list[bool]:
     return [bool(f.labels["held"]) for f in SequenceSource(folder)]
 
 
+def with_hysteresis(frames: list[bool], enter: int, leave: int) -> list[bool]:
+    """What the monitor reports for per-frame verdicts ``frames``: held after ``enter``
+    held frames in a row, not held after ``leave`` not-held frames in a row."""
+    held, run, out = False, 0, []
+    for value in frames:
+        run = 0 if value == held else run + 1
+        if run >= (leave if held else enter):
+            held, run = value, 0
+        out.append(held)
+    return out
+
+
 def test_grasp_command_writes_events_and_a_video(dataset: Path, tmp_path: Path) -> None:
     folder = dataset / "dropped"
     out = gripsight("grasp", folder, "--events", tmp_path / "e.jsonl",
@@ -62,8 +74,13 @@ def test_grasp_command_writes_events_and_a_video(dataset: Path, tmp_path: Path) 
     assert f"{folder / 'calibration'} (5 images" in out.stdout
     events = [json.loads(line) for line in (tmp_path / "e.jsonl").read_text().splitlines()]
     assert [list(e) for e in events] == [list(GraspEvent.FIELDS)] * 16
-    assert [e["held"] for e in events] == labels(folder)
-    assert "changes           4: held, 11: not held" in out.stdout
+    grasp = load_config().grasp
+    expected = with_hysteresis(labels(folder), grasp.enter_frames, grasp.leave_frames)
+    assert [e["held"] for e in events] == expected
+    entered = expected.index(True)
+    left = expected.index(False, entered)
+    assert left - entered == 11 - 4 + grasp.leave_frames - grasp.enter_frames
+    assert f"changes           {entered}: held, {left}: not held" in out.stdout
     header = (tmp_path / "e.csv").read_text().splitlines()[0]
     assert header == ",".join(GraspEvent.FIELDS)
     video = cv2.VideoCapture(str(tmp_path / "g.mp4"))
@@ -90,7 +107,8 @@ def test_calibrate_writes_a_range_the_monitor_uses(dataset: Path, tmp_path: Path
                      "--quiet")
     assert used.returncode == 0, used.stderr
     held = [json.loads(line)["held"] for line in (tmp_path / "e.jsonl").read_text().splitlines()]
-    assert held == labels(bare)
+    grasp = load_config().grasp
+    assert held == with_hysteresis(labels(bare), grasp.enter_frames, grasp.leave_frames)
 
 
 @pytest.mark.parametrize(("content", "message"), [
@@ -126,8 +144,12 @@ def test_watch_follows_the_grasp_and_the_drop(dataset: Path, tmp_path: Path) -> 
     events = [json.loads(line) for line in (tmp_path / "w.jsonl").read_text().splitlines()]
     assert [list(e) for e in events] == [list(WatchEvent.FIELDS)] * 16
     states = [e["state"] for e in events]
-    assert states == ["empty"] * 4 + ["holding"] * 7 + ["lost"] * 5
-    assert "changes           0: empty, 4: holding, 11: lost" in out.stdout
+    # The monitor's hysteresis delays the grasp by enter_frames - 1 frames and the loss
+    # by leave_frames - 1.
+    enter, leave = (lambda g: (g.enter_frames - 1, g.leave_frames - 1))(load_config().grasp)
+    grasped, lost = 4 + enter, 11 + leave
+    assert states == ["empty"] * grasped + ["holding"] * (lost - grasped) + ["lost"] * (16 - lost)
+    assert f"changes           0: empty, {grasped}: holding, {lost}: lost" in out.stdout
     # While held, the slip detector judged the object between the fingers.
     assert all(e["magnitude_px"] is not None for e in events[5:11])
 
@@ -142,7 +164,11 @@ def test_evaluate_grasp_scores_every_labelled_frame(dataset: Path, tmp_path: Pat
     overall = summary["overall"]
     truth = [held for name in SCENES for held in labels(dataset / name)]
     assert overall["tp"] + overall["fn"] == sum(truth)
-    assert overall["accuracy"] >= 0.95
+    # Every frame right but those the hysteresis delays: held at frame 5 (held) and 4
+    # (dropped), lost at 11 (dropped).
+    grasp = load_config().grasp
+    delayed = 2 * (grasp.enter_frames - 1) + (grasp.leave_frames - 1)
+    assert overall["accuracy"] >= 1 - delayed / 48
     assert summary["ms_per_frame"] > 0
     assert {row["calibration"] for row in summary["per_sequence"]} == {"calibration/"}
     assert {"accuracy", "precision", "recall", "f1"} <= set(overall)

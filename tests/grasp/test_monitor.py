@@ -66,8 +66,12 @@ def test_fingertips_touching_the_table_hold_nothing() -> None:
     touching = status.contact_map & status.arm & _near(v.gripper_mask, 2)
     assert touching.sum() > 10 * PARAMS.min_contact_points
     # ... and would count if the table seen between the fingers were an object there.
-    loose = replace(PARAMS, min_inside_fraction=1e-6)
+    # S2's pixel count would then call it held; the contact length at the gripper's
+    # depth does not.
+    loose = replace(PARAMS, min_inside_fraction=1e-6, contact_rule="points")
     assert assess_grasp(v.frame.colour, v.frame.depth, params=loose).held
+    by_length = assess_grasp(v.frame.colour, v.frame.depth, params=replace(loose, contact_rule="length"))
+    assert not by_length.held and by_length.contact_length_m < PARAMS.min_contact_length_m
 
 
 def test_a_gripper_coloured_distractor_does_not_count() -> None:
@@ -191,7 +195,7 @@ def test_inputs_are_checked_and_not_changed() -> None:
 def test_the_monitor_follows_a_grasp_and_a_drop() -> None:
     scene = HeadScene(frames=12, grasp_frame=4, drop_frame=9, seed=5)
     source = SyntheticHeadSource(scene)
-    monitor = GraspMonitor()
+    monitor = GraspMonitor(replace(PARAMS, enter_frames=1, leave_frames=1))
     events = [monitor.update(frame) for frame in source]
     assert [e.held for e in events] == [bool(f.labels["held"]) for f in source]
     assert [e.held for e in events] == [False] * 4 + [True] * 5 + [False] * 3
@@ -205,7 +209,7 @@ def test_the_monitor_follows_a_grasp_and_a_drop() -> None:
 
 def test_event_record_has_exactly_the_documented_fields() -> None:
     v = view(grasp_frame=0)
-    analysis = GraspMonitor().analyse(v.frame)
+    analysis = GraspMonitor(replace(PARAMS, enter_frames=1)).analyse(v.frame)
     record = analysis.event.to_dict()
     assert list(record) == list(GraspEvent.FIELDS) == [
         "frame", "stamp_s", "held", "contact_points", "gripper_pixels", "valid", "reason",

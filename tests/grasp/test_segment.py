@@ -12,6 +12,7 @@ from gripsight.config import LabRange
 from gripsight.errors import InputError
 from gripsight.grasp.segment import (
     calibrate_lab_range,
+    normalise_chroma,
     rgb_to_lab,
     segment_lab,
     separation_report,
@@ -53,8 +54,10 @@ def test_calibration_recovers_the_gripper_from_five_images() -> None:
     assert report.iou > 0.95
     assert len(report.per_image_iou) == 5
     assert report.gripper_pixels == sum(int((m == 255).sum()) for m in masks)
-    # The gripper's nominal colour lies inside the range.
-    lightness, a, b = rgb_to_lab(np.array([[GRIPPER_RGB]], dtype=np.uint8))[0, 0].tolist()
+    # The gripper's nominal colour lies inside the range (in the units the range is
+    # calibrated in: chroma scaled by lightness).
+    nominal = normalise_chroma(rgb_to_lab(np.array([[GRIPPER_RGB]], dtype=np.uint8)))
+    lightness, a, b = nominal[0, 0].tolist()
     assert lab_range.l_min <= lightness <= lab_range.l_max
     assert lab_range.a_min <= a <= lab_range.a_max
     assert lab_range.b_min <= b <= lab_range.b_max

@@ -409,29 +409,30 @@ class ContactLength:
 
 def measure_contact(
     depth: NDArray[np.float32],
-    points: BoolImage,
     gripper: BoolImage,
     objects: BoolImage,
     box: Box,
     *,
     fx_px: float,
     contact_radius_px: int = _DEFAULT.contact_radius_px,
+    max_contact_gap_m: float = _DEFAULT.max_contact_gap_m,
     gripper_depth_band_m: float = _DEFAULT.gripper_depth_band_m,
 ) -> ContactLength:
     """Length in metres of the gripper's boundary in contact with a contained object.
 
-    A boundary pixel of the gripper counts when a counted contact point
-    (:func:`count_contacts`) and a contained object lie within ``contact_radius_px + 1``
-    of it, both at the gripper's depth: no farther than ``gripper_depth_band_m``
-    behind the gripper's near depth. So contacts between things behind the gripper
-    (which it merely overlaps in the image) do not count, whatever their pixel count.
+    A boundary pixel of the gripper (one with a neighbour that is not gripper) counts
+    when a contained object lies within ``contact_radius_px + 1`` pixels of it at the
+    gripper's depth: some object pixel there is no more than ``max_contact_gap_m``
+    nearer or farther than the boundary pixel, and the boundary pixel itself is no
+    farther than ``gripper_depth_band_m`` behind the gripper's near depth. An open
+    finger seen in front of the object, or an object behind the gripper that it merely
+    overlaps in the image, is not at the gripper's depth and does not count, whatever
+    its pixel count. A boundary pixel without a depth reading does not count.
 
     Parameters
     ----------
     depth : ndarray, shape (H, W), float32
         Metres, NaN or 0 where there is no reading.
-    points : ndarray, shape (H, W), bool
-        Counted contact points (:func:`count_contacts`).
     gripper, objects : ndarray, shape (H, W), bool
         The isolated gripper and the objects contained between its fingers.
     box : (x, y, width, height)
@@ -439,7 +440,7 @@ def measure_contact(
     fx_px : float
         Horizontal focal length, pixels.
     contact_radius_px : int
-    gripper_depth_band_m : float
+    max_contact_gap_m, gripper_depth_band_m : float
 
     Returns
     -------
@@ -447,37 +448,52 @@ def measure_contact(
 
     References
     ----------
-    S2 §3 and Algorithm 1 count contact pixels; *gripsight* measures their length so a
-    threshold holds across distances and resolutions.
+    S2 §3 and Algorithm 1 count contact pixels where the depth jumps by 1 to 5 cm;
+    *gripsight* measures the length of the contact, object and gripper at one depth, so
+    a threshold holds across distances and resolutions.
 
     Examples
     --------
     >>> d = np.full((8, 8), 0.5, np.float32); g = np.zeros((8, 8), bool); g[:, :4] = True
-    >>> o = np.zeros((8, 8), bool); o[:, 6:] = True; p = np.zeros((8, 8), bool); p[:, 3:5] = True
-    >>> m = measure_contact(d, p, g, o, (0, 0, 4, 8), fx_px=500.0, contact_radius_px=2)
+    >>> o = np.zeros((8, 8), bool); o[:, 6:] = True
+    >>> m = measure_contact(d, g, o, (0, 0, 4, 8), fx_px=500.0, contact_radius_px=2)
     >>> round(m.length_m, 4)  # 8 boundary pixels at 0.5 m, 1 mm each
     0.008
+    >>> d[:, 6:] = 0.6        # the object 10 cm behind the gripper: no contact
+    >>> measure_contact(d, g, o, (0, 0, 4, 8), fx_px=500.0).length_m
+    0.0
     """
     r = contact_radius_px + 1
     shape = gripper.shape
-    none = np.zeros_like(gripper)
+    boundary = np.zeros_like(gripper)
     roi = _slices(grow_box(box, r, shape))
     d = depth[roi]
     g = np.ascontiguousarray(gripper[roi])
-    readings = d[g & (d > 0) & np.isfinite(d)]
-    if len(readings) == 0 or not points[roi].any():
-        near = float(np.percentile(readings, 5)) if len(readings) else math.nan
-        return ContactLength(none, 0.0, near)
-    near = float(np.percentile(readings, 5))
+    o = np.ascontiguousarray(objects[roi])
     with np.errstate(invalid="ignore"):
-        at_gripper = d <= np.float32(near + gripper_depth_band_m)
+        has = (d > 0) & (d < np.inf)
+    readings = d[g & has]
+    if len(readings) == 0:
+        return ContactLength(boundary, 0.0, math.nan)
+    near = float(np.percentile(readings, 5))
+    if not o.any():
+        return ContactLength(boundary, 0.0, near)
     kernel = np.ones((2 * r + 1, 2 * r + 1), dtype=np.uint8)
-    near_points = cv2.dilate((points[roi] & at_gripper).view(np.uint8), kernel)
-    near_objects = cv2.dilate(np.ascontiguousarray(objects[roi] & at_gripper).view(np.uint8), kernel)
-    inner = g & (np.asarray(cv2.erode(g.view(np.uint8), _NEIGHBOURS)) == 0)
-    found = inner & (np.asarray(near_points) > 0) & (np.asarray(near_objects) > 0)
-    seen = d[found]
-    seen = np.where((seen > 0) & np.isfinite(seen), seen, np.float32(near))
-    boundary = none
+    seen = o & has
+    nearest = np.full(d.shape, np.inf, dtype=np.float32)
+    farthest = np.full(d.shape, -np.inf, dtype=np.float32)
+    cv2.copyTo(d, seen.view(np.uint8), nearest)
+    cv2.copyTo(d, seen.view(np.uint8), farthest)
+    nearest = np.asarray(cv2.erode(nearest, kernel), dtype=np.float32)
+    farthest = np.asarray(cv2.dilate(farthest, kernel), dtype=np.float32)
+    inner = g & has & (np.asarray(cv2.erode(g.view(np.uint8), _NEIGHBOURS)) == 0)
+    gap = np.float32(max_contact_gap_m)
+    with np.errstate(invalid="ignore"):
+        found = (
+            inner
+            & (nearest <= d + gap)
+            & (farthest >= d - gap)
+            & (d <= np.float32(near + gripper_depth_band_m))
+        )
     boundary[roi] = found
-    return ContactLength(boundary, float(seen.sum()) / fx_px, near)
+    return ContactLength(boundary, float(d[found].sum()) / fx_px, near)

@@ -44,7 +44,7 @@ from gripsight.grasp.contacts import (
     reaches_cut,
 )
 from gripsight.grasp.edges import Box, contact_points, depth_edges
-from gripsight.grasp.segment import check_colour, rgb_to_lab, segment_lab
+from gripsight.grasp.segment import check_colour, gripper_colour_image, segment_lab
 
 __all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "GraspMonitor"]
 
@@ -240,7 +240,15 @@ def assess_grasp(
         )
     depth32 = _check_depth(depth, colour.shape[:2])
     full = params.full_frame_masks
-    lab_full = segment_lab(rgb_to_lab(colour), lab_range=params.gripper_lab) if full else None
+    normalised = params.calibration.chroma_normalised
+    lab_full = (
+        segment_lab(
+            gripper_colour_image(colour, chroma_normalised=normalised),
+            lab_range=params.gripper_lab,
+        )
+        if full
+        else None
+    )
     cues = depth_edges(depth32, depth_threshold_m=params.depth_threshold_m)
 
     def contact_map(box: Box | None) -> BoolImage:
@@ -301,12 +309,12 @@ def assess_grasp(
     )
     measured = measure_contact(
         depth32,
-        points,
         gripper,
         found.objects,
         box,
         fx_px=focal_length_px(colour.shape[1], intrinsics, params.assumed_hfov_deg),
         contact_radius_px=params.contact_radius_px,
+        max_contact_gap_m=params.max_contact_gap_m,
         gripper_depth_band_m=params.gripper_depth_band_m,
     )
     if params.contact_rule == "points":
@@ -374,7 +382,12 @@ def _find_gripper(
     while True:
         if lab_full is None and region != done:
             roi = _slices(region)
-            lab_mask[roi] = segment_lab(rgb_to_lab(colour[roi]), lab_range=params.gripper_lab)
+            lab_mask[roi] = segment_lab(
+                gripper_colour_image(
+                    colour[roi], chroma_normalised=params.calibration.chroma_normalised
+                ),
+                lab_range=params.gripper_lab,
+            )
             done = region
         gripper, box = isolate_gripper(lab_mask, arm, box=region)
         if box is None or not reaches_cut(gripper, region):

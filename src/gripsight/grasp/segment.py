@@ -24,6 +24,8 @@ __all__ = [
     "SeparationReport",
     "rgb_to_lab",
     "segment_lab",
+    "normalise_chroma",
+    "gripper_colour_image",
     "lab_bounds",
     "calibrate_lab_range",
     "separation_report",
@@ -95,6 +97,57 @@ def rgb_to_lab(colour: ColourImage) -> ColourImage:
     return np.asarray(cv2.cvtColor(check_colour(colour), cv2.COLOR_RGB2Lab), dtype=np.uint8)
 
 
+#: Lightness the chroma is scaled to, and the least lightness it is divided by (8-bit
+#: Lab units; *gripsight*): below it, dark pixels' chroma noise would be amplified.
+_REFERENCE_L = 100.0
+_FLOOR_L = 20.0
+
+
+def normalise_chroma(lab: ColourImage) -> ColourImage:
+    """Lab with a and b scaled to one lightness: ``128 + (a - 128) * 100 / max(L, 20)``.
+
+    Under a dimmer light a coloured surface keeps its hue, but its Lab chroma shrinks
+    with its lightness, so one a/b interval cannot hold it under several lightings
+    without also holding duller surfaces (a brown table for an orange gripper). Divided
+    by lightness, the chroma of one surface stays nearly constant.
+
+    Parameters
+    ----------
+    lab : ndarray, shape (H, W, 3), uint8
+        OpenCV 8-bit Lab.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+        L unchanged; a and b scaled, clipped to ``[0, 255]``.
+
+    References
+    ----------
+    *gripsight*; S2 §2 chooses Lab for its robustness to illumination.
+
+    Examples
+    --------
+    >>> lab = np.array([[[50, 148, 108], [100, 148, 108]]], np.uint8)
+    >>> normalise_chroma(lab)[0].tolist()
+    [[50, 168, 88], [100, 148, 108]]
+    """
+    lightness = lab[..., 0].astype(np.float32)
+    gain = np.float32(_REFERENCE_L) / np.maximum(lightness, np.float32(_FLOOR_L))
+    out = np.empty_like(lab)
+    out[..., 0] = lab[..., 0]
+    for channel in (1, 2):
+        scaled = (lab[..., channel].astype(np.float32) - 128) * gain + 128
+        out[..., channel] = np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+    return out
+
+
+def gripper_colour_image(colour: ColourImage, *, chroma_normalised: bool) -> ColourImage:
+    """The image the gripper's colour range applies to: Lab, with
+    :func:`normalise_chroma` when ``chroma_normalised``."""
+    lab = rgb_to_lab(colour)
+    return normalise_chroma(lab) if chroma_normalised else lab
+
+
 def lab_bounds(lab_range: LabRange) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
     """The range's low and high corners as ``(3,)`` uint8 arrays (L, a, b)."""
     low = np.array([lab_range.l_min, lab_range.a_min, lab_range.b_min], dtype=np.uint8)
@@ -161,6 +214,7 @@ def calibrate_lab_range(
     high_percentile: float = LabCalibrationParams.high_percentile,
     margin: int = LabCalibrationParams.margin,
     mad_k: float = LabCalibrationParams.mad_k,
+    chroma_normalised: bool = LabCalibrationParams.chroma_normalised,
 ) -> tuple[LabRange, SeparationReport]:
     """Derive the gripper's Lab range from images and their gripper masks.
 
@@ -182,6 +236,8 @@ def calibrate_lab_range(
         Widening on each side, 8-bit Lab units.
     mad_k : float
         Further widening on each side, in channel MADs.
+    chroma_normalised : bool
+        Calibrate on :func:`normalise_chroma` (the range then applies to it).
 
     Returns
     -------
@@ -211,7 +267,7 @@ def calibrate_lab_range(
     if not mad_k >= 0:
         raise InputError(f"mad_k: expected >= 0, got {mad_k}")
     bools = _check_pairs(images, masks)
-    labs = [rgb_to_lab(image) for image in images]
+    labs = [gripper_colour_image(image, chroma_normalised=chroma_normalised) for image in images]
     gripper = np.concatenate([lab[mask] for lab, mask in zip(labs, bools, strict=True)])
     if len(gripper) == 0:
         raise InputError("masks: expected some gripper pixels (255), got none in any mask")
@@ -235,6 +291,7 @@ def separation_report(
     masks: Sequence[NDArray[np.generic]],
     *,
     lab_range: LabRange,
+    chroma_normalised: bool = LabCalibrationParams.chroma_normalised,
 ) -> SeparationReport:
     """How well ``lab_range`` separates the gripper (mask 255) from the rest.
 
@@ -243,13 +300,16 @@ def separation_report(
     images : sequence of ndarray, shape (H, W, 3), uint8
     masks : sequence of ndarray, shape (H, W), uint8 (0 or 255) or bool
     lab_range : LabRange
+    chroma_normalised : bool
+        Whether ``lab_range`` applies to :func:`normalise_chroma`.
 
     Returns
     -------
     SeparationReport
     """
     bools = _check_pairs(images, masks)
-    return _report([rgb_to_lab(image) for image in images], bools, lab_range)
+    labs = [gripper_colour_image(image, chroma_normalised=chroma_normalised) for image in images]
+    return _report(labs, bools, lab_range)
 
 
 def _report(

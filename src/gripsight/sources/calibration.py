@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.config import (
+    PLAIN_LAB_RANGE,
     GraspParams,
     LabCalibrationParams,
     LabRange,
@@ -190,6 +191,7 @@ def calibrate_folder(
             high_percentile=params.high_percentile,
             margin=params.margin,
             mad_k=params.mad_k,
+            chroma_normalised=params.chroma_normalised,
         )
     except InputError as err:
         raise InputError(f"{found.folder}: {err}") from err
@@ -267,7 +269,7 @@ def resolve_gripper_colour(
         folder = Path(sequence) / "calibration"
         lab, report, images = calibrate_folder(folder, params=params.calibration)
         return lab, f"{folder} ({len(images)} images, IoU {report.iou:.3f} with their masks)"
-    if params.gripper_lab != LabRange():
+    if params.gripper_lab not in (LabRange(), PLAIN_LAB_RANGE):
         return params.gripper_lab, "configuration"
     raise NoGripperColour(
         "no gripper colour: give a calibration file (from `gripsight grasp calibrate "
