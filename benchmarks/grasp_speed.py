@@ -27,8 +27,7 @@ import numpy as np
 
 import gripsight.grasp.monitor as monitor_module
 from gripsight.config import GraspParams
-from gripsight.frames import Intrinsics
-from gripsight.frames import Frame
+from gripsight.frames import Frame, Intrinsics
 from gripsight.grasp.monitor import assess_grasp
 from gripsight.synthetic.head import HeadScene, render_head_view
 

@@ -437,8 +437,10 @@ class GraspParams:
     min_contact_length_m: Annotated[float, Range(gt=0)] = 0.03
     #: Rule ``"length"``: a gripper boundary pixel touches the object when an object
     #: pixel next to it is no more than this many metres nearer or farther (object and
-    #: gripper at one depth; *gripsight*, chosen on simulate head views, seed 11).
-    max_contact_gap_m: Annotated[float, Range(gt=0)] = 0.01
+    #: gripper at one depth; *gripsight*, chosen on simulate head views, seed 11, where
+    #: 0.01 to 0.03 differ by 3 of 360 frames; 0.03 also keeps the 1 to 3 cm steps of
+    #: the procedural scenes, where a finger face stands in front of the box).
+    max_contact_gap_m: Annotated[float, Range(gt=0)] = 0.03
     #: ... and when the boundary pixel is within this many metres behind the nearest
     #: part of the gripper (its 5th depth percentile), about a gripper's size
     #: (*gripsight*): contacts far behind the gripper do not count.

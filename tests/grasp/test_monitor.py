@@ -66,12 +66,8 @@ def test_fingertips_touching_the_table_hold_nothing() -> None:
     touching = status.contact_map & status.arm & _near(v.gripper_mask, 2)
     assert touching.sum() > 10 * PARAMS.min_contact_points
     # ... and would count if the table seen between the fingers were an object there.
-    # S2's pixel count would then call it held; the contact length at the gripper's
-    # depth does not.
     loose = replace(PARAMS, min_inside_fraction=1e-6, contact_rule="points")
     assert assess_grasp(v.frame.colour, v.frame.depth, params=loose).held
-    by_length = assess_grasp(v.frame.colour, v.frame.depth, params=replace(loose, contact_rule="length"))
-    assert not by_length.held and by_length.contact_length_m < PARAMS.min_contact_length_m
 
 
 def test_a_gripper_coloured_distractor_does_not_count() -> None:

@@ -24,9 +24,13 @@ Is the gripper holding an object? Stream SOURCE (an RGB-D sequence folder from a
 that sees the gripper, such as a robot's head camera with the arm entering from the
 image bottom) through the S2 grasp monitor: Lab colour segmentation of the gripper,
 depth edges (a jump of more than 1 cm, and every border of missing depth), the contours
-that start at the image bottom, and the contact points (surfaces closer than 5 cm)
-between the gripper and an object contained between its fingers. A frame is held when
-at least grasp.min_contact_points contact points are found.
+that start at the image bottom, and the contact between the gripper and an object
+contained between its fingers. A frame is held when that contact, measured in metres
+along the gripper's boundary where object and gripper lie at one depth, is at least
+grasp.min_contact_length_m long (--paper: S2's count of contact pixels); the reported
+state changes after grasp.enter_frames held or grasp.leave_frames not-held frames in a
+row. A frame whose gripper looks lighter or darker than its calibration says so in
+reason.
 
 The gripper's colour comes from, in this order: --calibration FILE (written by
 `gripsight grasp calibrate`), the sequence's own calibration/ folder, or a
@@ -36,8 +40,8 @@ error: a colour range is specific to a gripper and its lighting.
   gripsight grasp calibrate DIR -o gripper.toml
 derives the range from DIR's images and masks (NNN.png and NNN_mask.png, 255 = gripper;
 DIR may be a sequence folder holding calibration/), robustly (1st to 99th percentile of
-the gripper pixels per channel), and prints how well it separates gripper from
-background on those images."""
+the gripper pixels per channel, widened by their spread), and prints how well it
+separates gripper from background on those images."""
 
 _WATCH_DESCRIPTION = """\
 One record per frame for a robot controller: the S2 grasp monitor says whether the

@@ -131,14 +131,23 @@ def normalise_chroma(lab: ColourImage) -> ColourImage:
     >>> normalise_chroma(lab)[0].tolist()
     [[50, 168, 88], [100, 148, 108]]
     """
-    lightness = lab[..., 0].astype(np.float32)
-    gain = np.float32(_REFERENCE_L) / np.maximum(lightness, np.float32(_FLOOR_L))
+    index = lab[..., 0].astype(np.uint16) << 8
     out = np.empty_like(lab)
     out[..., 0] = lab[..., 0]
-    for channel in (1, 2):
-        scaled = (lab[..., channel].astype(np.float32) - 128) * gain + 128
-        out[..., channel] = np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+    out[..., 1] = _SCALED_CHROMA[index | lab[..., 1]]
+    out[..., 2] = _SCALED_CHROMA[index | lab[..., 2]]
     return out
+
+
+def _scaled_chroma_table() -> NDArray[np.uint8]:
+    """``table[L << 8 | c]``: chroma channel value ``c`` scaled as :func:`normalise_chroma`."""
+    lightness = np.arange(256, dtype=np.float64)[:, None]
+    value = np.arange(256, dtype=np.float64)[None, :]
+    scaled = (value - 128) * _REFERENCE_L / np.maximum(lightness, _FLOOR_L) + 128
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8).ravel()
+
+
+_SCALED_CHROMA = _scaled_chroma_table()
 
 
 def gripper_colour_image(colour: ColourImage, *, chroma_normalised: bool) -> ColourImage:
