@@ -406,11 +406,14 @@ def test_grasp_monitor_judges_any_size_without_raising() -> None:
     view = render_head_view(HeadScene(grasp_frame=0), 0).frame
     assert view.depth is not None
     monitor = GraspMonitor()
-    events = []
+    analyses = []
     for height, width in [(480, 640), (1, 1), (1, 7), (7, 1), (2, 2), (480, 640)]:
         colour = cv2.resize(view.colour, (width, height), interpolation=cv2.INTER_AREA)
         depth = cv2.resize(view.depth, (width, height), interpolation=cv2.INTER_NEAREST)
-        events.append(monitor.update(Frame(colour, depth, 0.0, len(events))))
+        analyses.append(monitor.analyse(Frame(colour, depth, 0.0, len(analyses))))
+    events = [a.event for a in analyses]
     assert [e.valid for e in events] == [True, False, False, False, False, True]
     assert all(e.reason for e in events[1:5])
-    assert events[0].held and events[-1].held
+    # Each full-size frame on its own is held (the reported state waits for the
+    # hysteresis).
+    assert analyses[0].raw_held and analyses[-1].raw_held
