@@ -14,7 +14,9 @@ objects contained between the robot fingers". Here:
   the convex hull of the gripper (:func:`objects_between_fingers`), so the table or the
   wall seen between the fingers is not;
 - a contact point is a raw contact point on the arm contour within reach of both the
-  gripper and a contained object (:func:`count_contacts`).
+  gripper and a contained object (:func:`count_contacts`);
+- the contact is measured in metres along the gripper's boundary, only where the object
+  is at the gripper's depth (:func:`measure_contact`).
 
 Each step works inside the bounding box of the previous one, and on the whole image only
 when that box cannot decide, so the cost follows the size of the arm in the image rather
@@ -23,6 +25,7 @@ than the size of the image.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -41,6 +44,8 @@ __all__ = [
     "count_contacts",
     "grow_box",
     "reaches_cut",
+    "ContactLength",
+    "measure_contact",
 ]
 
 BoolImage = NDArray[np.bool_]
@@ -377,3 +382,118 @@ def count_contacts(
     found = candidates & (np.asarray(near_gripper) > 0) & (np.asarray(near_objects) > 0)
     points[roi] = found
     return points, int(np.count_nonzero(found))
+
+
+@dataclass(frozen=True, eq=False)
+class ContactLength:
+    """The contact between the gripper and the held object, measured in metres.
+
+    Parameters
+    ----------
+    boundary : ndarray, shape (H, W), bool
+        The gripper's boundary pixels (one pixel thick, on the gripper) that touch a
+        contained object at the gripper's depth.
+    length_m : float
+        Their length: each pixel counts its depth / fx metres (a pixel seen at depth
+        ``d`` spans ``d / fx`` metres); a diagonal run is counted about 1 / sqrt(2)
+        short.
+    gripper_near_m : float
+        The gripper's near depth (5th percentile of its depth readings), metres; NaN
+        without any.
+    """
+
+    boundary: BoolImage
+    length_m: float
+    gripper_near_m: float
+
+
+def measure_contact(
+    depth: NDArray[np.float32],
+    gripper: BoolImage,
+    objects: BoolImage,
+    box: Box,
+    *,
+    fx_px: float,
+    contact_radius_px: int = _DEFAULT.contact_radius_px,
+    max_contact_gap_m: float = _DEFAULT.max_contact_gap_m,
+    gripper_depth_band_m: float = _DEFAULT.gripper_depth_band_m,
+) -> ContactLength:
+    """Length in metres of the gripper's boundary in contact with a contained object.
+
+    A boundary pixel of the gripper (one with a neighbour that is not gripper) counts
+    when a contained object lies within ``contact_radius_px + 1`` pixels of it at the
+    gripper's depth: some object pixel there is no more than ``max_contact_gap_m``
+    nearer or farther than the boundary pixel, and the boundary pixel itself is no
+    farther than ``gripper_depth_band_m`` behind the gripper's near depth. An open
+    finger seen in front of the object, or an object behind the gripper that it merely
+    overlaps in the image, is not at the gripper's depth and does not count, whatever
+    its pixel count. A boundary pixel without a depth reading does not count.
+
+    Parameters
+    ----------
+    depth : ndarray, shape (H, W), float32
+        Metres, NaN or 0 where there is no reading.
+    gripper, objects : ndarray, shape (H, W), bool
+        The isolated gripper and the objects contained between its fingers.
+    box : (x, y, width, height)
+        Bounding box of ``gripper``.
+    fx_px : float
+        Horizontal focal length, pixels.
+    contact_radius_px : int
+    max_contact_gap_m, gripper_depth_band_m : float
+
+    Returns
+    -------
+    ContactLength
+
+    References
+    ----------
+    S2 §3 and Algorithm 1 count contact pixels where the depth jumps by 1 to 5 cm;
+    *gripsight* measures the length of the contact, object and gripper at one depth, so
+    a threshold holds across distances and resolutions.
+
+    Examples
+    --------
+    >>> d = np.full((8, 8), 0.5, np.float32); g = np.zeros((8, 8), bool); g[:, :4] = True
+    >>> o = np.zeros((8, 8), bool); o[:, 6:] = True
+    >>> m = measure_contact(d, g, o, (0, 0, 4, 8), fx_px=500.0, contact_radius_px=2)
+    >>> round(m.length_m, 4)  # 8 boundary pixels at 0.5 m, 1 mm each
+    0.008
+    >>> d[:, 6:] = 0.6        # the object 10 cm behind the gripper: no contact
+    >>> measure_contact(d, g, o, (0, 0, 4, 8), fx_px=500.0).length_m
+    0.0
+    """
+    r = contact_radius_px + 1
+    shape = gripper.shape
+    boundary = np.zeros_like(gripper)
+    roi = _slices(grow_box(box, r, shape))
+    d = depth[roi]
+    g = np.ascontiguousarray(gripper[roi])
+    o = np.ascontiguousarray(objects[roi])
+    with np.errstate(invalid="ignore"):
+        has = (d > 0) & (d < np.inf)
+    readings = d[g & has]
+    if len(readings) == 0:
+        return ContactLength(boundary, 0.0, math.nan)
+    near = float(np.percentile(readings, 5))
+    if not o.any():
+        return ContactLength(boundary, 0.0, near)
+    kernel = np.ones((2 * r + 1, 2 * r + 1), dtype=np.uint8)
+    seen = o & has
+    nearest = np.full(d.shape, np.inf, dtype=np.float32)
+    farthest = np.full(d.shape, -np.inf, dtype=np.float32)
+    cv2.copyTo(d, seen.view(np.uint8), nearest)
+    cv2.copyTo(d, seen.view(np.uint8), farthest)
+    nearest = np.asarray(cv2.erode(nearest, kernel), dtype=np.float32)
+    farthest = np.asarray(cv2.dilate(farthest, kernel), dtype=np.float32)
+    inner = g & has & (np.asarray(cv2.erode(g.view(np.uint8), _NEIGHBOURS)) == 0)
+    gap = np.float32(max_contact_gap_m)
+    with np.errstate(invalid="ignore"):
+        found = (
+            inner
+            & (nearest <= d + gap)
+            & (farthest >= d - gap)
+            & (d <= np.float32(near + gripper_depth_band_m))
+        )
+    boundary[roi] = found
+    return ContactLength(boundary, float(d[found].sum()) / fx_px, near)

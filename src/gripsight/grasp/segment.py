@@ -24,6 +24,8 @@ __all__ = [
     "SeparationReport",
     "rgb_to_lab",
     "segment_lab",
+    "normalise_chroma",
+    "gripper_colour_image",
     "lab_bounds",
     "calibrate_lab_range",
     "separation_report",
@@ -95,6 +97,66 @@ def rgb_to_lab(colour: ColourImage) -> ColourImage:
     return np.asarray(cv2.cvtColor(check_colour(colour), cv2.COLOR_RGB2Lab), dtype=np.uint8)
 
 
+#: Lightness the chroma is scaled to, and the least lightness it is divided by (8-bit
+#: Lab units; *gripsight*): below it, dark pixels' chroma noise would be amplified.
+_REFERENCE_L = 100.0
+_FLOOR_L = 20.0
+
+
+def normalise_chroma(lab: ColourImage) -> ColourImage:
+    """Lab with a and b scaled to one lightness: ``128 + (a - 128) * 100 / max(L, 20)``.
+
+    Under a dimmer light a coloured surface keeps its hue, but its Lab chroma shrinks
+    with its lightness, so one a/b interval cannot hold it under several lightings
+    without also holding duller surfaces (a brown table for an orange gripper). Divided
+    by lightness, the chroma of one surface stays nearly constant.
+
+    Parameters
+    ----------
+    lab : ndarray, shape (H, W, 3), uint8
+        OpenCV 8-bit Lab.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+        L unchanged; a and b scaled, clipped to ``[0, 255]``.
+
+    References
+    ----------
+    *gripsight*; S2 §2 chooses Lab for its robustness to illumination.
+
+    Examples
+    --------
+    >>> lab = np.array([[[50, 148, 108], [100, 148, 108]]], np.uint8)
+    >>> normalise_chroma(lab)[0].tolist()
+    [[50, 168, 88], [100, 148, 108]]
+    """
+    index = lab[..., 0].astype(np.uint16) << 8
+    out = np.empty_like(lab)
+    out[..., 0] = lab[..., 0]
+    out[..., 1] = _SCALED_CHROMA[index | lab[..., 1]]
+    out[..., 2] = _SCALED_CHROMA[index | lab[..., 2]]
+    return out
+
+
+def _scaled_chroma_table() -> NDArray[np.uint8]:
+    """``table[L << 8 | c]``: chroma channel value ``c`` scaled as :func:`normalise_chroma`."""
+    lightness = np.arange(256, dtype=np.float64)[:, None]
+    value = np.arange(256, dtype=np.float64)[None, :]
+    scaled = (value - 128) * _REFERENCE_L / np.maximum(lightness, _FLOOR_L) + 128
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8).ravel()
+
+
+_SCALED_CHROMA = _scaled_chroma_table()
+
+
+def gripper_colour_image(colour: ColourImage, *, chroma_normalised: bool) -> ColourImage:
+    """The image the gripper's colour range applies to: Lab, with
+    :func:`normalise_chroma` when ``chroma_normalised``."""
+    lab = rgb_to_lab(colour)
+    return normalise_chroma(lab) if chroma_normalised else lab
+
+
 def lab_bounds(lab_range: LabRange) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
     """The range's low and high corners as ``(3,)`` uint8 arrays (L, a, b)."""
     low = np.array([lab_range.l_min, lab_range.a_min, lab_range.b_min], dtype=np.uint8)
@@ -160,12 +222,16 @@ def calibrate_lab_range(
     low_percentile: float = LabCalibrationParams.low_percentile,
     high_percentile: float = LabCalibrationParams.high_percentile,
     margin: int = LabCalibrationParams.margin,
+    mad_k: float = LabCalibrationParams.mad_k,
+    chroma_normalised: bool = LabCalibrationParams.chroma_normalised,
 ) -> tuple[LabRange, SeparationReport]:
     """Derive the gripper's Lab range from images and their gripper masks.
 
     Each channel's interval runs from the ``low_percentile`` to the ``high_percentile``
-    of the gripper pixels of all images together (rounded outwards) and is widened by
-    ``margin`` on each side, clipped to ``[0, 255]``.
+    of the gripper pixels of all images together (rounded outwards) and is widened on
+    each side by ``margin`` plus ``mad_k`` times the channel's median absolute deviation
+    (so a spread-out calibration, several lightings, gets a wider margin), clipped to
+    ``[0, 255]``.
 
     Parameters
     ----------
@@ -177,6 +243,10 @@ def calibrate_lab_range(
         Percentiles of the gripper pixels that bound the range, in ``[0, 100]``.
     margin : int
         Widening on each side, 8-bit Lab units.
+    mad_k : float
+        Further widening on each side, in channel MADs.
+    chroma_normalised : bool
+        Calibrate on :func:`normalise_chroma` (the range then applies to it).
 
     Returns
     -------
@@ -188,7 +258,8 @@ def calibrate_lab_range(
     ------
     InputError
         No images, a mask of the wrong size or with values other than 0 and 255, no
-        gripper pixels at all, or percentiles out of order.
+        gripper pixels at all, percentiles out of order, or a range that holds none of
+        the gripper pixels.
 
     References
     ----------
@@ -202,19 +273,26 @@ def calibrate_lab_range(
         )
     if margin < 0:
         raise InputError(f"margin: expected >= 0, got {margin}")
+    if not mad_k >= 0:
+        raise InputError(f"mad_k: expected >= 0, got {mad_k}")
     bools = _check_pairs(images, masks)
-    labs = [rgb_to_lab(image) for image in images]
+    labs = [gripper_colour_image(image, chroma_normalised=chroma_normalised) for image in images]
     gripper = np.concatenate([lab[mask] for lab, mask in zip(labs, bools, strict=True)])
     if len(gripper) == 0:
         raise InputError("masks: expected some gripper pixels (255), got none in any mask")
     low = np.percentile(gripper, low_percentile, axis=0)
     high = np.percentile(gripper, high_percentile, axis=0)
-    lo = [max(0, math.floor(float(v)) - margin) for v in low]
-    hi = [min(255, math.ceil(float(v)) + margin) for v in high]
+    mad = np.median(np.abs(gripper - np.median(gripper, axis=0)), axis=0)
+    widen = margin + mad_k * mad
+    lo = [max(0, math.floor(float(v - w))) for v, w in zip(low, widen, strict=True)]
+    hi = [min(255, math.ceil(float(v + w))) for v, w in zip(high, widen, strict=True)]
     lab_range = LabRange(
         l_min=lo[0], l_max=hi[0], a_min=lo[1], a_max=hi[1], b_min=lo[2], b_max=hi[2]
     )
-    return lab_range, _report(labs, bools, lab_range)
+    report = _report(labs, bools, lab_range)
+    if report.true_positive_rate == 0:
+        raise InputError(f"masks: the calibrated range {lab_range} holds no gripper pixel")
+    return lab_range, report
 
 
 def separation_report(
@@ -222,6 +300,7 @@ def separation_report(
     masks: Sequence[NDArray[np.generic]],
     *,
     lab_range: LabRange,
+    chroma_normalised: bool = LabCalibrationParams.chroma_normalised,
 ) -> SeparationReport:
     """How well ``lab_range`` separates the gripper (mask 255) from the rest.
 
@@ -230,13 +309,16 @@ def separation_report(
     images : sequence of ndarray, shape (H, W, 3), uint8
     masks : sequence of ndarray, shape (H, W), uint8 (0 or 255) or bool
     lab_range : LabRange
+    chroma_normalised : bool
+        Whether ``lab_range`` applies to :func:`normalise_chroma`.
 
     Returns
     -------
     SeparationReport
     """
     bools = _check_pairs(images, masks)
-    return _report([rgb_to_lab(image) for image in images], bools, lab_range)
+    labs = [gripper_colour_image(image, chroma_normalised=chroma_normalised) for image in images]
+    return _report(labs, bools, lab_range)
 
 
 def _report(

@@ -18,13 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gripsight.config import (
+    PLAIN_LAB_RANGE,
     GraspParams,
     LabCalibrationParams,
     LabRange,
     load_config,
     read_toml,
 )
-from gripsight.errors import ConfigError, SourceError
+from gripsight.errors import ConfigError, InputError, SourceError
 from gripsight.grasp.segment import SeparationReport, calibrate_lab_range
 
 __all__ = [
@@ -175,17 +176,25 @@ def calibrate_folder(
     ------
     SourceError
         See :func:`load_calibration_folder`; also when no mask has gripper pixels.
+    InputError
+        The calibrated range holds none of the gripper pixels; the message names the
+        folder.
     """
     found = load_calibration_folder(path)
     if not any(mask.any() for mask in found.masks):
         raise SourceError(f"{found.folder}: no mask marks any gripper pixel (255)")
-    lab_range, report = calibrate_lab_range(
-        found.images,
-        found.masks,
-        low_percentile=params.low_percentile,
-        high_percentile=params.high_percentile,
-        margin=params.margin,
-    )
+    try:
+        lab_range, report = calibrate_lab_range(
+            found.images,
+            found.masks,
+            low_percentile=params.low_percentile,
+            high_percentile=params.high_percentile,
+            margin=params.margin,
+            mad_k=params.mad_k,
+            chroma_normalised=params.chroma_normalised,
+        )
+    except InputError as err:
+        raise InputError(f"{found.folder}: {err}") from err
     return lab_range, report, found
 
 
@@ -260,7 +269,7 @@ def resolve_gripper_colour(
         folder = Path(sequence) / "calibration"
         lab, report, images = calibrate_folder(folder, params=params.calibration)
         return lab, f"{folder} ({len(images)} images, IoU {report.iou:.3f} with their masks)"
-    if params.gripper_lab != LabRange():
+    if params.gripper_lab not in (LabRange(), PLAIN_LAB_RANGE):
         return params.gripper_lab, "configuration"
     raise NoGripperColour(
         "no gripper colour: give a calibration file (from `gripsight grasp calibrate "
