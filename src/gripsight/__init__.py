@@ -152,7 +152,8 @@ def watch(
     from gripsight.pipeline import stream
 
     opened, config = _prepare_watch(source, config, calibration)
-    steps = stream(opened, Watcher(config, camera=opened.info.camera), on_event=on_event)
+    watcher = Watcher(config, camera=opened.info.camera, intrinsics=opened.info.intrinsics)
+    steps = stream(opened, watcher, on_event=on_event)
 
     def events() -> Iterator[WatchEvent]:
         for step in steps:

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from gripsight.config import Config
 from gripsight.events import GraspState, WatchEvent
-from gripsight.frames import CameraPlacement, Frame
+from gripsight.frames import CameraPlacement, Frame, Intrinsics
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
 
@@ -70,11 +70,19 @@ class Watcher:
         ``config.grasp`` for the monitor, ``config.slip`` for the detector.
     camera : {"eye-in-hand", "external"}
         Passed to the slip detector (an external camera is stabilised on the gripper).
+    intrinsics : Intrinsics or None
+        The camera's, for the monitor's contact length in metres.
     """
 
-    def __init__(self, config: Config = Config(), *, camera: CameraPlacement = "external") -> None:
+    def __init__(
+        self,
+        config: Config = Config(),
+        *,
+        camera: CameraPlacement = "external",
+        intrinsics: Intrinsics | None = None,
+    ) -> None:
         self.config = config
-        self._monitor = GraspMonitor(config.grasp)
+        self._monitor = GraspMonitor(config.grasp, intrinsics=intrinsics)
         self._detector = SlipDetector(config.slip, camera=camera)
         self._was_held = False
 

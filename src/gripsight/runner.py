@@ -331,7 +331,7 @@ def run_grasp(
     -------
     GraspSummary
     """
-    monitor = GraspMonitor(params)
+    monitor = GraspMonitor(params, intrinsics=source.info.intrinsics)
     held = 0
     changes: list[tuple[int, bool]] = []
     last: bool | None = None
@@ -421,7 +421,7 @@ def run_watch(
     -------
     WatchSummary
     """
-    watcher = Watcher(config, camera=source.info.camera)
+    watcher = Watcher(config, camera=source.info.camera, intrinsics=source.info.intrinsics)
     states: Counter[str] = Counter()
     changes: list[tuple[int, str]] = []
 

@@ -15,6 +15,7 @@ from gripsight.slip.detector import SlipDetector
 from gripsight.slip.reference import (
     ReferenceSlipDetector,
     Settling,
+    fill_near_holes,
     find_object_geometry,
     fit_support_plane,
     normalise_brightness,
@@ -27,14 +28,16 @@ from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource, demo_sce
 K = Intrinsics(width=320, height=240, fx=300.0, fy=300.0, cx=160.0, cy=120.0)
 
 
-def table_and_box(*, box_rows: slice = slice(40, 133), tilt: float = 0.6) -> np.ndarray:
+def table_and_box(
+    *, box_rows: slice = slice(40, 133), tilt: float = 0.6, height_m: float = 0.12
+) -> np.ndarray:
     """Depth of a table plane seen from above at an angle, a box standing on it in the
     middle (its face at 0.2 m, down to the row where the table is at 0.2 m), and nothing
     beyond 1 m (far wall)."""
     h, w = K.height, K.width
     v = (np.arange(h, dtype=np.float32)[:, None] - K.cy) / K.fy
     # The plane y*cos + z*sin = d, seen at a downward tilt: nearer at the image bottom.
-    d, c, s = 0.12, np.cos(tilt), np.sin(tilt)
+    d, c, s = height_m, np.cos(tilt), np.sin(tilt)
     with np.errstate(divide="ignore"):
         z = d / (v * c + s)
     depth = np.broadcast_to(np.where((z > 0) & (z < 1.0), z, 0.0), (h, w)).astype(np.float32)
@@ -185,12 +188,30 @@ def test_an_object_that_leaves_the_gap_is_lost_and_reported(small: GraspScene) -
     for frame in source:
         if frame.index >= 60:
             assert frame.depth is not None
-            gone = np.where(frame.depth < 0.3, 0.0, frame.depth).astype(np.float32)
+            # The box is gone: where it was, the far background is seen.
+            gone = np.where(frame.depth < 0.3, 0.9, frame.depth).astype(np.float32)
             frame = dataclasses.replace(frame, depth=gone)
         out.append(detector.update(frame))
     assert not any(e.slip for e in out[:60])
-    assert all(e.slip and e.reason in ("object lost", None) for e in out[60:] if e.valid)
-    assert any(e.reason == "object lost" for e in out[60:])
+    # Reported from the second frame without it on (persist_frames = 2).
+    assert all(e.valid and e.slip and e.reason == "object lost" for e in out[61:])
+
+
+def test_a_surface_too_near_to_measure_is_the_object() -> None:
+    # A D435 reads nothing nearer than its minimum range: the box and the fingers are
+    # one hole reaching the image bottom, the table is measured around it.
+    depth = table_and_box(height_m=0.3)  # the table 0.33 m away or more
+    depth[60:240, 110:210] = 0.0  # the box, too near, down to the image bottom
+    depth[5:8, :] = 0.0  # a thin line of missing readings along a far edge
+    filled, near = fill_near_holes(depth)
+    assert near[100:240, 115:205].all() and not near[5:8, :].any()
+    assert filled[150, 160] == pytest.approx(ReferenceParams().hole_depth_m)
+    found = find_object_geometry(filled, K, not_support=near)
+    assert found.mask is not None
+    assert found.mask[100:240, 115:205].mean() > 0.95
+    assert found.mask[:, :100].sum() < 200  # not the table beside it
+    plain = ReferenceParams(holes_as_near=False)
+    assert not fill_near_holes(depth, params=plain)[1].any()
 
 
 def test_bad_frames_are_not_judged_and_never_raise(small: GraspScene) -> None:

@@ -41,7 +41,8 @@ def _space_text() -> str:
 
 
 _DESCRIPTION = f"""\
-Search the slip detector's parameters on a labelled DATASET (a folder of sequence
+Search the S0 slip detector's parameters (its temporal layers: slip.method = layers,
+whatever the base configuration says) on a labelled DATASET (a folder of sequence
 folders whose sequence.json carry label.slip) with Optuna. Each trial draws one set
 of parameters, runs the detector once over every sequence, and finds the exact best
 threshold_px for the objective (the threshold is not drawn). The first trial of a new

@@ -135,12 +135,13 @@ def run_grasp_sequence(
             if own is not None:
                 params = dataclasses.replace(params, gripper_lab=own)
                 calibration = "calibration/"
-        monitor = GraspMonitor(params)
+        source = SequenceSource(path)
+        monitor = GraspMonitor(params, intrinsics=source.info.intrinsics)
         labels: list[bool] = []
         predicted: list[bool] = []
         frames = invalid = 0
         spent = 0.0
-        for frame in SequenceSource(path):
+        for frame in source:
             t0 = time.perf_counter()
             event = monitor.update(frame)
             spent += time.perf_counter() - t0

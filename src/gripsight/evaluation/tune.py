@@ -1014,7 +1014,8 @@ def tune(
         What the threshold and the parameters maximise (S0 Tables 1 and 2).
     base : Config, optional
         Values of everything not searched; the defaults when omitted. A new study's first
-        trial is this configuration (its values inside ``space``).
+        trial is this configuration (its values inside ``space``). The search is of S0's
+        temporal layers: ``slip.method`` is set to ``"layers"``.
     space : SearchSpace, optional
         What is searched; :class:`SearchSpace` defaults when omitted.
     storage : str, optional
@@ -1073,6 +1074,9 @@ def tune(
     _check_objective(objective)
     optuna = _import_optuna()
     base = Config() if base is None else base
+    if base.slip.method != "layers":
+        # The searched keys are S0's: each trial runs its temporal layers.
+        base = dataclasses.replace(base, slip=dataclasses.replace(base.slip, method="layers"))
     space = SearchSpace() if space is None else space
     dimensions = space.over(base)
     sequences = find_sequences(dataset)
