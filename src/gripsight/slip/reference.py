@@ -67,6 +67,8 @@ _PLANE_ITERATIONS = 40
 _CROP_MARGIN_PX = 24
 #: A support plane has at least this fraction of the gap's pixels standing out of it.
 _SUPPORT_MIN_STANDING = 0.1
+#: Rows at the image bottom that something near fills across this fraction are the palm.
+_PALM_MIN_WIDTH = 0.7
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: DIS refuses images smaller than this.
@@ -316,6 +318,7 @@ def find_object_geometry(
     edge[1:, :] |= dy
     edge[:-1, :] |= dy
     surfaces = valid & ~edge
+    surfaces[palm_rows(surfaces) :] = False
     if fingers_x_px != (None, None):
         surfaces = mask_outside_fingers(surfaces, *fingers_x_px)
     count, labels = cv2.connectedComponents(surfaces.view(np.uint8), connectivity=4)
@@ -405,6 +408,18 @@ def _near(mask: NDArray[np.bool_] | None, radius_px: int) -> NDArray[np.bool_] |
     return np.asarray(
         cv2.dilate(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool), dtype=bool
     )
+
+
+def palm_rows(near: NDArray[np.bool_], *, min_width: float = _PALM_MIN_WIDTH) -> int:
+    """The first of the rows, counted up from the image bottom, that ``near`` fills across
+    more than ``min_width`` of the image: the gripper's palm or body in front of the
+    fingers (a wide-angle wrist camera sees it along the bottom). The object lies between
+    the fingers, narrower than that. ``near.shape[0]`` when there is none."""
+    filled = near.mean(axis=1) > min_width
+    if not filled[-1]:
+        return int(near.shape[0])
+    above = np.flatnonzero(~filled)
+    return int(above[-1]) + 1 if above.size else 0
 
 
 def normalise_brightness(grey: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.uint8]:
@@ -763,18 +778,21 @@ def depth_shift_mm(
     index: NDArray[np.intp],
     *,
     occlusion_m: float = _DEFAULTS.occlusion_m,
+    majority: float = 0.5,
 ) -> float:
-    """The object's median change of depth at ``index`` in millimetres (positive: away
-    from the camera); pixels without a reading on either frame, or now occluded by
-    something nearer than ``occlusion_m``, do not count. 0.0 when fewer than a quarter
-    of the pixels count. A rigid object pulled out along the camera's axis changes depth
-    in place, with or without texture."""
+    """How far the object's depth has changed at ``index``, in millimetres: the change
+    the majority of its pixels exceed (S0's vote, on depth). Pixels without a reading on
+    either frame, or now occluded by something nearer than ``occlusion_m``, do not count;
+    0.0 when fewer than a quarter of the pixels count. A rigid object pulled out along
+    the camera's axis, or turning, changes depth in place, with or without texture."""
     z_ref = ref_depth_m.ravel()[index]
     z_now = depth_m.ravel()[index]
     ok = (z_ref > 0) & (z_now > 0) & (z_now >= z_ref - np.float32(occlusion_m))
     if ok.sum() < 0.25 * max(1, index.size):
         return 0.0
-    return float(np.median(z_now[ok] - z_ref[ok])) * 1000.0
+    d = np.abs(z_now[ok] - z_ref[ok])
+    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
+    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k]) * 1000.0
 
 
 class ReferenceSlipDetector:
@@ -877,7 +895,13 @@ class ReferenceSlipDetector:
         box = _box((ref.mask, mask), _CROP_MARGIN_PX)
         displacement: Displacement | None = None
         flow: NDArray[np.float32] | None = None
-        score = abs(depth_shift_mm(ref.depth_m, depth, ref.all_index, occlusion_m=p.occlusion_m))
+        score = depth_shift_mm(
+            ref.depth_m,
+            depth,
+            ref.all_index,
+            occlusion_m=p.occlusion_m,
+            majority=self.params.majority,
+        )
         if ref.index.size:
             # The same pixels on both frames set the brightness scale, so a change of
             # mask does not read as a change of light.
