@@ -125,6 +125,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tune", type=Path, required=True, help="world A (settings chosen here)")
     parser.add_argument("--report", type=Path, required=True, help="world B (held out)")
+    parser.add_argument("--looked-at", type=Path, default=None,
+                        help="a world B dataset whose failures were studied while the "
+                             "method was built (reported, but not held out)")
     parser.add_argument("--preset", type=Path, required=True, help="preset world (held out)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--speed-sequence", type=Path, default=None,
@@ -133,11 +136,11 @@ def main() -> None:
                         help="frames the slow paper-literal pipeline is timed on")
     parser.add_argument("--skip-accuracy", action="store_true")
     args = parser.parse_args()
-    worlds = {
-        "A (tuned here)": args.tune / "wrist",
-        "B (held out)": args.report / "wrist",
-        "preset (held out)": args.preset / "wrist",
-    }
+    worlds = {"A (tuned here)": args.tune / "wrist"}
+    if args.looked_at is not None:
+        worlds["B, seed 2 (studied)"] = args.looked_at / "wrist"
+    worlds["B (held out)"] = args.report / "wrist"
+    worlds["preset (held out)"] = args.preset / "wrist"
     if not args.skip_accuracy:
         accuracy_table(worlds, args.workers)
     sequence = args.speed_sequence or find_sequences(worlds["B (held out)"])[0][0]

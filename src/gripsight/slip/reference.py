@@ -758,6 +758,8 @@ class _Reference:
     all_index: NDArray[np.intp]
     #: The object's top edge in each column of the gap (the outline cue).
     top_rows: NDArray[np.float32]
+    #: Depth averaged over 5x5 pixels (the depth cue).
+    smooth_depth_m: NDArray[np.float32]
 
 
 def textured_pixels(
@@ -770,6 +772,20 @@ def textured_pixels(
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
     magnitude = cv2.magnitude(gx, gy) * np.float32(1.0 / 8.0)  # Sobel 3x3 gain
     return np.asarray(mask & (magnitude >= np.float32(min_grey_per_px)), dtype=bool)
+
+
+def smooth_depth(depth_m: NDArray[np.float32], size_px: int = 5) -> NDArray[np.float32]:
+    """Depth averaged over ``size_px`` square neighbourhoods of readings (pixels without a
+    reading neither count nor get one): per-pixel noise shrinks by the neighbourhood's
+    size, a surface's displacement does not."""
+    valid = (depth_m > 0).astype(np.float32)
+    values = np.where(depth_m > 0, depth_m, 0.0).astype(np.float32)
+    total = cv2.boxFilter(values, -1, (size_px, size_px), normalize=False)
+    count = cv2.boxFilter(valid, -1, (size_px, size_px), normalize=False)
+    out = np.zeros_like(values)
+    np.divide(total, count, out=out, where=count > 0)
+    out[valid == 0] = 0.0
+    return out
 
 
 def depth_shift_mm(
@@ -896,8 +912,8 @@ class ReferenceSlipDetector:
         displacement: Displacement | None = None
         flow: NDArray[np.float32] | None = None
         score = depth_shift_mm(
-            ref.depth_m,
-            depth,
+            ref.smooth_depth_m,
+            smooth_depth(depth),
             ref.all_index,
             occlusion_m=p.occlusion_m,
             majority=self.params.majority,
@@ -1004,6 +1020,7 @@ class ReferenceSlipDetector:
             mask=mask.copy(),
             index=index,
             all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
+            smooth_depth_m=smooth_depth(depth_m),
             top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
             outline_distance=outline_distance(mask),
             area=int(mask.sum()),
