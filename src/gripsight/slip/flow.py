@@ -17,7 +17,7 @@ def to_grey(colour: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY), dtype=np.uint8)
 
 
-_DIS_PRESETS = {
+DIS_PRESETS = {
     "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
     "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
     "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
@@ -58,7 +58,7 @@ def compute_flow(
             f"got {current.shape}"
         )
     if params.method == "dis":
-        dis = cv2.DISOpticalFlow.create(_DIS_PRESETS[params.dis_preset])
+        dis = cv2.DISOpticalFlow.create(DIS_PRESETS[params.dis_preset])
         flow_out = dis.calc(previous, current, None)  # type: ignore[call-overload]
         return np.asarray(flow_out, dtype=np.float32)
     flow = cv2.calcOpticalFlowFarneback(

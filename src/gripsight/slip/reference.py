@@ -43,7 +43,7 @@ from gripsight.events import SlipEvent
 from gripsight.frames import CameraPlacement, Frame, Intrinsics
 from gripsight.slip.background import FingerModel, mask_outside_fingers
 from gripsight.slip.detector import ObjectMask, SlipAnalysis, SlipDetector
-from gripsight.slip.flow import to_grey
+from gripsight.slip.flow import DIS_PRESETS, to_grey
 
 __all__ = [
     "Plane",
@@ -58,6 +58,7 @@ __all__ = [
     "ReferenceSlipDetector",
     "intrinsics_or_assumed",
     "slip_detector_for",
+    "majority_value",
 ]
 
 _DEFAULTS = ReferenceParams()
@@ -487,11 +488,20 @@ def _box(masks: tuple[NDArray[np.bool_], ...], margin: int) -> tuple[int, int, i
     return x0, y0, x1 - x0, y1 - y0
 
 
-_DIS_PRESETS = {
-    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
-    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
-}
+def majority_value(values: NDArray[np.floating], majority: float = 0.5) -> float:
+    """The value the ``majority`` of ``values`` exceed: the k-th largest with
+    ``k = floor(majority * n)`` (S0 Algorithm 1's vote, as one number). 0.0 when empty.
+
+    Examples
+    --------
+    >>> majority_value(np.array([0.0, 1.0, 2.0, 3.0, 4.0]))
+    2.0
+    """
+    n = int(values.size)
+    if n == 0:
+        return 0.0
+    k = max(0, min(n - 1, int(math.floor(majority * n))))
+    return float(np.partition(values, n - 1 - k)[n - 1 - k])
 
 
 def measure_displacement(
@@ -534,7 +544,7 @@ def measure_displacement(
         The flow inside ``box``.
     """
     x, y, w, h = box
-    engine = flow_engine or cv2.DISOpticalFlow.create(_DIS_PRESETS[params.dis_preset])
+    engine = flow_engine or cv2.DISOpticalFlow.create(DIS_PRESETS[params.dis_preset])
     flow = engine.calc(
         np.ascontiguousarray(ref_grey[y : y + h, x : x + w]),
         np.ascontiguousarray(grey[y : y + h, x : x + w]),
@@ -576,11 +586,7 @@ def measure_displacement(
             flow,
         )
     depth_shift = float(np.median(dz_mm[voting]))
-    lateral = lateral_mm[voting]
-    k = max(0, min(lateral.size - 1, int(math.floor(majority * lateral.size))))
-    # The k-th largest lateral displacement: the majority exceeds it (S0's vote).
-    kth = float(np.partition(lateral, lateral.size - 1 - k)[lateral.size - 1 - k])
-    majority_mm = math.hypot(kth, depth_shift)
+    majority_mm = math.hypot(majority_value(lateral_mm[voting], majority), depth_shift)
     fv = f[voting]
     mx, my = float(np.median(fv[:, 0])), float(np.median(fv[:, 1]))
     image_px = math.hypot(mx, my)
@@ -653,9 +659,7 @@ def silhouette_shift_px(
         return 0.0
     if line.size > limit:
         line = line[:: int(math.ceil(line.size / limit))]
-    d = reference_distance.ravel()[line]
-    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
-    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k])
+    return majority_value(reference_distance.ravel()[line], majority)
 
 
 def top_edge_rows(mask: NDArray[np.bool_], columns: slice) -> NDArray[np.float32]:
@@ -687,9 +691,7 @@ def top_edge_shift_px(
     both = np.isfinite(now) & np.isfinite(reference_rows)
     if both.sum() < 3:
         return 0.0
-    d = np.abs(now[both] - reference_rows[both])
-    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
-    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k])
+    return majority_value(np.abs(now[both] - reference_rows[both]), majority)
 
 
 class Settling:
@@ -806,9 +808,7 @@ def depth_shift_mm(
     ok = (z_ref > 0) & (z_now > 0) & (z_now >= z_ref - np.float32(occlusion_m))
     if ok.sum() < 0.25 * max(1, index.size):
         return 0.0
-    d = np.abs(z_now[ok] - z_ref[ok])
-    k = max(0, min(d.size - 1, int(math.floor(majority * d.size))))
-    return float(np.partition(d, d.size - 1 - k)[d.size - 1 - k]) * 1000.0
+    return majority_value(np.abs(z_now[ok] - z_ref[ok]), majority) * 1000.0
 
 
 class ReferenceSlipDetector:
@@ -835,7 +835,7 @@ class ReferenceSlipDetector:
         self.params = params
         self._intrinsics_given = intrinsics
         self._fingers = FingerModel.from_params(params.fingers)
-        self._engine = cv2.DISOpticalFlow.create(_DIS_PRESETS[params.reference.dis_preset])
+        self._engine = cv2.DISOpticalFlow.create(DIS_PRESETS[params.reference.dis_preset])
         self.reset()
 
     def reset(self) -> None:
