@@ -42,8 +42,9 @@ def test_demo_finds_the_slip_of_its_sample(demo: tuple[subprocess.CompletedProce
     assert len(events) == 150
     # No slip during the lift off the table, before the onset.
     assert not any(e["slip"] for e in events[:onset])
-    assert events[onset + 2]["slip"]
-    assert 60 < events[onset + 2]["direction_deg"] < 120  # it slips down
+    # 0.75 mm a frame: past 2 mm on two frames in a row by the third frame.
+    assert events[onset + 3]["slip"]
+    assert 60 < events[onset + 3]["direction_deg"] < 120  # it slips down
     assert (out / "e.csv").read_text().count("\n") == 151
 
 

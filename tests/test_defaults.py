@@ -52,6 +52,8 @@ NOT_TUNABLES = {
     "gripsight.motion.vision._step.corners",
     "gripsight.slip.reference.fit_support_plane.seed",  # RANSAC's generator, not a tunable
     "gripsight.slip.reference.find_object_geometry.fingers_x_px",  # (None, None): no fingers
+    "gripsight.slip.reference.palm_rows.min_width",  # structure: the palm spans the view
+    "gripsight.slip.reference.smooth_depth.size_px",  # structure: a 5x5 neighbourhood
 }
 
 

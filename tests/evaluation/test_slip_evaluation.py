@@ -142,8 +142,9 @@ def test_summary_has_the_stable_names() -> None:
 def test_dataset_runs_the_same_in_one_or_two_processes(dataset: Path) -> None:
     sequences = find_sequences(dataset)
     assert [name for _, name in sequences] == sorted(CASES)
-    one = run_dataset(sequences, SlipParams(), workers=1)
-    two = run_dataset(sequences, SlipParams(), workers=2)
+    layers = SlipParams(method="layers")  # thresholds below are S0's, in pixels
+    one = run_dataset(sequences, layers, workers=1)
+    two = run_dataset(sequences, layers, workers=2)
     assert [r.sequence for r in one.runs] == sorted(CASES)
     for a, b in zip(one.runs, two.runs, strict=True):
         assert np.array_equal(a.scores_px, b.scores_px, equal_nan=True), a.sequence

@@ -70,13 +70,15 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def base() -> Config:
-    """Defaults plus the synthetic gripper's finger calibration."""
+    """Defaults plus the synthetic gripper's finger calibration, on S0's layers (what a
+    tuning run searches and runs)."""
     left, right = finger_calibration(GraspScene(**_SCENE))  # type: ignore[arg-type]
     config = Config()
     fingers = dataclasses.replace(
         config.slip.fingers, left_closure_to_x_px=left, right_closure_to_x_px=right
     )
-    return dataclasses.replace(config, slip=dataclasses.replace(config.slip, fingers=fingers))
+    slip = dataclasses.replace(config.slip, fingers=fingers, method="layers")
+    return dataclasses.replace(config, slip=slip)
 
 
 def _finger_overrides(config: Config) -> list[str]:

@@ -48,6 +48,7 @@ def test_jsonl_has_the_event_keys_and_is_flushed_per_line(tmp_path: Path) -> Non
         "layer": 4,
         "valid": True,
         "reason": None,
+        "displacement_mm": None,
     }
     assert rows[0]["magnitude_px"] is None
 

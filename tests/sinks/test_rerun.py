@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from gripsight.cli.main import main
+from gripsight.config import SlipParams
 from gripsight.errors import InputError
 from gripsight.events import SlipEvent, TactileEvent
 from gripsight.frames import Frame
@@ -95,7 +96,12 @@ class Recording:
 def slip_run(tmp_path: Path, **sink: Any) -> tuple[Recording, list[dict[str, Any]]]:
     """Run the slip detector on the small sample into a recording and a JSONL file."""
     rrd, jsonl = tmp_path / "slip.rrd", tmp_path / "slip.jsonl"
-    run_slip(SyntheticGraspSource(SCENE), rerun=RerunSink(rrd, **sink), events_path=jsonl)
+    # S0's layers: every frame after the first is judged (the default waits for the
+    # grasp to settle), and the ellipse and flow are logged.
+    params = SlipParams(method="layers")
+    run_slip(
+        SyntheticGraspSource(SCENE), params, rerun=RerunSink(rrd, **sink), events_path=jsonl
+    )
     events = [json.loads(line) for line in jsonl.read_text().splitlines()]
     return Recording(rrd), events
 
