@@ -84,6 +84,7 @@ def base() -> Config:
 def _finger_overrides(config: Config) -> list[str]:
     f = config.slip.fingers
     return [
+        f"slip.method=\"{config.slip.method}\"",
         f"slip.fingers.left_closure_to_x_px={[list(p) for p in f.left_closure_to_x_px]}",
         f"slip.fingers.right_closure_to_x_px={[list(p) for p in f.right_closure_to_x_px]}",
     ]
@@ -158,7 +159,8 @@ def test_cli_prints_best_and_toml(
     config.write_text(
         "[slip.fingers]\n"
         + "\n".join(o.removeprefix("slip.fingers.").replace("=", " = ", 1)
-                    for o in _finger_overrides(base)) + "\n",
+                    for o in _finger_overrides(base) if o.startswith("slip.fingers."))
+        + "\n",
         encoding="utf-8",
     )
     monkeypatch.chdir(tmp_path)

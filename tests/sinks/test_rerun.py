@@ -339,7 +339,7 @@ def test_tactile_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> N
 
 def test_watch_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> None:
     # Held from frame 2, lost at 6: the slip layers are cleared once the box is lost.
-    scene = HeadScene(width=320, height=240, frames=8, seed=3, grasp_frame=2, drop_frame=6)
+    scene = HeadScene(width=320, height=240, frames=10, seed=3, grasp_frame=2, drop_frame=6)
     source = SyntheticHeadSource(scene)
     info = source.info
     sequence = tmp_path / "seq"
@@ -357,18 +357,21 @@ def test_watch_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> Non
     assert f"rerun written     {rrd}" in out.stdout
     events = [json.loads(line) for line in jsonl.read_text().splitlines()]
     states = [e["state"] for e in events]
-    assert states == ["empty"] * 2 + ["holding"] * 4 + ["lost"] * 2
+    # The monitor's hysteresis: held on the second held frame, lost on the third without.
+    assert states == ["empty"] * 3 + ["holding"] * 5 + ["lost"] * 2
     recording = Recording(rrd)
-    assert recording.frames("/camera/colour") == list(range(8))
+    assert recording.frames("/camera/colour") == list(range(10))
     # The state as state changes, the held verdict as a 0/1 series.
     assert recording.values("/watch/state", "StateChange:state") == [
-        (0, "empty"), (2, "holding"), (6, "lost")
+        (0, "empty"), (3, "holding"), (8, "lost")
     ]  # fmt: skip
     assert recording.values("/watch/held", "Scalars:scalars") == [
         (e["frame"], float(e["held"])) for e in events
     ]
     # The grasp masks on every frame; the slip object while held, then one clear.
-    assert recording.frames("/camera/watch/grasp/masks") == list(range(8))
+    assert recording.frames("/camera/watch/grasp/masks") == list(range(10))
     object_rows = recording.rows["/camera/watch/slip/object"]
-    assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" in r] == [2, 3, 4, 5]
+    # Held from frame 3; the dropped object has no mask from frame 6 (still "holding"
+    # until the hysteresis lets go), and the mask is cleared once.
+    assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" in r] == [3, 4, 5]
     assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" not in r] == [6]

@@ -1192,7 +1192,8 @@ def best_config_toml(result: TuneResult) -> str:
     """The best trial's parameters as a TOML snippet for ``gripsight --config``.
 
     Only the keys the search set are written (``result.searched_keys``, threshold
-    included), in their ``[slip...]`` tables, after a comment naming the study, the
+    included), and ``slip.method = "layers"`` (the search is of S0's layers), in their
+    ``[slip...]`` tables, after a comment naming the study, the
     objective and the value. Merge them into the configuration file the study was run
     with (its other values were the base of the search).
 
@@ -1216,7 +1217,10 @@ def best_config_toml(result: TuneResult) -> str:
         raise InputError("best_config_toml: expected a result with a completed trial, got none")
     full = config_to_dict(result.best_config)
     snippet: dict[str, Any] = {}
-    for key in result.searched_keys:
+    # The search ran S0's layers: the snippet says so, or merged into a configuration of
+    # the default detector its values would not be used.
+    keys = ("slip.method", *(k for k in result.searched_keys if k != "slip.method"))
+    for key in keys:
         node = snippet
         parts = key.split(".")
         for part in parts[:-1]:
@@ -1227,7 +1231,7 @@ def best_config_toml(result: TuneResult) -> str:
         f"{result.best_value:.6g} (trial {result.best_trial_number})\n"
     )
     text = header + tomli_w.dumps(snippet)
-    _check_snippet(text, result.searched_keys, full)
+    _check_snippet(text, keys, full)
     return text
 
 
