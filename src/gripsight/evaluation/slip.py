@@ -32,6 +32,7 @@ from gripsight.evaluation.execute import Skipped
 from gripsight.evaluation.metrics import Confusion, Objective, objective_value
 from gripsight.events import SlipEvent
 from gripsight.frames import Frame
+from gripsight.slip.reference import slip_detector_for
 from gripsight.sources.base import SourceInfo
 
 __all__ = [
@@ -184,8 +185,6 @@ def run_sequence(
     other threshold exact. Early stopping reports the first layer that fires at the
     configured threshold instead, which would bias every other threshold.
     """
-    from gripsight.slip.reference import slip_detector_for
-
     params = dataclasses.replace(params, early_stop=False)
 
     def make(info: SourceInfo) -> _Detector:
