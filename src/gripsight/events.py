@@ -99,8 +99,10 @@ class GraspEvent:
     stamp_s : float
         Frame time in seconds.
     held : bool
-        True when at least ``min_contact_points`` contact points lie between the
-        fingers (S2 Algorithm 1). False on a frame that is not valid.
+        The monitor's verdict after its hysteresis: contact between the gripper and an
+        object between its fingers, by ``grasp.contact_rule`` (a contact length in metres
+        by default; S2 Algorithm 1's ``min_contact_points`` under ``--paper``). False on
+        a frame that is not valid.
     contact_points : int
         Contact points between the gripper and an object contained between its fingers,
         in pixels (S2 Algorithm 1's ``nContactPoints``). 0 when not valid.
@@ -111,7 +113,8 @@ class GraspEvent:
         False when the frame cannot be judged; ``reason`` says why.
     reason : str or None
         ``"no depth"``, ``"no depth readings"``, ``"no arm contour"``,
-        ``"no gripper pixels"``; None on a valid frame.
+        ``"no gripper pixels"``; on a valid frame None, or ``"gripper colour off
+        calibration"`` when the gripper no longer looks like its calibration.
 
     References
     ----------
