@@ -135,7 +135,61 @@ def simulate_figure() -> None:
     plt.close(fig)
 
 
+def reference_figure() -> None:
+    """The default wrist-camera detector on the built-in sample: the object it found, and
+    its displacement against the settled grasp, frame by frame."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from gripsight.slip.reference import ReferenceSlipDetector
+
+    source = SyntheticGraspSource(demo_scene())
+    detector = ReferenceSlipDetector(SlipParams(), intrinsics=source.info.intrinsics)
+    shown = {40: "lift, held", 100: "slipping"}
+    pictures: dict[int, np.ndarray] = {}
+    scores: list[float] = []
+    settled = None
+    for frame in source:
+        analysis = detector.analyse(frame)
+        event = analysis.event
+        if event.valid and settled is None:
+            settled = frame.index
+        scores.append(event.displacement_mm if event.valid else np.nan)
+        mask = None if analysis.object is None else analysis.object.mask
+        if frame.index in shown and mask is not None:
+            image = frame.colour.copy()
+            outline, _ = cv2.findContours(mask.astype(np.uint8),
+                                          cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(image, outline, -1, (40, 220, 60), 3)
+            pictures[frame.index] = image
+    threshold = SlipParams().reference.threshold_mm
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.4),
+                             gridspec_kw={"width_ratios": [1, 1, 1.6]})
+    for ax, (index, title) in zip(axes[:2], shown.items(), strict=True):
+        ax.imshow(pictures[index])
+        ax.set_title(f"frame {index}: {title} (object outlined)", fontsize=9)
+        ax.axis("off")
+    ax = axes[2]
+    ax.plot(scores, color="tab:blue", label="displacement_mm")
+    ax.axhline(threshold, color="grey", ls="--", label=f"threshold_mm = {threshold:g}")
+    if settled is not None:
+        ax.axvline(settled, color="tab:green", ls=":", label=f"grasp settled ({settled})")
+    ax.axvline(30, color="tab:orange", ls=":", label="lift starts (30)")
+    ax.axvline(95, color="tab:red", ls=":", label="slip onset (95)")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("mm since the settled grasp")
+    ax.set_ylim(0, max(8.0, float(np.nanmax(scores)) * 1.05))
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(HERE / "reference_demo.png", dpi=80)
+    plt.close(fig)
+
+
 def main() -> None:
+    reference_figure()
     simulate_figure()
     motion_figure()
     tactile_figure()
