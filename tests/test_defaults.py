@@ -26,7 +26,6 @@ ALIASES = {
         "motion.vision.ransac_iterations",
     "gripsight.slip.reference.fit_support_plane.tolerance_m": "slip.reference.plane_tolerance_m",
     "gripsight.slip.reference.fit_support_plane.min_inliers": "slip.reference.plane_min_inliers",
-    "gripsight.slip.reference.silhouette_shift_px.limit": "slip.reference.sample_pixels",
 }
 
 #: Numeric defaults that are not tunables: counts, identity values, structure.

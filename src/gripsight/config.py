@@ -328,11 +328,11 @@ class ReferenceParams:
     #: With fewer textured pixels than this fraction of the object, flow is not used
     #: (outline and depth only).
     min_textured_fraction: Annotated[float, Range(ge=0, le=1)] = 0.1
-    #: The texture-free cue: the object's outline against the reference outline.
+    #: The texture-free outline cue: how far the object's top edge has moved.
     silhouette: bool = True
-    #: The outline is compared within this distance of the reference outline (what
-    #: joins the object farther away, such as an arm passing behind it, is not the
-    #: object); a larger displacement is the flow's or the lost test's to see.
+    #: For the lost test, the object's mask counts within this distance of the
+    #: reference mask: what joins the object farther away (an arm passing behind it)
+    #: does not keep a dropped object present.
     silhouette_reach_mm: Annotated[float, Range(gt=0)] = 10.0
     #: DIS preset of the flow from the reference to the current frame.
     dis_preset: Literal["ultrafast", "fast", "medium"] = "fast"

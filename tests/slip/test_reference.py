@@ -19,9 +19,9 @@ from gripsight.slip.reference import (
     find_object_geometry,
     fit_support_plane,
     normalise_brightness,
-    outline_distance,
-    silhouette_shift_px,
     slip_detector_for,
+    top_edge_rows,
+    top_edge_shift_px,
 )
 from gripsight.synthetic.grasp import GraspScene, SyntheticGraspSource, demo_scene
 
@@ -99,19 +99,19 @@ def test_brightness_normalising_cancels_a_change_of_light() -> None:
     assert np.abs(grey.astype(int) - dim.astype(int)).mean() > 30
 
 
-def test_the_outline_shift_is_measured_in_pixels() -> None:
+def test_the_top_edge_shift_is_measured_in_pixels() -> None:
     ref = np.zeros((120, 160), bool)
-    ref[30:120, 50:110] = True  # cut by the image bottom: that edge does not count
-    moved = np.roll(ref, 6, axis=0)
-    moved[:36, :] = False
-    moved[36:, 50:110] = True
-    distance = outline_distance(ref)
-    assert silhouette_shift_px(distance, ref) == pytest.approx(0.0)
-    # Top edge moved by 6 px, the sides unchanged: the majority of the outline is still.
-    assert silhouette_shift_px(distance, moved) < 1.0
-    shifted = np.zeros_like(ref)
-    shifted[36:120, 56:116] = True  # moved down and right by 6 px
-    assert 5.0 <= silhouette_shift_px(distance, shifted) <= 7.0
+    ref[30:120, 50:110] = True  # cut by the image bottom
+    columns = slice(40, 120)
+    rows = top_edge_rows(ref, columns)
+    assert top_edge_shift_px(rows, ref, columns) == pytest.approx(0.0)
+    down = np.zeros_like(ref)
+    down[36:120, 50:110] = True  # slid down by 6 px
+    assert top_edge_shift_px(rows, down, columns) == pytest.approx(6.0)
+    # Something passing over a few columns moves only those: the majority still.
+    passing = ref.copy()
+    passing[5:30, 50:60] = True
+    assert top_edge_shift_px(rows, passing, columns) == pytest.approx(0.0)
 
 
 def test_settling_waits_for_the_closure_to_stop() -> None:

@@ -18,8 +18,9 @@ motion. This detector uses what a wrist RGB-D camera knows instead:
    not motion), read at a fixed number of object pixels, scaled by their depth; plus the
    object's mean change of depth. The majority displacement (S0's vote, on millimetres)
    is the score.
-4. **A texture-free cue** (:func:`silhouette_shift_px`): how far the object's outline
-   has moved from the reference outline, for plain objects that give no flow.
+4. **Texture-free cues** (:func:`top_edge_shift_px`, :func:`depth_shift_mm`): how far
+   the object's top edge has moved, and how far its depth has changed, for plain objects
+   that give no flow.
 5. **The object lost**: a mask that keeps less than ``lost_fraction`` of the reference
    area is a drop (or the object left the gap), scored as ``lost_mm``.
 
@@ -53,7 +54,6 @@ __all__ = [
     "normalise_brightness",
     "Displacement",
     "measure_displacement",
-    "silhouette_shift_px",
     "Settling",
     "ReferenceSlipDetector",
     "intrinsics_or_assumed",
@@ -220,8 +220,6 @@ class GeometryMask:
     plane: Plane | None
     depth_m: float | None
     reason: str | None = None
-    #: Pixels on the support plane (None without a plane).
-    support: NDArray[np.bool_] | None = None
 
 
 def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
@@ -290,7 +288,6 @@ def find_object_geometry(
         plane = fit_support_plane(
             sample, tolerance_m=params.plane_tolerance_m, min_inliers=params.plane_min_inliers
         )
-    support = None
     # A plane facing the camera (an arm or a bar passing, a wall) is no support: a wrist
     # camera sees the table at a slant.
     if plane is not None and abs(plane.normal[2]) > _SUPPORT_MAX_FACING:
@@ -302,7 +299,6 @@ def find_object_geometry(
         # A plane that the gap's pixels lie on (or behind) is the object's own face seen
         # beyond the gap, not a support.
         if (in_band & off_plane[:, band]).sum() >= _SUPPORT_MIN_STANDING * in_band.sum():
-            support = valid & ~off_plane
             valid &= off_plane
         else:
             plane = None
@@ -340,7 +336,7 @@ def find_object_geometry(
     grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     mask = grown & valid
     depth = float(np.median(depth_m[mask]))
-    return GeometryMask(mask=mask, plane=plane, depth_m=depth, support=support)
+    return GeometryMask(mask=mask, plane=plane, depth_m=depth)
 
 
 def _find_object_at_step(
@@ -390,25 +386,7 @@ def _find_object_at_step(
         return found
     size = (depth_m.shape[1], depth_m.shape[0])
     full = cv2.resize(found.mask.view(np.uint8), size, interpolation=cv2.INTER_NEAREST).view(bool)
-    support = None
-    if found.support is not None:
-        support = cv2.resize(found.support.view(np.uint8), size, interpolation=cv2.INTER_NEAREST)
-    return GeometryMask(
-        mask=full & (depth_m > 0),
-        plane=found.plane,
-        depth_m=found.depth_m,
-        support=None if support is None else support.view(bool),
-    )
-
-
-def _near(mask: NDArray[np.bool_] | None, radius_px: int) -> NDArray[np.bool_] | None:
-    """``mask`` grown by ``radius_px`` (None stays None)."""
-    if mask is None or radius_px <= 0:
-        return mask
-    size = 2 * radius_px + 1
-    return np.asarray(
-        cv2.dilate(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool), dtype=bool
-    )
+    return GeometryMask(mask=full & (depth_m > 0), plane=found.plane, depth_m=found.depth_m)
 
 
 def palm_rows(near: NDArray[np.bool_], *, min_width: float = _PALM_MIN_WIDTH) -> int:
@@ -604,64 +582,6 @@ def measure_displacement(
     )
 
 
-def _outline(mask: NDArray[np.bool_], region: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
-    """The mask's outline, without the pixels on the image border or on the border of
-    ``region`` (cuts, not edges of the object)."""
-    kernel = np.ones((3, 3), np.uint8)
-    eroded = cv2.erode(mask.view(np.uint8), kernel).view(bool)
-    line = mask & ~eroded
-    line[0, :] = line[-1, :] = False
-    line[:, 0] = line[:, -1] = False
-    if region is not None:
-        line &= cv2.erode(region.view(np.uint8), kernel).view(bool)
-    return np.asarray(line, dtype=bool)
-
-
-def outline_distance(mask: NDArray[np.bool_]) -> NDArray[np.float32]:
-    """Distance in pixels from every pixel to ``mask``'s outline (for
-    :func:`silhouette_shift_px`, computed once per reference)."""
-    line = _outline(mask)
-    if not line.any():
-        return np.zeros(mask.shape, dtype=np.float32)
-    free = (~line).view(np.uint8)
-    return np.asarray(cv2.distanceTransform(free, cv2.DIST_L2, 3), dtype=np.float32)
-
-
-def silhouette_shift_px(
-    reference_distance: NDArray[np.float32],
-    mask: NDArray[np.bool_],
-    *,
-    majority: float = 0.5,
-    limit: int = _DEFAULTS.sample_pixels,
-    region: NDArray[np.bool_] | None = None,
-    ignore: NDArray[np.bool_] | None = None,
-) -> float:
-    """How far ``mask``'s outline lies from the reference outline, in pixels: the
-    distance the majority of outline pixels exceed.
-
-    Texture-free: a plain object that slides moves its outline against the background
-    even where its surface gives no flow. ``reference_distance`` is
-    :func:`outline_distance` of the reference mask. With ``region``, only the outline
-    inside it counts (``mask`` is cut to it): what joins the object far from where it
-    was (an arm passing behind it) does not.
-
-    With ``ignore``, outline pixels there do not count: an edge against the support
-    surface moves when the support moves (the table receding at lift-off), not only when
-    the object does.
-    """
-    if region is not None:
-        mask = mask & region
-    outline = _outline(mask, region)
-    if ignore is not None:
-        outline &= ~ignore
-    line = np.flatnonzero(outline)
-    if line.size == 0:
-        return 0.0
-    if line.size > limit:
-        line = line[:: int(math.ceil(line.size / limit))]
-    return majority_value(reference_distance.ravel()[line], majority)
-
-
 def top_edge_rows(mask: NDArray[np.bool_], columns: slice) -> NDArray[np.float32]:
     """The first row of ``mask`` in each of ``columns`` (NaN where the column is empty
     or the mask reaches the image top, where the edge is a cut)."""
@@ -751,7 +671,6 @@ class _Reference:
     depth_m: NDArray[np.float32]
     mask: NDArray[np.bool_]
     index: NDArray[np.intp]
-    outline_distance: NDArray[np.float32]
     area: int
     depth_window_m: tuple[float, float]
     object_depth_m: float
@@ -902,7 +821,7 @@ class ReferenceSlipDetector:
                 return self._invalid(frame, found.reason or "grasp not settled", found)
             assert found.mask is not None
             self._take_reference(frame, grey, depth, found.mask)
-            return self._judged(frame, found, 0.0, None, None, depth=depth)
+            return self._judged(frame, found, 0.0, None, None, depth=depth, grey=grey)
         if found.mask is None:
             return self._judged(frame, found, p.lost_mm, None, None, lost=True)
         mask = found.mask & ref.region
@@ -947,9 +866,8 @@ class ReferenceSlipDetector:
             score = max(score, p.outline_gain * outline_mm)
         if self._slipping:
             self._follow_motion(grey, depth, mask)
-        return self._judged(
-            frame, found, score, displacement, None if flow is None else (flow, box), depth=depth
-        )
+        flow_in_box = None if flow is None else (flow, box)
+        return self._judged(frame, found, score, displacement, flow_in_box, depth=depth, grey=grey)
 
     def _follow_motion(
         self, grey: NDArray[np.uint8], depth_m: NDArray[np.float32], mask: NDArray[np.bool_]
@@ -1022,7 +940,6 @@ class ReferenceSlipDetector:
             all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
             smooth_depth_m=smooth_depth(depth_m),
             top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
-            outline_distance=outline_distance(mask),
             area=int(mask.sum()),
             depth_window_m=window,
             object_depth_m=depth,
@@ -1042,6 +959,7 @@ class ReferenceSlipDetector:
         flow: tuple[NDArray[np.float32], tuple[int, int, int, int]] | None,
         *,
         depth: NDArray[np.float32] | None = None,
+        grey: NDArray[np.uint8] | None = None,
         lost: bool = False,
     ) -> SlipAnalysis:
         p = self.params.reference
@@ -1053,8 +971,8 @@ class ReferenceSlipDetector:
         if slip and not self._slipping:
             self._slipping = True
             self._still_frames = 0
-            if found.mask is not None and depth is not None:
-                self._previous = (to_grey(frame.colour), depth, found.mask)
+            if found.mask is not None and depth is not None and grey is not None:
+                self._previous = (grey, depth, found.mask)
         # After a slip, once the object has come to rest, measure from where it is now.
         if (
             not lost
@@ -1062,8 +980,9 @@ class ReferenceSlipDetector:
             and self._still_frames >= p.rest_frames
             and found.mask is not None
             and depth is not None
+            and grey is not None
         ):
-            self._take_reference(frame, to_grey(frame.colour), depth, found.mask)
+            self._take_reference(frame, grey, depth, found.mask)
         event = SlipEvent(
             frame=frame.index,
             stamp_s=frame.stamp_s,
