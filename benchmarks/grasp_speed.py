@@ -41,7 +41,7 @@ SCENES = {
 }
 
 #: Functions the monitor calls, timed as stages.
-STAGES = ("gripper_colour_image", "segment_lab", "depth_edges", "arm_contour",
+STAGES = ("rgb_to_lab", "gripper_colour_mask", "depth_edges", "arm_contour",
           "isolate_gripper", "objects_between_fingers", "contact_points", "count_contacts",
           "measure_contact", "_l_shift")
 

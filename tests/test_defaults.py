@@ -26,6 +26,7 @@ ALIASES = {
         "motion.vision.ransac_iterations",
     "gripsight.slip.reference.fit_support_plane.tolerance_m": "slip.reference.plane_tolerance_m",
     "gripsight.slip.reference.fit_support_plane.min_inliers": "slip.reference.plane_min_inliers",
+    "gripsight.grasp.contacts.find_gripper_by_colour.step_px": "grasp.search_step_px",
 }
 
 #: Numeric defaults that are not tunables: counts, identity values, structure.

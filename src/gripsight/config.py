@@ -551,6 +551,21 @@ class GraspParams:
     enter_frames: Annotated[int, Range(ge=1)] = 2
     #: ... and left after this many consecutive not-held frames (*gripsight*).
     leave_frames: Annotated[int, Range(ge=1)] = 3
+    #: How the gripper is told from other gripper-coloured pixels. ``"colour"``: the
+    #: largest gripper-coloured region of the frame, with the regions of at least
+    #: ``join_fraction`` of its size beside it (*gripsight*; needs no depth contour, so
+    #: an arm that passes in front of the gripper or a gripper not joined to the arm in
+    #: the image does not lose it, and the depth is read only around the gripper).
+    #: ``"arm"``: S2 §3, the gripper-coloured regions on the depth contours that start at
+    #: the image bottom (the ``paper`` preset).
+    gripper_isolation: Literal["colour", "arm"] = "colour"
+    #: Isolation ``"colour"``: the regions are first found on every this-many-th pixel
+    #: of every this-many-th row, then followed at full resolution (*gripsight*).
+    search_step_px: Annotated[int, Range(ge=1, le=16)] = 2
+    #: Isolation ``"colour"``: a gripper-coloured region at least this fraction of the
+    #: largest one's size, whose box meets the largest's box grown by half its larger
+    #: side, is gripper too (a finger cut off from the palm by an occluder; *gripsight*).
+    join_fraction: Annotated[float, Range(gt=0, le=1)] = 0.2
     #: Also compute the Lab mask and the raw contact points outside the arm contour's
     #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
     #: either way; ``false`` computes them only where they can change it.
@@ -597,6 +612,21 @@ class GraspParams:
         )
         _check(self.enter_frames >= 1, "grasp.enter_frames", ">= 1", self.enter_frames)
         _check(self.leave_frames >= 1, "grasp.leave_frames", ">= 1", self.leave_frames)
+        _check(
+            self.gripper_isolation in ("colour", "arm"),
+            "grasp.gripper_isolation",
+            "one of colour, arm",
+            self.gripper_isolation,
+        )
+        _check(
+            1 <= self.search_step_px <= 16,
+            "grasp.search_step_px",
+            "in [1, 16]",
+            self.search_step_px,
+        )
+        _check(
+            0 < self.join_fraction <= 1, "grasp.join_fraction", "in (0, 1]", self.join_fraction
+        )
 
 
 @dataclass(frozen=True)
@@ -1109,8 +1139,9 @@ def preset_config(preset: Preset = "gripsight") -> Config:
     ``gripsight`` is :class:`Config`'s defaults. ``paper`` is the published pipelines as
     written, with every *gripsight* addition off: for S0, Farneback on the full frame at
     full size, every layer run, the mean-direction horizontal test, and a frame without
-    depth reported invalid; for S2, contacts between immediate neighbours only and held
-    on any contact point (a pixel count), each frame on its own; for S1, Lucas-Kanade
+    depth reported invalid; for S2, the gripper found on the depth contours from the
+    image bottom, contacts between immediate neighbours only and held on any contact
+    point (a pixel count), each frame on its own; for S1, Lucas-Kanade
     from the reference position on every frame without the forward-backward check,
     re-detection or contrast normalising; for S3, the registration without the in-plane
     refinement.
@@ -1144,6 +1175,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 gripper_lab=PLAIN_LAB_RANGE,
                 calibration=LabCalibrationParams(mad_k=0.0, chroma_normalised=False),
                 contact_rule="points",
+                gripper_isolation="arm",
                 enter_frames=1,
                 leave_frames=1,
             ),

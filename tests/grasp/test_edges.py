@@ -128,3 +128,33 @@ def test_bad_thresholds_are_refused() -> None:
         find_depth_edges(step_depth(1.0, 1.1), depth_threshold_m=0.0)
     with pytest.raises(InputError, match="contact_radius_px"):
         find_contact_points(step_depth(1.0, 1.1), contact_radius_px=0)
+
+
+def _edges_by_definition(depth: np.ndarray, threshold_m: float) -> np.ndarray:
+    """Edges pixel by pixel: a valid 8-neighbour more than the threshold away, or a
+    3 x 3 window holding pixels with and without depth."""
+    valid = np.isfinite(depth) & (depth > 0)
+    height, width = depth.shape
+    out = np.zeros_like(valid)
+    for y in range(height):
+        for x in range(width):
+            window = (slice(max(y - 1, 0), y + 2), slice(max(x - 1, 0), x + 2))
+            v = valid[window]
+            if v.any() and not v.all():
+                out[y, x] = True
+            elif valid[y, x]:
+                out[y, x] = bool((np.abs(depth[window][v] - depth[y, x]) > threshold_m).any())
+    return out
+
+
+def test_edges_match_their_definition_with_holes_zeros_and_infinities() -> None:
+    rng = np.random.default_rng(7)
+    for trial in range(6):
+        depth = rng.uniform(0.40, 0.46, (30, 40)).astype(np.float32)
+        depth[:, 20:] += 0.02 * trial
+        depth[rng.random(depth.shape) < 0.08] = np.nan
+        depth[rng.random(depth.shape) < 0.04] = 0.0
+        depth[rng.random(depth.shape) < 0.02] = np.inf
+        np.testing.assert_array_equal(
+            depth_edges(depth, depth_threshold_m=0.01).edges, _edges_by_definition(depth, 0.01)
+        )

@@ -59,8 +59,13 @@ def test_an_empty_gripper_is_not_held(scene: dict[str, object], frame: int) -> N
 def test_fingertips_touching_the_table_hold_nothing() -> None:
     v = view(grasp_frame=None, rest_on_table=True)
     assert v.touching_table
-    status = assess_grasp(v.frame.colour, v.frame.depth)
-    assert status.valid and not status.held and status.contact_points == 0
+    for isolation in ("colour", "arm"):
+        params = replace(PARAMS, gripper_isolation=isolation)
+        status = assess_grasp(v.frame.colour, v.frame.depth, params=params)
+        assert status.valid and not status.held and status.contact_points == 0
+    status = assess_grasp(
+        v.frame.colour, v.frame.depth, params=replace(PARAMS, full_frame_masks=True)
+    )
     # The table does touch the gripper: raw contact points line the fingers ...
     assert status.contact_map is not None and status.arm is not None
     touching = status.contact_map & status.arm & _near(v.gripper_mask, 2)
@@ -165,8 +170,12 @@ def test_frames_that_cannot_be_judged_say_why() -> None:
     assert (status.valid, status.held, status.reason) == (False, False, "no depth")
     status = assess_grasp(colour, np.full_like(depth, np.nan))
     assert (status.valid, status.reason) == (False, "no depth readings")
-    status = assess_grasp(colour, np.full_like(depth, 1.2))  # a flat wall: no contours
+    wall = np.full_like(depth, 1.2)  # a flat wall: no contours
+    status = assess_grasp(colour, wall, params=replace(PARAMS, gripper_isolation="arm"))
     assert (status.valid, status.reason) == (False, "no arm contour")
+    # Found by its colour, the gripper needs no contour; nothing is between its fingers.
+    status = assess_grasp(colour, wall)
+    assert status.valid and not status.held and status.contact_length_m == 0.0
     blue = LabRange(l_min=0, l_max=255, a_min=0, a_max=120, b_min=0, b_max=100)
     status = assess_grasp(colour, depth, params=replace(PARAMS, gripper_lab=blue))
     assert (status.valid, status.held, status.reason) == (False, False, "no gripper pixels")
@@ -225,3 +234,56 @@ def _near(mask: np.ndarray, radius_px: int) -> np.ndarray:
     size = 2 * radius_px + 1
     grown = cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8))
     return np.asarray(grown, dtype=bool)
+
+
+def _occluded_by_a_bar(v: object, columns: slice) -> tuple[np.ndarray, np.ndarray]:
+    """The view's frame with a dark bar, nearer than the gripper, over ``columns``."""
+    colour = v.frame.colour.copy()  # type: ignore[attr-defined]
+    depth = v.frame.depth.copy()  # type: ignore[attr-defined]
+    colour[:, columns] = (40, 40, 45)
+    depth[:, columns] = np.nanmin(depth) - 0.05
+    return colour, depth
+
+
+def test_colour_isolation_keeps_a_gripper_cut_in_two_by_an_arm_in_front() -> None:
+    # Without the gripper-coloured distractor: each half alone is smaller than it
+    # (a limit of the colour isolation, in docs/grasp.md).
+    v = view(grasp_frame=0, distractor=False)
+    cols = np.flatnonzero(v.gripper_mask.any(axis=0))
+    middle = (cols[0] + cols[-1]) // 2
+    bar = slice(middle - 6, middle + 6)
+    colour, depth = _occluded_by_a_bar(v, bar)
+    status = assess_grasp(colour, depth)
+    assert status.valid and status.gripper is not None
+    visible = v.gripper_mask.copy()
+    visible[:, bar] = False
+    # Both sides of the bar are gripper, and nothing else is.
+    assert np.array_equal(status.gripper, visible)
+    # With only the largest part kept, one side is lost.
+    alone = assess_grasp(colour, depth, params=replace(PARAMS, join_fraction=1.0))
+    assert alone.gripper is not None and alone.gripper.sum() < 0.8 * visible.sum()
+
+
+def test_the_coarse_search_finds_the_same_gripper_as_every_pixel() -> None:
+    for scene in ({"grasp_frame": 0}, {"grasp_frame": None, "rest_on_table": True}):
+        v = view(**scene, distractor=True)
+        fine = assess_grasp(v.frame.colour, v.frame.depth, params=replace(PARAMS, search_step_px=1))
+        coarse = assess_grasp(v.frame.colour, v.frame.depth)
+        assert fine.gripper is not None and coarse.gripper is not None
+        assert np.array_equal(fine.gripper, coarse.gripper)
+        assert np.array_equal(coarse.gripper, v.gripper_mask)
+        assert (fine.held, fine.contact_length_m) == (coarse.held, coarse.contact_length_m)
+
+
+def test_colour_and_arm_isolation_agree_where_the_arm_contour_holds_the_gripper() -> None:
+    arm = replace(PARAMS, gripper_isolation="arm")
+    for scene, frame in (({"grasp_frame": 0}, 0), ({"grasp_frame": None}, 0),
+                         ({"grasp_frame": 0, "drop_frame": 1}, 1)):
+        v = view(frame, **scene, distractor=True)
+        a = assess_grasp(v.frame.colour, v.frame.depth)
+        b = assess_grasp(v.frame.colour, v.frame.depth, params=arm)
+        assert a.gripper is not None and b.gripper is not None
+        assert np.array_equal(a.gripper, b.gripper)
+        assert (a.held, a.contact_points, a.contact_length_m) == (
+            b.held, b.contact_points, b.contact_length_m
+        )

@@ -12,6 +12,7 @@ from gripsight.config import LabRange
 from gripsight.errors import InputError
 from gripsight.grasp.segment import (
     calibrate_lab_range,
+    gripper_colour_mask,
     normalise_chroma,
     rgb_to_lab,
     segment_lab,
@@ -153,3 +154,21 @@ def test_bad_percentiles_are_refused() -> None:
         calibrate_lab_range([image], [mask], low_percentile=60.0, high_percentile=40.0)
     with pytest.raises(InputError, match="margin"):
         calibrate_lab_range([image], [mask], margin=-1)
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_one_pass_colour_mask_is_the_mask_of_the_normalised_image(normalised: bool) -> None:
+    """The per-lightness bounds give the very pixels of segmenting the normalised Lab."""
+    rng = np.random.default_rng(4)
+    lab = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    lab[:60, :, 1:] = rng.integers(100, 180, (60, 160, 2))  # chroma near the ranges
+    for _ in range(60):
+        l0, l1 = sorted(int(v) for v in rng.integers(0, 256, 2))
+        a0, a1 = sorted(int(v) for v in rng.integers(90, 200, 2))
+        b0, b1 = sorted(int(v) for v in rng.integers(90, 200, 2))
+        lab_range = LabRange(l_min=l0, l_max=l1, a_min=a0, a_max=a1, b_min=b0, b_max=b1)
+        image = normalise_chroma(lab) if normalised else lab
+        expected = segment_lab(image, lab_range=lab_range)
+        got = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=normalised)
+        assert got.dtype == np.bool_
+        np.testing.assert_array_equal(got, expected)

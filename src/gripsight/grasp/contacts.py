@@ -32,13 +32,16 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gripsight.config import GraspParams
+from gripsight.config import GraspParams, LabRange
 from gripsight.grasp.edges import Box
+from gripsight.grasp.segment import gripper_colour_mask, rgb_to_lab
 
 __all__ = [
     "Box",
     "arm_contour",
     "isolate_gripper",
+    "ColourGripper",
+    "find_gripper_by_colour",
     "FingerObjects",
     "objects_between_fingers",
     "count_contacts",
@@ -170,13 +173,213 @@ def isolate_gripper(
     seeds = lab_roi & near_arm.view(np.bool_)
     if not seeds.any():
         return gripper, None
-    n, labels = cv2.connectedComponents(lab_roi.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    n, labels_img, stats, _ = cv2.connectedComponentsWithStats(
+        lab_roi.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+    )
+    labels = np.asarray(labels_img)
     lut = np.zeros(n, dtype=bool)
-    lut[np.asarray(labels)[seeds]] = True
+    lut[labels[seeds]] = True
     lut[0] = False
-    inside = lut[labels]
-    gripper[roi] = inside
-    return gripper, _bounding_box(inside, (region[0], region[1]))
+    chosen = np.asarray(stats)[lut]
+    # The components' joint box: only its pixels can be gripper.
+    x0 = int(chosen[:, cv2.CC_STAT_LEFT].min())
+    y0 = int(chosen[:, cv2.CC_STAT_TOP].min())
+    x1 = int((chosen[:, cv2.CC_STAT_LEFT] + chosen[:, cv2.CC_STAT_WIDTH]).max())
+    y1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
+    gripper[roi][y0:y1, x0:x1] = lut[labels[y0:y1, x0:x1]]
+    return gripper, (region[0] + x0, region[1] + y0, x1 - x0, y1 - y0)
+
+
+@dataclass(frozen=True, eq=False)
+class ColourGripper:
+    """The gripper found by its colour alone (:func:`find_gripper_by_colour`).
+
+    Parameters
+    ----------
+    gripper : ndarray, shape (H, W), bool
+        The gripper's pixels.
+    box : (x, y, width, height) or None
+        Bounding box of ``gripper``; None when no gripper-coloured region was found.
+    lab_mask : ndarray, shape (H, W), bool
+        Gripper-coloured pixels inside ``searched`` (False elsewhere).
+    lightness : ndarray, shape (H, W), uint8
+        Lab L inside ``searched`` (0 elsewhere).
+    searched : (x, y, width, height) or None
+        The region segmented at full resolution.
+    """
+
+    gripper: BoolImage
+    box: Box | None
+    lab_mask: BoolImage
+    lightness: NDArray[np.uint8]
+    searched: Box | None
+
+
+def find_gripper_by_colour(
+    colour: NDArray[np.uint8],
+    *,
+    lab_range: LabRange,
+    chroma_normalised: bool,
+    step_px: int = _DEFAULT.search_step_px,
+    join_fraction: float = _DEFAULT.join_fraction,
+) -> ColourGripper:
+    """The gripper: the largest gripper-coloured region, with the large ones beside it.
+
+    1. On the coarse grid (every ``step_px``-th pixel and row), the 8-connected
+       components of the gripper-coloured pixels; the largest is the gripper, and so is
+       any other of at least ``join_fraction`` of its size whose box meets the largest's
+       box grown by half its larger side (a finger an occluder cut off from the palm).
+    2. At full resolution, inside those components' box grown by ``step_px``: the
+       8-connected components of the gripper-coloured pixels that hold a chosen coarse
+       pixel. A component that runs on to a side of that region is followed in a region
+       grown by half the larger side of the gripper's box, up to the whole frame.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+        RGB image.
+    lab_range : LabRange
+        The gripper's colour range.
+    chroma_normalised : bool
+        Whether ``lab_range`` applies to the normalised chroma
+        (:func:`~gripsight.grasp.segment.normalise_chroma`).
+    step_px : int
+        Coarse grid step, pixels (1 = every pixel).
+    join_fraction : float
+
+    Returns
+    -------
+    ColourGripper
+
+    References
+    ----------
+    *gripsight*. S2 §3 isolates the gripper by its colour on the depth contours that
+    start at the image bottom (:func:`arm_contour`, :func:`isolate_gripper`); here the
+    colour and the size decide, so no depth contour has to join the gripper to the arm.
+
+    Examples
+    --------
+    >>> from gripsight.config import LabRange
+    >>> image = np.zeros((40, 40, 3), np.uint8)
+    >>> image[10:20, 5:25] = (230, 120, 30)          # the gripper, orange
+    >>> image[30:33, 30:33] = (230, 120, 30)         # a small orange speck
+    >>> orange = LabRange(l_min=100, l_max=255, a_min=140, a_max=200, b_min=150, b_max=230)
+    >>> found = find_gripper_by_colour(image, lab_range=orange, chroma_normalised=False)
+    >>> found.box, int(found.gripper.sum())
+    ((5, 10, 20, 10), 200)
+    """
+    height, width = colour.shape[:2]
+    lab_mask = np.zeros((height, width), dtype=bool)
+    lightness = np.zeros((height, width), dtype=np.uint8)
+    step = max(int(step_px), 1)
+    coarse = _every_nth(colour, step)
+    coarse_mask = gripper_colour_mask(
+        rgb_to_lab(coarse), lab_range=lab_range, chroma_normalised=chroma_normalised
+    )
+    n, labels_img, stats_img, _ = cv2.connectedComponentsWithStats(
+        coarse_mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+    )
+    if n <= 1:
+        return ColourGripper(np.zeros_like(lab_mask), None, lab_mask, lightness, None)
+    stats = np.asarray(stats_img)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    largest = 1 + int(np.argmax(areas))
+    lx, ly, lw, lh = (int(v) for v in stats[largest, :4])
+    reach = max(lw, lh) // 2
+    x0, y0, x1, y1 = lx - reach, ly - reach, lx + lw + reach, ly + lh + reach
+    left, top = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+    right = left + stats[:, cv2.CC_STAT_WIDTH]
+    bottom = top + stats[:, cv2.CC_STAT_HEIGHT]
+    chosen = (
+        (stats[:, cv2.CC_STAT_AREA] >= join_fraction * areas[largest - 1])
+        & (left < x1) & (right > x0) & (top < y1) & (bottom > y0)
+    )
+    chosen[0] = False
+    chosen[largest] = True
+    cx0, cy0 = int(left[chosen].min()), int(top[chosen].min())
+    cx1, cy1 = int(right[chosen].max()), int(bottom[chosen].max())
+    seeds_coarse = _Seeds(np.asarray(labels_img), chosen)
+    region = grow_box(
+        (cx0 * step, cy0 * step, (cx1 - cx0) * step, (cy1 - cy0) * step), step, colour.shape
+    )
+    done: Box | None = None
+    while True:
+        if region != done:
+            roi = _slices(region)
+            lab = rgb_to_lab(np.ascontiguousarray(colour[roi]))
+            lab_mask[roi] = gripper_colour_mask(
+                lab, lab_range=lab_range, chroma_normalised=chroma_normalised
+            )
+            lightness[roi] = lab[..., 0]
+            done = region
+        gripper, box = _components_holding(lab_mask, seeds_coarse, step, region)
+        if box is None or not reaches_cut(gripper, region):
+            return ColourGripper(gripper, box, lab_mask, lightness, region)
+        bx, by, bw, bh = box
+        grown = grow_box(box, max(max(bw, bh) // 2, 1), colour.shape)
+        gx0, gy0 = min(region[0], grown[0]), min(region[1], grown[1])
+        gx1 = max(region[0] + region[2], grown[0] + grown[2])
+        gy1 = max(region[1] + region[3], grown[1] + grown[3])
+        region = (gx0, gy0, gx1 - gx0, gy1 - gy0)
+
+
+def _every_nth(image: NDArray[np.uint8], step: int) -> NDArray[np.uint8]:
+    """``image[::step, ::step]`` as a contiguous array."""
+    height, width = image.shape[:2]
+    if step > 1 and height % step == 0 and width % step == 0:
+        # Nearest-neighbour resizing by an exact factor picks the same pixels, faster.
+        return np.asarray(
+            cv2.resize(
+                image, (width // step, height // step), interpolation=cv2.INTER_NEAREST
+            ),
+            dtype=image.dtype,
+        )
+    return np.ascontiguousarray(image[::step, ::step])
+
+
+@dataclass(frozen=True, eq=False)
+class _Seeds:
+    """The chosen components of the coarse grid: ``labels`` and which labels are chosen."""
+
+    labels: NDArray[np.int32]
+    chosen: NDArray[np.bool_]
+
+    def __getitem__(self, key: tuple[slice, slice]) -> BoolImage:
+        out: BoolImage = self.chosen[self.labels[key]]
+        return out
+
+
+def _components_holding(
+    mask: BoolImage, seeds_coarse: _Seeds, step: int, region: Box
+) -> tuple[BoolImage, Box | None]:
+    """The 8-connected components of ``mask`` inside ``region`` that hold a seed of the
+    coarse grid (``seeds_coarse[i, j]`` is pixel ``(i * step, j * step)``)."""
+    x, y, w, h = region
+    roi = _slices(region)
+    part = np.ascontiguousarray(mask[roi])
+    seeds = np.zeros_like(part)
+    # The coarse pixels inside the region, at their full-resolution places.
+    i0, j0 = -(-y // step), -(-x // step)
+    i1, j1 = -(-(y + h) // step), -(-(x + w) // step)
+    seeds[i0 * step - y :: step, j0 * step - x :: step] = seeds_coarse[i0:i1, j0:j1]
+    seeds &= part
+    gripper = np.zeros_like(mask)
+    if not seeds.any():
+        return gripper, None
+    n, labels_img, stats, _ = cv2.connectedComponentsWithStats(
+        part.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+    )
+    labels = np.asarray(labels_img)
+    lut = np.zeros(n, dtype=bool)
+    lut[labels[seeds]] = True
+    lut[0] = False
+    chosen = np.asarray(stats)[lut]
+    bx0 = int(chosen[:, cv2.CC_STAT_LEFT].min())
+    by0 = int(chosen[:, cv2.CC_STAT_TOP].min())
+    bx1 = int((chosen[:, cv2.CC_STAT_LEFT] + chosen[:, cv2.CC_STAT_WIDTH]).max())
+    by1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
+    gripper[roi][by0:by1, bx0:bx1] = lut[labels[by0:by1, bx0:bx1]]
+    return gripper, (x + bx0, y + by0, bx1 - bx0, by1 - by0)
 
 
 def reaches_cut(mask: BoolImage, box: Box) -> bool:

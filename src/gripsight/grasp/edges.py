@@ -28,6 +28,7 @@ __all__ = [
     "Box",
     "DepthEdges",
     "valid_depth",
+    "any_depth",
     "depth_edges",
     "contact_points",
     "find_depth_edges",
@@ -41,6 +42,7 @@ Box = tuple[int, int, int, int]
 
 _DEFAULT = GraspParams()
 _NEIGHBOURS = np.ones((3, 3), dtype=np.uint8)
+_ONE = np.ones(1, dtype=np.uint8)
 
 
 def _as_depth(depth: object) -> FloatImage:
@@ -74,6 +76,17 @@ def valid_depth(depth: NDArray[np.floating]) -> BoolImage:
     return out
 
 
+def any_depth(depth: NDArray[np.floating]) -> bool:
+    """Whether any pixel has a reading (finite and above 0).
+
+    Examples
+    --------
+    >>> any_depth(np.array([[np.nan, 0.0]], np.float32)), any_depth(np.ones((2, 2), np.float32))
+    (False, True)
+    """
+    return bool(cv2.countNonZero(_valid_u8(_as_depth(depth))))
+
+
 @dataclass(frozen=True, eq=False, kw_only=True)
 class DepthEdges:
     """The depth edges of one frame, with what the contact test reuses.
@@ -84,16 +97,24 @@ class DepthEdges:
         Pixels with a reading.
     edges : ndarray, shape (H, W), bool
         Depth edges, missing-depth borders included.
-    nearest_fill : ndarray, shape (H, W), float32
-        Depth in metres, +inf where there is no reading (for minimum filters).
-    farthest_fill : ndarray, shape (H, W), float32
-        Depth in metres, -inf where there is no reading (for maximum filters).
+    depth : ndarray, shape (H, W), float32
+        The depth in metres the edges were found on.
     """
 
     valid: BoolImage
     edges: BoolImage
-    nearest_fill: FloatImage
-    farthest_fill: FloatImage
+    depth: FloatImage
+
+
+#: The largest finite float32 and the smallest positive one: ``cv2.inRange`` between
+#: them is "finite and above 0" (NaN is in no range).
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_FLOAT32_TINY = float(np.finfo(np.float32).smallest_subnormal)
+
+
+def _valid_u8(depth: FloatImage) -> NDArray[np.uint8]:
+    """255 where ``depth`` is finite and above 0, else 0."""
+    return np.asarray(cv2.inRange(depth, _FLOAT32_TINY, _FLOAT32_MAX), dtype=np.uint8)
 
 
 def _jumps(low: FloatImage, high: FloatImage, radius_px: int) -> tuple[FloatImage, FloatImage]:
@@ -122,6 +143,12 @@ def depth_edges(
     -------
     DepthEdges
 
+    Notes
+    -----
+    A pixel whose 3 x 3 window holds a pixel without depth is an edge in any case (a
+    missing border), so the jump test is needed only where the whole window has depth,
+    and there it can run on the depth as it is: no filled copies of the image.
+
     References
     ----------
     S2 §3 and Fig. 7. S2 Algorithm 1 writes the test as ``distance <= Depth_threshold``
@@ -133,18 +160,26 @@ def depth_edges(
     if not depth_threshold_m > 0:
         raise InputError(f"depth_threshold_m: expected > 0, got {depth_threshold_m}")
     d = _as_depth(depth)
-    valid = valid_depth(d)
-    valid_u8 = valid.view(np.uint8)
-    low = np.full(d.shape, np.inf, dtype=np.float32)
-    high = np.full(d.shape, -np.inf, dtype=np.float32)
-    cv2.copyTo(d, valid_u8, low)
-    cv2.copyTo(d, valid_u8, high)
-    up, down = _jumps(low, high, 1)
-    t = np.float32(depth_threshold_m)
+    valid_u8 = _valid_u8(d)
     # A 3 x 3 window holding both valid and missing pixels: a border of missing depth.
-    border = cv2.dilate(valid_u8, _NEIGHBOURS) != cv2.erode(valid_u8, _NEIGHBOURS)
-    edges: BoolImage = (up > t) | (down > t) | border
-    return DepthEdges(valid=valid, edges=edges, nearest_fill=low, farthest_fill=high)
+    all_valid = cv2.erode(valid_u8, _NEIGHBOURS)
+    border = cv2.compare(cv2.dilate(valid_u8, _NEIGHBOURS), all_valid, cv2.CMP_NE)
+    t = float(depth_threshold_m)
+    # Where the window is all valid: a neighbour farther than d + t or nearer than d - t.
+    farther = cv2.compare(  # type: ignore[call-overload]
+        cv2.subtract(cv2.dilate(d, _NEIGHBOURS), d), t, cv2.CMP_GT
+    )
+    nearer = cv2.compare(  # type: ignore[call-overload]
+        cv2.subtract(d, cv2.erode(d, _NEIGHBOURS)), t, cv2.CMP_GT
+    )
+    jump = cv2.bitwise_and(cv2.bitwise_or(farther, nearer), all_valid)
+    edges = _as_bool(np.asarray(cv2.bitwise_or(jump, border), dtype=np.uint8))
+    return DepthEdges(valid=_as_bool(valid_u8), edges=edges, depth=d)
+
+
+def _as_bool(mask_u8: NDArray[np.uint8]) -> BoolImage:
+    """A 0 / 255 mask as bool."""
+    return np.asarray(cv2.min(mask_u8, _ONE), dtype=np.uint8).view(np.bool_)
 
 
 def contact_points(
@@ -195,7 +230,13 @@ def contact_points(
     # The window of a pixel in the box reaches r beyond it.
     x0, y0 = max(x - r, 0), max(y - r, 0)
     x1, y1 = min(x + w + r, width), min(y + h + r, height)
-    up, down = _jumps(cues.nearest_fill[y0:y1, x0:x1], cues.farthest_fill[y0:y1, x0:x1], r)
+    d = cues.depth[y0:y1, x0:x1]
+    valid_u8 = np.ascontiguousarray(cues.valid[y0:y1, x0:x1]).view(np.uint8)
+    low = np.full(d.shape, np.inf, dtype=np.float32)
+    high = np.full(d.shape, -np.inf, dtype=np.float32)
+    cv2.copyTo(d, valid_u8, low)
+    cv2.copyTo(d, valid_u8, high)
+    up, down = _jumps(low, high, r)
     t, c = np.float32(depth_threshold_m), np.float32(contact_threshold_m)
     inner = ((up > t) & (up < c)) | ((down > t) & (down < c))
     out = np.zeros((height, width), dtype=bool)

@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -37,14 +36,20 @@ from gripsight.frames import Frame, Intrinsics
 from gripsight.grasp.contacts import (
     arm_contour,
     count_contacts,
+    find_gripper_by_colour,
     grow_box,
     isolate_gripper,
     measure_contact,
     objects_between_fingers,
     reaches_cut,
 )
-from gripsight.grasp.edges import Box, contact_points, depth_edges
-from gripsight.grasp.segment import check_colour, gripper_colour_image, segment_lab
+from gripsight.grasp.edges import Box, any_depth, contact_points, depth_edges
+from gripsight.grasp.segment import (
+    check_colour,
+    gripper_colour_mask,
+    rgb_to_lab,
+    segment_gripper_colour,
+)
 
 __all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "GraspMonitor"]
 
@@ -239,14 +244,14 @@ def assess_grasp(
             held=False, contact_points=0, gripper_pixels=0, valid=False, reason="no depth"
         )
     depth32 = _check_depth(depth, colour.shape[:2])
+    if params.gripper_isolation == "colour":
+        return _assess_by_colour(colour, depth32, params, intrinsics)
     full = params.full_frame_masks
     normalised = params.calibration.chroma_normalised
+    lab_image = rgb_to_lab(colour) if full else None
     lab_full = (
-        segment_lab(
-            gripper_colour_image(colour, chroma_normalised=normalised),
-            lab_range=params.gripper_lab,
-        )
-        if full
+        gripper_colour_mask(lab_image, lab_range=params.gripper_lab, chroma_normalised=normalised)
+        if lab_image is not None
         else None
     )
     cues = depth_edges(depth32, depth_threshold_m=params.depth_threshold_m)
@@ -279,7 +284,7 @@ def assess_grasp(
     arm, arm_box = arm_contour(cues.edges, bottom_margin_px=params.bottom_margin_px)
     if arm_box is None:
         return invalid("no arm contour", arm)
-    gripper, box, lab_mask = _find_gripper(colour, arm, arm_box, lab_full, params)
+    gripper, box, lab_mask, lightness = _find_gripper(colour, arm, arm_box, lab_image, params)
     gripper_pixels = int(np.count_nonzero(gripper))
     if box is None or gripper_pixels < params.min_gripper_pixels:
         raw = contact_map(None) if full else None
@@ -321,7 +326,7 @@ def assess_grasp(
         held = count >= params.min_contact_points
     else:
         held = measured.length_m >= params.min_contact_length_m
-    shift = _l_shift(colour, gripper, box, params)
+    shift = _l_shift(lightness, gripper, box, params)
     colour_ok = not abs(shift) > params.max_l_shift_fraction
     return GraspStatus(
         held=held,
@@ -345,53 +350,207 @@ def assess_grasp(
     )
 
 
+def _assess_by_colour(
+    colour: NDArray[np.uint8],
+    depth: NDArray[np.float32],
+    params: GraspParams,
+    intrinsics: Intrinsics | None,
+) -> GraspStatus:
+    """:func:`assess_grasp` with ``gripper_isolation = "colour"``.
+
+    The gripper comes from :func:`~gripsight.grasp.contacts.find_gripper_by_colour`; the
+    depth is read only in the gripper's box grown by half its larger side (where the
+    objects between its fingers are labelled), and on the whole frame only when an
+    object there runs on to a side of that region. The depth contours the contact
+    points lie on are all depth edges, not only those from the image bottom.
+    """
+    shape = colour.shape[:2]
+    if not any_depth(depth):
+        return GraspStatus(
+            held=False,
+            contact_points=0,
+            gripper_pixels=0,
+            valid=False,
+            reason="no depth readings",
+        )
+    found = find_gripper_by_colour(
+        colour,
+        lab_range=params.gripper_lab,
+        chroma_normalised=params.calibration.chroma_normalised,
+        step_px=params.search_step_px,
+        join_fraction=params.join_fraction,
+    )
+    gripper, box = found.gripper, found.box
+    gripper_pixels = int(np.count_nonzero(gripper))
+    if box is None or gripper_pixels < params.min_gripper_pixels:
+        return GraspStatus(
+            held=False,
+            contact_points=0,
+            gripper_pixels=gripper_pixels,
+            valid=False,
+            reason="no gripper pixels",
+            lab_mask=found.lab_mask,
+            gripper=gripper,
+        )
+    r = params.contact_radius_px
+    region = grow_box(box, max(box[2], box[3]) // 2 + r + 2, shape)
+    while True:
+        roi = _slices(region)
+        x, y = region[0], region[1]
+        local_box = (box[0] - x, box[1] - y, box[2], box[3])
+        g = np.ascontiguousarray(gripper[roi])
+        cues = depth_edges(depth[roi], depth_threshold_m=params.depth_threshold_m)
+        free = cues.valid & ~cues.edges & ~g
+        objects = objects_between_fingers(
+            free,
+            g,
+            local_box,
+            min_inside_fraction=params.min_inside_fraction,
+            min_object_pixels=params.min_object_pixels,
+        )
+        if not _touches_cut(objects.objects, region, shape):
+            break
+        region = (0, 0, shape[1], shape[0])  # an object runs on: label the whole frame
+    raw = contact_points(
+        cues,
+        depth_threshold_m=params.depth_threshold_m,
+        contact_threshold_m=params.contact_threshold_m,
+        contact_radius_px=r,
+        box=grow_box(local_box, r, g.shape),
+    )
+    points, count = count_contacts(
+        raw, cues.edges, g, objects.objects, local_box, contact_radius_px=r
+    )
+    measured = measure_contact(
+        depth[roi],
+        g,
+        objects.objects,
+        local_box,
+        fx_px=focal_length_px(shape[1], intrinsics, params.assumed_hfov_deg),
+        contact_radius_px=r,
+        max_contact_gap_m=params.max_contact_gap_m,
+        gripper_depth_band_m=params.gripper_depth_band_m,
+    )
+    if params.contact_rule == "points":
+        held = count >= params.min_contact_points
+    else:
+        held = measured.length_m >= params.min_contact_length_m
+    shift = _l_shift(found.lightness, gripper, box, params)
+    colour_ok = not abs(shift) > params.max_l_shift_fraction
+
+    def whole(part: BoolImage) -> BoolImage:
+        out = np.zeros(shape, dtype=bool)
+        out[roi] = part
+        return out
+
+    lab_mask, edges, arm, contact_map = found.lab_mask, whole(cues.edges), None, whole(raw)
+    if params.full_frame_masks:  # for pictures: the same verdict, every mask whole
+        lab_mask = segment_gripper_colour(
+            colour,
+            lab_range=params.gripper_lab,
+            chroma_normalised=params.calibration.chroma_normalised,
+        )
+        everywhere = depth_edges(depth, depth_threshold_m=params.depth_threshold_m)
+        edges = everywhere.edges
+        arm, _ = arm_contour(edges, bottom_margin_px=params.bottom_margin_px)
+        contact_map = contact_points(
+            everywhere,
+            depth_threshold_m=params.depth_threshold_m,
+            contact_threshold_m=params.contact_threshold_m,
+            contact_radius_px=r,
+        )
+    return GraspStatus(
+        held=held,
+        contact_points=count,
+        gripper_pixels=gripper_pixels,
+        valid=True,
+        reason=None if colour_ok else "gripper colour off calibration",
+        raw_held=held,
+        contact_length_m=measured.length_m,
+        l_shift=shift,
+        colour_ok=colour_ok,
+        lab_mask=lab_mask,
+        edges=edges,
+        arm=arm,
+        contact_map=contact_map,
+        gripper=gripper,
+        between=whole(objects.between),
+        objects=whole(objects.objects),
+        contacts=whole(points),
+        contact_boundary=whole(measured.boundary),
+    )
+
+
+def _touches_cut(local: BoolImage, region: Box, shape: tuple[int, ...]) -> bool:
+    """Whether ``local`` (the pixels of ``region``) touches a side of ``region`` that is
+    not a side of an image of ``shape``."""
+    x, y, w, h = region
+    height, width = shape[:2]
+    return bool(
+        (y > 0 and local[0].any())
+        or (y + h < height and local[-1].any())
+        or (x > 0 and local[:, 0].any())
+        or (x + w < width and local[:, -1].any())
+    )
+
+
 def _l_shift(
-    colour: NDArray[np.uint8], gripper: BoolImage, box: Box, params: GraspParams
+    lightness: NDArray[np.uint8], gripper: BoolImage, box: Box, params: GraspParams
 ) -> float:
     """Median L of the gripper less the middle of the L range, in half widths."""
     roi = _slices(box)
     inside = gripper[roi]
     if not inside.any():
         return math.nan
-    lightness = np.asarray(cv2.cvtColor(colour[roi], cv2.COLOR_RGB2Lab)[..., 0])[inside]
+    values = lightness[roi][inside]
     lab = params.gripper_lab
     middle = (lab.l_min + lab.l_max) / 2.0
     half = max((lab.l_max - lab.l_min) / 2.0, 0.5)
-    return (float(np.median(lightness)) - middle) / half
+    return (float(np.median(values)) - middle) / half
 
 
 def _find_gripper(
     colour: NDArray[np.uint8],
     arm: BoolImage,
     arm_box: Box,
-    lab_full: BoolImage | None,
+    lab_image: NDArray[np.uint8] | None,
     params: GraspParams,
-) -> tuple[BoolImage, Box | None, BoolImage]:
-    """The isolated gripper, its box and the Lab mask it was found on.
+) -> tuple[BoolImage, Box | None, BoolImage, NDArray[np.uint8]]:
+    """The isolated gripper, its box, the Lab mask it was found on and the lightness.
 
     The gripper's outline is on the arm contour, so its colour is first looked for
     inside the contour's box; a gripper that runs on beyond a side of the box (a part
     without a depth edge, such as fingertips resting on a surface) is looked for again
     in a box grown by half the larger side of its own, up to the whole frame. The
-    result is the same as on the whole frame.
+    result is the same as on the whole frame. With ``lab_image`` (the whole frame's
+    Lab) the whole frame is segmented at once. The lightness (Lab L) is filled wherever
+    the mask was segmented, which includes the gripper's box.
     """
     shape = colour.shape
-    lab_mask = lab_full if lab_full is not None else np.zeros(shape[:2], dtype=bool)
+    lab_range = params.gripper_lab
+    normalised = params.calibration.chroma_normalised
+    if lab_image is not None:
+        lab_mask = gripper_colour_mask(
+            lab_image, lab_range=lab_range, chroma_normalised=normalised
+        )
+        lightness = np.ascontiguousarray(lab_image[..., 0])
+    else:
+        lab_mask = np.zeros(shape[:2], dtype=bool)
+        lightness = np.zeros(shape[:2], dtype=np.uint8)
     done: Box | None = None  # the part of lab_mask already segmented
     region = grow_box(arm_box, 1, shape)
     while True:
-        if lab_full is None and region != done:
+        if lab_image is None and region != done:
             roi = _slices(region)
-            lab_mask[roi] = segment_lab(
-                gripper_colour_image(
-                    colour[roi], chroma_normalised=params.calibration.chroma_normalised
-                ),
-                lab_range=params.gripper_lab,
+            lab = rgb_to_lab(colour[roi])
+            lab_mask[roi] = gripper_colour_mask(
+                lab, lab_range=lab_range, chroma_normalised=normalised
             )
+            lightness[roi] = lab[..., 0]
             done = region
         gripper, box = isolate_gripper(lab_mask, arm, box=region)
         if box is None or not reaches_cut(gripper, region):
-            return gripper, box, lab_mask
+            return gripper, box, lab_mask, lightness
         x, y, w, h = box
         grown = grow_box(box, max(max(w, h) // 2, 1), shape)
         # The next region holds this one and the grown gripper box.

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -24,6 +25,8 @@ __all__ = [
     "SeparationReport",
     "rgb_to_lab",
     "segment_lab",
+    "segment_gripper_colour",
+    "gripper_colour_mask",
     "normalise_chroma",
     "gripper_colour_image",
     "lab_bounds",
@@ -183,6 +186,101 @@ def segment_lab(lab: ColourImage, *, lab_range: LabRange) -> BoolImage:
     """
     low, high = lab_bounds(lab_range)
     return np.asarray(cv2.inRange(lab, low, high), dtype=np.uint8).view(np.bool_)
+
+
+def segment_gripper_colour(
+    colour: ColourImage, *, lab_range: LabRange, chroma_normalised: bool
+) -> BoolImage:
+    """The gripper-coloured pixels of an RGB image: :func:`gripper_colour_mask` of its Lab.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+        RGB image.
+    lab_range : LabRange
+    chroma_normalised : bool
+        Whether ``lab_range`` applies to :func:`normalise_chroma` of the Lab image.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+
+    Examples
+    --------
+    A red in full light and in shade, and a grey: with the chroma normalised one a range
+    holds both reds.
+
+    >>> from gripsight.config import LabRange
+    >>> rng = LabRange(l_min=0, l_max=255, a_min=165, a_max=185, b_min=0, b_max=255)
+    >>> image = np.array([[[200, 60, 40], [100, 30, 20], [120, 120, 120]]], np.uint8)
+    >>> segment_gripper_colour(image, lab_range=rng, chroma_normalised=True).tolist()
+    [[True, True, False]]
+    >>> segment_gripper_colour(image, lab_range=rng, chroma_normalised=False).tolist()
+    [[True, False, False]]
+    """
+    return gripper_colour_mask(
+        rgb_to_lab(colour), lab_range=lab_range, chroma_normalised=chroma_normalised
+    )
+
+
+def gripper_colour_mask(
+    lab: ColourImage, *, lab_range: LabRange, chroma_normalised: bool
+) -> BoolImage:
+    """The pixels of a Lab image in the gripper's range, chroma normalised or not, in one pass.
+
+    The same pixels as ``segment_lab(normalise_chroma(lab), lab_range=...)`` (or
+    ``segment_lab(lab, ...)``), without building the normalised image: at a given
+    lightness L the scaling of :func:`normalise_chroma` is monotonic in a and in b, so
+    the range of the normalised chroma is an interval of the raw a and b at that L.
+    Those intervals are tabled once per range (256 lightnesses), and each pixel is
+    tested against its lightness's row (:func:`cv2.inRange` with per-pixel bounds).
+
+    Parameters
+    ----------
+    lab : ndarray, shape (H, W, 3), uint8
+        OpenCV 8-bit Lab (see :func:`rgb_to_lab`).
+    lab_range : LabRange
+    chroma_normalised : bool
+        Whether ``lab_range`` applies to :func:`normalise_chroma` of ``lab``.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+    """
+    if not chroma_normalised:
+        return segment_lab(lab, lab_range=lab_range)
+    lower, upper = _normalised_bounds(lab_range)
+    lightness = cv2.extractChannel(lab, 0)
+    by_lightness = cv2.merge((lightness, lightness, lightness))
+    low = cv2.LUT(by_lightness, lower)
+    high = cv2.LUT(by_lightness, upper)
+    return np.asarray(cv2.inRange(lab, low, high), dtype=np.uint8).view(np.bool_)
+
+
+@lru_cache(maxsize=16)
+def _normalised_bounds(lab_range: LabRange) -> tuple[ColourImage, ColourImage]:
+    """Per lightness, the raw (L, a, b) bounds whose normalised chroma is in ``lab_range``.
+
+    Two ``(256, 1, 3)`` uint8 tables for :func:`cv2.LUT`, indexed by L; an empty
+    interval is ``low = 255, high = 0``.
+    """
+    lower = np.zeros((256, 1, 3), dtype=np.uint8)
+    upper = np.zeros((256, 1, 3), dtype=np.uint8)
+    table = _SCALED_CHROMA.reshape(256, 256)  # [L, raw] -> normalised
+    for channel, (lo, hi) in enumerate(
+        ((lab_range.a_min, lab_range.a_max), (lab_range.b_min, lab_range.b_max)), start=1
+    ):
+        inside = (table >= lo) & (table <= hi)
+        first = np.argmax(inside, axis=1)
+        last = 255 - np.argmax(inside[:, ::-1], axis=1)
+        empty = ~inside.any(axis=1)
+        lower[:, 0, channel] = np.where(empty, 255, first)
+        upper[:, 0, channel] = np.where(empty, 0, last)
+    lower[:, 0, 0] = lab_range.l_min
+    upper[:, 0, 0] = lab_range.l_max
+    lower.setflags(write=False)
+    upper.setflags(write=False)
+    return lower, upper
 
 
 def _check_pairs(
