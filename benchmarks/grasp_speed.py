@@ -10,7 +10,8 @@ pictures) and, per stage, what the monitor spends its time on.
 
 ``--sequence`` also times every ``--every``-th frame of recorded head-camera sequences
 (e.g. ``gripsight simulate OUT --camera head`` trials), with the gripper colour from
-their ``calibration/`` folders and their intrinsics, one OpenCV thread.
+their ``calibration/`` folders and their intrinsics, one OpenCV thread, for the default
+(the gripper found by its colour) and for S2's arm-contour isolation.
 """
 
 from __future__ import annotations
@@ -40,10 +41,9 @@ SCENES = {
     "after a drop": (HeadScene(seed=3, grasp_frame=0, drop_frame=3), 8),
 }
 
-#: Functions the monitor calls, timed as stages.
-STAGES = ("rgb_to_lab", "gripper_colour_mask", "depth_edges", "arm_contour",
-          "isolate_gripper", "objects_between_fingers", "contact_points", "count_contacts",
-          "measure_contact", "_l_shift")
+#: Functions the default monitor calls, timed as stages.
+STAGES = ("find_gripper_by_colour", "depth_edges", "objects_between_fingers", "contact_points",
+          "count_contacts", "measure_contact", "_l_shift")
 
 
 @contextmanager
@@ -82,14 +82,16 @@ def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, f
 
 
 def time_sequences(folders: list[str], every: int, repeat: int) -> None:
-    """Median, 90th percentile and largest ms per frame over recorded sequences."""
+    """Median, 90th percentile and largest ms per frame over recorded sequences, for the
+    default (the gripper found by colour) and for S2's arm-contour isolation."""
     from gripsight.evaluation.grasp import sequence_lab_range
     from gripsight.sources.sequence import SequenceSource
 
     cv2.setNumThreads(1)
-    print(f"\nrecorded sequences, every {every}th frame, {repeat} calls each, one thread")
-    print(f"{'sequence':<28}{'frames':>7}{'median ms':>11}{'p90 ms':>8}{'max ms':>8}")
-    everything: list[float] = []
+    print(f"\nrecorded sequences, every {every}th frame, fastest of {repeat} calls, one thread")
+    print(f"{'sequence':<28}{'isolation':<11}{'frames':>7}{'median ms':>11}{'p90 ms':>8}"
+          f"{'max ms':>8}")
+    everything: dict[str, list[float]] = {"colour": [], "arm": []}
     for folder in folders:
         params = GraspParams()
         lab = sequence_lab_range(folder, params)
@@ -97,22 +99,26 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
             params = dataclasses.replace(params, gripper_lab=lab)
         source = SequenceSource(folder)
         intrinsics: Intrinsics | None = source.info.intrinsics
-        times = []
-        for frame in source:
-            if frame.index % every:
-                continue
-            calls = []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                assess_grasp(frame.colour, frame.depth, params=params, intrinsics=intrinsics)
-                calls.append(time.perf_counter() - t0)
-            times.append(1000 * float(np.median(calls)))
-        everything += times
-        print(f"{str(folder)[-28:]:<28}{len(times):>7}{np.median(times):>11.2f}"
-              f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
-    if everything:
-        print(f"{'all':<28}{len(everything):>7}{np.median(everything):>11.2f}"
-              f"{np.percentile(everything, 90):>8.2f}{max(everything):>8.2f}")
+        frames = [frame for frame in source if frame.index % every == 0]
+        for isolation in everything:
+            chosen = dataclasses.replace(params, gripper_isolation=isolation)
+            times = []
+            for frame in frames:
+                calls = []
+                for _ in range(repeat):
+                    t0 = time.perf_counter()
+                    assess_grasp(frame.colour, frame.depth, params=chosen, intrinsics=intrinsics)
+                    calls.append(time.perf_counter() - t0)
+                times.append(1000 * min(calls))
+            everything[isolation] += times
+            print(f"{str(folder)[-28:]:<28}{isolation:<11}{len(times):>7}"
+                  f"{np.median(times):>11.2f}{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
+    if everything["colour"]:
+        for isolation, times in everything.items():
+            print(f"{'all':<28}{isolation:<11}{len(times):>7}{np.median(times):>11.2f}"
+                  f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
+        ratio = np.median(everything["arm"]) / np.median(everything["colour"])
+        print(f"median: the default takes 1/{ratio:.1f} of S2's arm-contour isolation's time")
 
 
 def main() -> None:
@@ -129,6 +135,7 @@ def main() -> None:
     frames = {name: render_head_view(scene, i).frame for name, (scene, i) in SCENES.items()}
     default = GraspParams()
     settings = {"default": default,
+                "arm (S2)": dataclasses.replace(default, gripper_isolation="arm"),
                 "full_frame_masks": dataclasses.replace(default, full_frame_masks=True)}
     cores = cv2.getNumThreads()
     print(f"640x480 frames, {args.repeat} calls each; S2 reports {PAPER_MS:.0f} ms per image")

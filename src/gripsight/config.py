@@ -526,9 +526,11 @@ class GraspParams:
     #: (the ``paper`` preset).
     contact_rule: Literal["length", "points"] = "length"
     #: ``held`` when the contact boundary is at least this long, metres (*gripsight*;
-    #: chosen on simulate head views, seed 11). In metres, it holds across distances
-    #: and resolutions, where a pixel count does not.
-    min_contact_length_m: Annotated[float, Range(gt=0)] = 0.03
+    #: chosen on ``gripsight simulate --world A --camera head``, seed 21, where 0.01 to
+    #: 0.02 score within 0.25 points of each other and 0.03 3.5 points less: the
+    #: largest of that plateau, to keep the frames before the pads touch). In metres,
+    #: it holds across distances and resolutions, where a pixel count does not.
+    min_contact_length_m: Annotated[float, Range(gt=0)] = 0.02
     #: Rule ``"length"``: a gripper boundary pixel touches the object when an object
     #: pixel next to it is no more than this many metres nearer or farther (object and
     #: gripper at one depth; *gripsight*, chosen on simulate head views, seed 11, where
