@@ -473,20 +473,8 @@ class LabCalibrationParams:
     #: light without holding duller surfaces (*gripsight*; false = S2's plain Lab). The
     #: ``[grasp.gripper_lab]`` a and b bounds are then in those units.
     chroma_normalised: bool = True
-    #: Above 0: the range is then narrowed, bound by bound, to separate the gripper
-    #: from the background of the calibration images (highest IoU), keeping at least
-    #: this fraction of the gripper pixels (``separate_lab_range`` in
-    #: ``gripsight.grasp.segment``; *gripsight*; 0 = S2's analysis of the gripper
-    #: pixels alone, the ``paper`` preset).
-    min_true_positive_rate: Annotated[float, Range(ge=0, le=1)] = 0.95
 
     def __post_init__(self) -> None:
-        _check(
-            0 <= self.min_true_positive_rate <= 1,
-            "grasp.calibration.min_true_positive_rate",
-            "in [0, 1]",
-            self.min_true_positive_rate,
-        )
         _check(
             0 <= self.low_percentile < self.high_percentile <= 100,
             "grasp.calibration.low_percentile, high_percentile",
@@ -1187,9 +1175,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 contact_radius_px=1,
                 min_contact_points=1,
                 gripper_lab=PLAIN_LAB_RANGE,
-                calibration=LabCalibrationParams(
-                    mad_k=0.0, chroma_normalised=False, min_true_positive_rate=0.0
-                ),
+                calibration=LabCalibrationParams(mad_k=0.0, chroma_normalised=False),
                 contact_rule="points",
                 gripper_isolation="arm",
                 enter_frames=1,

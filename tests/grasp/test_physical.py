@@ -137,16 +137,11 @@ def _lightings() -> tuple[list[np.ndarray], list[np.ndarray]]:
 
 def test_chroma_normalised_calibration_keeps_a_duller_surface_out() -> None:
     images, masks = _lightings()
-    # The normalisation on its own, without the separation from the background.
-    alone = {"min_true_positive_rate": 0.0}
-    plain, plain_report = calibrate_lab_range(images, masks, chroma_normalised=False, **alone)
-    scaled, scaled_report = calibrate_lab_range(images, masks, chroma_normalised=True, **alone)
+    plain, plain_report = calibrate_lab_range(images, masks, chroma_normalised=False)
+    scaled, scaled_report = calibrate_lab_range(images, masks, chroma_normalised=True)
     assert plain_report.true_positive_rate == scaled_report.true_positive_rate == 1.0
     assert plain_report.false_positive_rate > 0.5  # one box over three lights holds brown
     assert scaled_report.false_positive_rate == 0.0
-    # The separation alone also drops the brown from plain Lab's box, here.
-    _, separated = calibrate_lab_range(images, masks, chroma_normalised=False)
-    assert separated.false_positive_rate < 0.05 and separated.true_positive_rate >= 0.95
 
 
 def test_the_margin_follows_the_spread_of_the_calibration_pixels() -> None:

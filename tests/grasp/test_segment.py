@@ -66,8 +66,7 @@ def test_calibration_recovers_the_gripper_from_five_images() -> None:
 
 def test_a_few_outlier_pixels_do_not_blow_the_range_up() -> None:
     images, masks = _images_and_masks(count=5, seed=4)
-    # The percentiles on their own, without the separation from the background.
-    clean, _ = calibrate_lab_range(images, masks, min_true_positive_rate=0.0)
+    clean, _ = calibrate_lab_range(images, masks)
     # Twenty mislabelled pixels per image: white wall and black tray marked as gripper.
     dirty_masks = []
     for image, mask in zip(images, masks, strict=True):
@@ -78,13 +77,11 @@ def test_a_few_outlier_pixels_do_not_blow_the_range_up() -> None:
         image[rows[pick[:10]], cols[pick[:10]]] = (255, 255, 255)
         image[rows[pick[10:]], cols[pick[10:]]] = (0, 0, 0)
         dirty_masks.append(dirty)
-    robust, report = calibrate_lab_range(images, dirty_masks, min_true_positive_rate=0.0)
+    robust, report = calibrate_lab_range(images, dirty_masks)
     for name in ("l_min", "l_max", "a_min", "a_max", "b_min", "b_max"):
         assert abs(getattr(robust, name) - getattr(clean, name)) <= 1, name
     # Raw min/max (the 0th and 100th percentiles) is what the percentiles protect from.
-    raw, _ = calibrate_lab_range(
-        images, dirty_masks, low_percentile=0.0, high_percentile=100.0, min_true_positive_rate=0.0
-    )
+    raw, _ = calibrate_lab_range(images, dirty_masks, low_percentile=0.0, high_percentile=100.0)
     assert raw.l_min <= 2 and raw.l_max >= 253
     assert report.false_positive_rate < 0.001
 
@@ -175,37 +172,3 @@ def test_one_pass_colour_mask_is_the_mask_of_the_normalised_image(normalised: bo
         got = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=normalised)
         assert got.dtype == np.bool_
         np.testing.assert_array_equal(got, expected)
-
-
-def test_separation_narrows_the_range_away_from_a_background_of_a_near_colour() -> None:
-    """A mid-grey gripper under three lights before a lighter grey wall: the percentile
-    range reaches into the wall; separated, it keeps the gripper and drops the wall."""
-    rng = np.random.default_rng(3)
-    images, masks = [], []
-    for light in (0.95, 1.0, 1.05):
-        image = np.empty((60, 80, 3), np.uint8)
-        wall = np.clip(rng.normal(135 * light, 6, (60, 80, 1)), 0, 255)
-        image[:] = wall.astype(np.uint8)
-        mask = np.zeros((60, 80), bool)
-        mask[20:40, 20:60] = True
-        image[mask] = np.clip(rng.normal(110 * light, 4, (int(mask.sum()), 1)), 0, 255).astype(
-            np.uint8
-        )
-        images.append(image)
-        masks.append(mask)
-    wide, before = calibrate_lab_range(images, masks, min_true_positive_rate=0.0)
-    narrow, after = calibrate_lab_range(images, masks, min_true_positive_rate=0.95)
-    assert before.false_positive_rate > 0.05
-    assert after.iou > before.iou + 0.15 and after.true_positive_rate >= 0.95
-    assert after.false_positive_rate < before.false_positive_rate / 2
-    # Narrowed, never widened.
-    assert wide.l_min <= narrow.l_min <= narrow.l_max <= wide.l_max
-    assert wide.a_min <= narrow.a_min and narrow.a_max <= wide.a_max
-    assert wide.b_min <= narrow.b_min and narrow.b_max <= wide.b_max
-
-
-def test_separation_leaves_a_range_that_already_separates() -> None:
-    images, masks = _images_and_masks()
-    plain, _ = calibrate_lab_range(images, masks, min_true_positive_rate=0.0)
-    separated, _ = calibrate_lab_range(images, masks, min_true_positive_rate=0.95)
-    assert separated == plain

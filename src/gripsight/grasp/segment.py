@@ -31,7 +31,6 @@ __all__ = [
     "gripper_colour_image",
     "lab_bounds",
     "calibrate_lab_range",
-    "separate_lab_range",
     "separation_report",
     "check_colour",
 ]
@@ -323,7 +322,6 @@ def calibrate_lab_range(
     margin: int = LabCalibrationParams.margin,
     mad_k: float = LabCalibrationParams.mad_k,
     chroma_normalised: bool = LabCalibrationParams.chroma_normalised,
-    min_true_positive_rate: float = LabCalibrationParams.min_true_positive_rate,
 ) -> tuple[LabRange, SeparationReport]:
     """Derive the gripper's Lab range from images and their gripper masks.
 
@@ -347,10 +345,6 @@ def calibrate_lab_range(
         Further widening on each side, in channel MADs.
     chroma_normalised : bool
         Calibrate on :func:`normalise_chroma` (the range then applies to it).
-    min_true_positive_rate : float
-        Above 0: the range is then narrowed to separate the gripper from the background
-        of the same images (:func:`separate_lab_range`), keeping at least this fraction
-        of the gripper pixels.
 
     Returns
     -------
@@ -393,128 +387,10 @@ def calibrate_lab_range(
     lab_range = LabRange(
         l_min=lo[0], l_max=hi[0], a_min=lo[1], a_max=hi[1], b_min=lo[2], b_max=hi[2]
     )
-    if min_true_positive_rate > 0:
-        lab_range = separate_lab_range(labs, bools, lab_range, min_true_positive_rate)
     report = _report(labs, bools, lab_range)
     if report.true_positive_rate == 0:
         raise InputError(f"masks: the calibrated range {lab_range} holds no gripper pixel")
     return lab_range, report
-
-
-#: Lab units per histogram bin in :func:`separate_lab_range` (64 bins a channel).
-_BIN = 4
-
-
-def separate_lab_range(
-    labs: Sequence[ColourImage],
-    masks: Sequence[BoolImage],
-    lab_range: LabRange,
-    min_true_positive_rate: float,
-) -> LabRange:
-    """``lab_range`` narrowed to best separate the gripper from the rest of the images.
-
-    Each of the six bounds is moved inwards, one at a time, to where the intersection
-    over union of the in-range pixels and the gripper pixels is highest while at least
-    ``min_true_positive_rate`` of the gripper pixels stay in range; rounds repeat until
-    no bound moves. Bounds move in steps of 4 Lab units, on a joint (L, a, b) histogram
-    of the gripper and of the background pixels, so each trial range is counted in
-    constant time. The range never grows: the margins given for lighting stay where the
-    background does not share the gripper's colour.
-
-    Parameters
-    ----------
-    labs : sequence of ndarray, shape (H, W, 3), uint8
-        The calibration images in the units ``lab_range`` applies to.
-    masks : sequence of ndarray, shape (H, W), bool
-        True = gripper.
-    lab_range : LabRange
-    min_true_positive_rate : float
-        In ``(0, 1]``.
-
-    Returns
-    -------
-    LabRange
-        Unchanged when no narrower range separates better.
-
-    References
-    ----------
-    *gripsight*. S2 §2 derives the range from a "Lab-component analysis" of the gripper
-    alone; a background of the gripper's colour (a grey gripper before a grey wall) is
-    then inside it.
-    """
-    bins = 256 // _BIN
-    gripper = np.zeros(bins**3)
-    background = np.zeros(bins**3)
-    for lab, mask in zip(labs, masks, strict=True):
-        q = (lab // _BIN).astype(np.int64)
-        index = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
-        gripper += np.bincount(index[mask], minlength=bins**3)
-        background += np.bincount(index[~mask], minlength=bins**3)
-    total = float(gripper.sum())
-    if total == 0:
-        return lab_range
-    sg, sb = _summed_volume(gripper.reshape((bins,) * 3)), _summed_volume(
-        background.reshape((bins,) * 3)
-    )
-
-    def score(low: list[int], high: list[int]) -> tuple[float, float]:
-        tp = _box_sum(sg, low, high)
-        return tp / (total + _box_sum(sb, low, high)), tp / total
-
-    low = [lab_range.l_min // _BIN, lab_range.a_min // _BIN, lab_range.b_min // _BIN]
-    high = [lab_range.l_max // _BIN, lab_range.a_max // _BIN, lab_range.b_max // _BIN]
-    start = (list(low), list(high))
-    best, _ = score(low, high)
-    for _round in range(8):
-        moved = False
-        for channel in range(3):
-            for side in (low, high):
-                for value in range(low[channel], high[channel] + 1):
-                    old = side[channel]
-                    side[channel] = value
-                    iou, tpr = score(low, high)
-                    if tpr >= min_true_positive_rate and iou > best + 1e-12:
-                        best, moved = iou, True
-                    else:
-                        side[channel] = old
-        if not moved:
-            break
-    if (low, high) == start:
-        return lab_range
-    bounds = [(lo * _BIN, hi * _BIN + _BIN - 1) for lo, hi in zip(low, high, strict=True)]
-    # Keep the original bounds where a side did not move (they need not be on a bin).
-    original = (
-        (lab_range.l_min, lab_range.l_max),
-        (lab_range.a_min, lab_range.a_max),
-        (lab_range.b_min, lab_range.b_max),
-    )
-    kept = [
-        (o_lo if lo == s_lo else b_lo, o_hi if hi == s_hi else b_hi)
-        for (b_lo, b_hi), (o_lo, o_hi), lo, hi, s_lo, s_hi in zip(
-            bounds, original, low, high, start[0], start[1], strict=True
-        )
-    ]
-    return LabRange(
-        l_min=kept[0][0], l_max=kept[0][1], a_min=kept[1][0], a_max=kept[1][1],
-        b_min=kept[2][0], b_max=kept[2][1],
-    )
-
-
-def _summed_volume(histogram: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cumulative sums over the three axes, padded with a leading zero plane on each."""
-    total = histogram.cumsum(0).cumsum(1).cumsum(2)
-    out: NDArray[np.float64] = np.pad(total, ((1, 0), (1, 0), (1, 0)))
-    return out
-
-
-def _box_sum(summed: NDArray[np.float64], low: list[int], high: list[int]) -> float:
-    """The histogram's sum over the bins ``low`` to ``high`` (inclusive) of each axis."""
-    l0, a0, b0 = low
-    l1, a1, b1 = high[0] + 1, high[1] + 1, high[2] + 1
-    return float(
-        summed[l1, a1, b1] - summed[l0, a1, b1] - summed[l1, a0, b1] - summed[l1, a1, b0]
-        + summed[l0, a0, b1] + summed[l0, a1, b0] + summed[l1, a0, b0] - summed[l0, a0, b0]
-    )
 
 
 def separation_report(

@@ -192,7 +192,6 @@ def calibrate_folder(
             margin=params.margin,
             mad_k=params.mad_k,
             chroma_normalised=params.chroma_normalised,
-            min_true_positive_rate=params.min_true_positive_rate,
         )
     except InputError as err:
         raise InputError(f"{found.folder}: {err}") from err
