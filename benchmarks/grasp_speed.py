@@ -10,8 +10,9 @@ pictures) and, per stage, what the monitor spends its time on.
 
 ``--sequence`` also times every ``--every``-th frame of recorded head-camera sequences
 (e.g. ``gripsight simulate OUT --camera head`` trials), with the gripper colour from
-their ``calibration/`` folders and their intrinsics, one OpenCV thread, for the default
-(the gripper found by its colour) and for S2's arm-contour isolation.
+their ``calibration/`` folders and their intrinsics, one OpenCV thread, for each gripper
+isolation: the default ``both`` (S2's arm contour, then the colour where it finds no
+gripper), ``colour`` alone and S2's ``arm`` alone.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ SCENES = {
     "after a drop": (HeadScene(seed=3, grasp_frame=0, drop_frame=3), 8),
 }
 
-#: Functions the default monitor calls, timed as stages.
-STAGES = ("find_gripper_by_colour", "depth_edges", "objects_between_fingers", "contact_points",
+#: Functions the monitor calls, timed as stages.
+STAGES = ("gripper_colour_mask", "depth_edges", "arm_contour", "isolate_gripper",
+          "find_gripper_by_colour", "objects_between_fingers", "contact_points",
           "count_contacts", "measure_contact", "_l_shift")
 
 
@@ -82,8 +84,8 @@ def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, f
 
 
 def time_sequences(folders: list[str], every: int, repeat: int) -> None:
-    """Median, 90th percentile and largest ms per frame over recorded sequences, for the
-    default (the gripper found by colour) and for S2's arm-contour isolation."""
+    """Median, 90th percentile and largest ms per frame over recorded sequences, for each
+    gripper isolation: the default ``both``, ``colour`` and S2's ``arm``."""
     from gripsight.evaluation.grasp import sequence_lab_range
     from gripsight.sources.sequence import SequenceSource
 
@@ -91,7 +93,7 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
     print(f"\nrecorded sequences, every {every}th frame, fastest of {repeat} calls, one thread")
     print(f"{'sequence':<28}{'isolation':<11}{'frames':>7}{'median ms':>11}{'p90 ms':>8}"
           f"{'max ms':>8}")
-    everything: dict[str, list[float]] = {"colour": [], "arm": []}
+    everything: dict[str, list[float]] = {"both": [], "colour": [], "arm": []}
     for folder in folders:
         params = GraspParams()
         lab = sequence_lab_range(folder, params)
@@ -113,12 +115,12 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
             everything[isolation] += times
             print(f"{str(folder)[-28:]:<28}{isolation:<11}{len(times):>7}"
                   f"{np.median(times):>11.2f}{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
-    if everything["colour"]:
+    if everything["arm"]:
+        arm = float(np.median(everything["arm"]))
         for isolation, times in everything.items():
             print(f"{'all':<28}{isolation:<11}{len(times):>7}{np.median(times):>11.2f}"
-                  f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
-        ratio = np.median(everything["arm"]) / np.median(everything["colour"])
-        print(f"median: the default takes 1/{ratio:.1f} of S2's arm-contour isolation's time")
+                  f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}"
+                  f"   median {np.median(times) / arm:.2f} x arm")
 
 
 def main() -> None:
@@ -134,7 +136,8 @@ def main() -> None:
         return
     frames = {name: render_head_view(scene, i).frame for name, (scene, i) in SCENES.items()}
     default = GraspParams()
-    settings = {"default": default,
+    settings = {"default (both)": default,
+                "colour": dataclasses.replace(default, gripper_isolation="colour"),
                 "arm (S2)": dataclasses.replace(default, gripper_isolation="arm"),
                 "full_frame_masks": dataclasses.replace(default, full_frame_masks=True)}
     cores = cv2.getNumThreads()

@@ -553,16 +553,21 @@ class GraspParams:
     enter_frames: Annotated[int, Range(ge=1)] = 2
     #: ... and left after this many consecutive not-held frames (*gripsight*).
     leave_frames: Annotated[int, Range(ge=1)] = 3
-    #: How the gripper is told from other gripper-coloured pixels. ``"colour"``: the
-    #: largest gripper-coloured region of the frame, with the regions of at least
-    #: ``join_fraction`` of its size beside it (*gripsight*; needs no depth contour, so
-    #: an arm that passes in front of the gripper or a gripper not joined to the arm in
-    #: the image does not lose it, and the depth is read only around the gripper).
-    #: ``"arm"``: S2 §3, the gripper-coloured regions on the depth contours that start at
-    #: the image bottom (the ``paper`` preset).
-    gripper_isolation: Literal["colour", "arm"] = "colour"
-    #: Isolation ``"colour"``: the regions are first found on every this-many-th pixel
-    #: of every this-many-th row, then followed at full resolution (*gripsight*).
+    #: How the gripper is told from other gripper-coloured pixels. ``"arm"``: S2 §3, the
+    #: gripper-coloured regions on the depth contours that start at the image bottom
+    #: (the ``paper`` preset). ``"colour"``: the largest gripper-coloured region of the
+    #: frame, with the regions of at least ``join_fraction`` of its size beside it
+    #: (*gripsight*; needs no depth contour, so an arm passing in front of the gripper,
+    #: or a gripper not joined to the arm in the image, does not lose it; and the depth
+    #: is read only around the gripper: the fastest). ``"both"``: S2's rule, and the
+    #: colour's where S2's finds no gripper (*gripsight*; chosen on simulate head views
+    #: of worlds A and B, where colour alone beat S2's rule on A and lost to it on B,
+    #: whose backgrounds share the gripper's colours, and ``"both"`` beat S2's rule on
+    #: both; docs/grasp.md has the numbers).
+    gripper_isolation: Literal["both", "colour", "arm"] = "both"
+    #: Isolation ``"colour"`` (and ``"both"``'s fallback): the regions are first found
+    #: on every this-many-th pixel of every this-many-th row, then followed at full
+    #: resolution (*gripsight*).
     search_step_px: Annotated[int, Range(ge=1, le=16)] = 2
     #: Isolation ``"colour"``: a gripper-coloured region at least this fraction of the
     #: largest one's size, whose box meets the largest's box grown by half its larger
@@ -615,9 +620,9 @@ class GraspParams:
         _check(self.enter_frames >= 1, "grasp.enter_frames", ">= 1", self.enter_frames)
         _check(self.leave_frames >= 1, "grasp.leave_frames", ">= 1", self.leave_frames)
         _check(
-            self.gripper_isolation in ("colour", "arm"),
+            self.gripper_isolation in ("both", "colour", "arm"),
             "grasp.gripper_isolation",
-            "one of colour, arm",
+            "one of both, colour, arm",
             self.gripper_isolation,
         )
         _check(

@@ -173,9 +173,13 @@ def test_frames_that_cannot_be_judged_say_why() -> None:
     wall = np.full_like(depth, 1.2)  # a flat wall: no contours
     status = assess_grasp(colour, wall, params=replace(PARAMS, gripper_isolation="arm"))
     assert (status.valid, status.reason) == (False, "no arm contour")
-    # Found by its colour, the gripper needs no contour; nothing is between its fingers.
-    status = assess_grasp(colour, wall)
-    assert status.valid and not status.held and status.contact_length_m == 0.0
+    # Found by its colour, the gripper needs no contour ("both" falls back to it);
+    # nothing is between its fingers.
+    for isolation in ("colour", "both"):
+        params = replace(PARAMS, gripper_isolation=isolation)
+        status = assess_grasp(colour, wall, params=params)
+        assert status.valid and not status.held and status.contact_length_m == 0.0
+        assert status.gripper_pixels == int(v.gripper_mask.sum())
     blue = LabRange(l_min=0, l_max=255, a_min=0, a_max=120, b_min=0, b_max=100)
     status = assess_grasp(colour, depth, params=replace(PARAMS, gripper_lab=blue))
     assert (status.valid, status.held, status.reason) == (False, False, "no gripper pixels")
@@ -253,22 +257,26 @@ def test_colour_isolation_keeps_a_gripper_cut_in_two_by_an_arm_in_front() -> Non
     middle = (cols[0] + cols[-1]) // 2
     bar = slice(middle - 6, middle + 6)
     colour, depth = _occluded_by_a_bar(v, bar)
-    status = assess_grasp(colour, depth)
+    by_colour = replace(PARAMS, gripper_isolation="colour")
+    status = assess_grasp(colour, depth, params=by_colour)
     assert status.valid and status.gripper is not None
     visible = v.gripper_mask.copy()
     visible[:, bar] = False
     # Both sides of the bar are gripper, and nothing else is.
     assert np.array_equal(status.gripper, visible)
     # With only the largest part kept, one side is lost.
-    alone = assess_grasp(colour, depth, params=replace(PARAMS, join_fraction=1.0))
+    alone = assess_grasp(colour, depth, params=replace(by_colour, join_fraction=1.0))
     assert alone.gripper is not None and alone.gripper.sum() < 0.8 * visible.sum()
 
 
 def test_the_coarse_search_finds_the_same_gripper_as_every_pixel() -> None:
     for scene in ({"grasp_frame": 0}, {"grasp_frame": None, "rest_on_table": True}):
         v = view(**scene, distractor=True)
-        fine = assess_grasp(v.frame.colour, v.frame.depth, params=replace(PARAMS, search_step_px=1))
-        coarse = assess_grasp(v.frame.colour, v.frame.depth)
+        by_colour = replace(PARAMS, gripper_isolation="colour")
+        fine = assess_grasp(
+            v.frame.colour, v.frame.depth, params=replace(by_colour, search_step_px=1)
+        )
+        coarse = assess_grasp(v.frame.colour, v.frame.depth, params=by_colour)
         assert fine.gripper is not None and coarse.gripper is not None
         assert np.array_equal(fine.gripper, coarse.gripper)
         assert np.array_equal(coarse.gripper, v.gripper_mask)
@@ -277,13 +285,39 @@ def test_the_coarse_search_finds_the_same_gripper_as_every_pixel() -> None:
 
 def test_colour_and_arm_isolation_agree_where_the_arm_contour_holds_the_gripper() -> None:
     arm = replace(PARAMS, gripper_isolation="arm")
+    by_colour = replace(PARAMS, gripper_isolation="colour")
     for scene, frame in (({"grasp_frame": 0}, 0), ({"grasp_frame": None}, 0),
                          ({"grasp_frame": 0, "drop_frame": 1}, 1)):
         v = view(frame, **scene, distractor=True)
-        a = assess_grasp(v.frame.colour, v.frame.depth)
+        a = assess_grasp(v.frame.colour, v.frame.depth, params=by_colour)
         b = assess_grasp(v.frame.colour, v.frame.depth, params=arm)
         assert a.gripper is not None and b.gripper is not None
         assert np.array_equal(a.gripper, b.gripper)
         assert (a.held, a.contact_points, a.contact_length_m) == (
             b.held, b.contact_points, b.contact_length_m
         )
+
+
+def test_both_falls_back_to_colour_only_where_the_arm_contour_holds_no_gripper() -> None:
+    v = view(grasp_frame=0, distractor=False)
+    colour, depth = v.frame.colour.copy(), v.frame.depth.copy()
+    assert depth is not None
+    # A band of far wall across the bottom rows: no contour reaches the image bottom
+    # through it, so S2's rule finds no arm.
+    depth[-12:] = 2.0
+    colour[-12:] = (90, 90, 90)
+    arm = assess_grasp(colour, depth, params=replace(PARAMS, gripper_isolation="arm"))
+    assert not arm.valid and arm.reason in ("no arm contour", "no gripper pixels")
+    both = assess_grasp(colour, depth)
+    by_colour = assess_grasp(colour, depth, params=replace(PARAMS, gripper_isolation="colour"))
+    assert both.valid and both.held
+    assert (both.held, both.contact_length_m, both.gripper_pixels) == (
+        by_colour.held, by_colour.contact_length_m, by_colour.gripper_pixels
+    )
+    # Where the arm contour holds the gripper, "both" is S2's rule.
+    normal = view(grasp_frame=0)
+    s2 = assess_grasp(
+        normal.frame.colour, normal.frame.depth, params=replace(PARAMS, gripper_isolation="arm")
+    )
+    default = assess_grasp(normal.frame.colour, normal.frame.depth)
+    assert default.arm is not None and np.array_equal(default.arm, s2.arm)

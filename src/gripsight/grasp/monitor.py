@@ -282,10 +282,16 @@ def assess_grasp(
     if not cues.valid.any():
         return invalid("no depth readings")
     arm, arm_box = arm_contour(cues.edges, bottom_margin_px=params.bottom_margin_px)
+    fall_back = params.gripper_isolation == "both"
     if arm_box is None:
+        if fall_back:
+            return _assess_by_colour(colour, depth32, params, intrinsics)
         return invalid("no arm contour", arm)
     gripper, box, lab_mask, lightness = _find_gripper(colour, arm, arm_box, lab_image, params)
     gripper_pixels = int(np.count_nonzero(gripper))
+    if fall_back and (box is None or gripper_pixels < params.min_gripper_pixels):
+        # No gripper colour on the contours from the image bottom: by its colour alone.
+        return _assess_by_colour(colour, depth32, params, intrinsics)
     if box is None or gripper_pixels < params.min_gripper_pixels:
         raw = contact_map(None) if full else None
         return GraspStatus(
