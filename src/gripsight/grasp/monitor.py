@@ -9,7 +9,10 @@ Pipeline (S2 §3, Fig. 8):
 2. depth edges and raw contact points (:mod:`~gripsight.grasp.edges`);
 3. the contours that start at the image bottom (the arm), the Lab components on them
    (the gripper), the objects contained between the fingers and the contact points
-   between the gripper and those objects (:mod:`~gripsight.grasp.contacts`);
+   between the gripper and those objects (:mod:`~gripsight.grasp.contacts`); where
+   no gripper is on those contours (``gripper_isolation = "both"``), or always
+   (``"colour"``), the gripper is the largest gripper-coloured region
+   (:func:`~gripsight.grasp.contacts.find_gripper_by_colour`);
 4. the contact measured in metres along the gripper's boundary, where the object is at
    the gripper's depth (:func:`~gripsight.grasp.contacts.measure_contact`);
    ``held`` when it is at least ``min_contact_length_m`` (``contact_rule = "length"``)
