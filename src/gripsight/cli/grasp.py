@@ -23,8 +23,10 @@ _GRASP_DESCRIPTION = """\
 Is the gripper holding an object? Stream SOURCE (an RGB-D sequence folder from a camera
 that sees the gripper, such as a robot's head camera with the arm entering from the
 image bottom) through the S2 grasp monitor: Lab colour segmentation of the gripper,
-depth edges (a jump of more than 1 cm, and every border of missing depth), the contours
-that start at the image bottom, and the contact between the gripper and an object
+depth edges (a jump of more than 1 cm, and every border of missing depth), the
+gripper-coloured regions on the contours that start at the image bottom (where there are
+none, the largest gripper-coloured region: grasp.gripper_isolation; "colour" skips the
+contours and is the fastest), and the contact between the gripper and an object
 contained between its fingers. A frame is held when that contact, measured in metres
 along the gripper's boundary where object and gripper lie at one depth, is at least
 grasp.min_contact_length_m long (--paper: S2's count of contact pixels); the reported
