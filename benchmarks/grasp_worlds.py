@@ -1,0 +1,59 @@
+"""Grasp-monitor accuracy on simulated head views of several worlds, side by side.
+
+Each ``NAME=DIR`` is a ``gripsight simulate DIR --camera head --world W`` dataset. Every
+head trial runs through the monitor as ``gripsight evaluate DIR/head --task grasp`` does
+(gripper colour from each trial's ``calibration/``, its intrinsics, the monitor's
+hysteresis), once per setting: the default (``gripper_isolation = "both"``), the colour
+isolation alone, and the previous default (S2's arm contour alone, contact length
+3 cm). Name the roles in NAME (which set chose the settings, which are held out):
+
+    python benchmarks/grasp_worlds.py "A21 (tune)=simA" "B25 (held out)=simB"
+
+Prints per-frame accuracy, recall on held frames and frames called held that are not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import cv2
+
+from gripsight.config import GraspParams
+from gripsight.evaluation.execute import Skipped
+from gripsight.evaluation.grasp import GraspRun, grasp_confusion, run_grasp_sequence
+
+SETTINGS = {
+    "default (both)": GraspParams(),
+    "colour": dataclasses.replace(GraspParams(), gripper_isolation="colour"),
+    "before (arm, 3 cm)": dataclasses.replace(
+        GraspParams(), gripper_isolation="arm", min_contact_length_m=0.03
+    ),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("datasets", nargs="+", metavar="NAME=DIR")
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    print(f"{'data':<22}{'setting':<22}{'frames':>8}{'accuracy':>10}{'recall':>9}"
+          f"{'false held':>14}")
+    for item in args.datasets:
+        name, _, folder = item.rpartition("=")
+        trials = sorted((Path(folder) / "head").glob("trial-*"))
+        for setting, params in SETTINGS.items():
+            runs: list[GraspRun] = []
+            for trial in trials:
+                run = run_grasp_sequence(trial, trial.name, params, single_thread=True)
+                if not isinstance(run, Skipped):
+                    runs.append(run)
+            c = grasp_confusion(runs)
+            not_held = c.tn + c.fp
+            print(f"{name or folder:<22}{setting:<22}{c.total:>8}{100 * c.accuracy:>9.1f}%"
+                  f"{100 * c.recall:>8.1f}%{f'{c.fp} of {not_held}':>14}")
+
+
+if __name__ == "__main__":
+    main()
