@@ -571,13 +571,8 @@ class GraspParams:
     search_step_px: Annotated[int, Range(ge=1, le=16)] = 2
     #: Isolation ``"colour"``: a gripper-coloured region at least this fraction of the
     #: largest one's size, whose box meets the largest's box grown by half its larger
-    #: side, is gripper too (a finger cut off from the palm by an occluder). Isolation
-    #: ``"both"``: S2's gripper keeps only its parts of at least this fraction of its
-    #: largest part (specks of a gripper-coloured table that touch the arm contour
-    #: would stretch the hull between the fingers over the table). *gripsight*; chosen
-    #: on simulate head world A, seed 21: 0.05, 0.1, 0.2, 0.3, 0.4, 0.5 gave 72.0,
-    #: 72.4, 74.0, 75.0, 74.4 and 73.8 %.
-    join_fraction: Annotated[float, Range(gt=0, le=1)] = 0.3
+    #: side, is gripper too (a finger cut off from the palm by an occluder; *gripsight*).
+    join_fraction: Annotated[float, Range(gt=0, le=1)] = 0.2
     #: Also compute the Lab mask and the raw contact points outside the arm contour's
     #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
     #: either way; ``false`` computes them only where they can change it.

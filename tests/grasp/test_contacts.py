@@ -153,23 +153,3 @@ def test_contacts_count_only_where_gripper_and_object_meet() -> None:
     # ... not where the outside object touches the left finger (raw contacts there).
     assert raw[60, 49] and raw[60, 50]
     assert not points[:, :55].any()
-
-
-def test_keep_large_parts_drops_specks_and_keeps_fingers_of_any_size_above_the_fraction() -> None:
-    from gripsight.grasp.contacts import keep_large_parts
-
-    gripper = np.zeros((60, 80), bool)
-    gripper[10:30, 10:40] = True  # the palm: 600 px
-    gripper[10:30, 50:58] = True  # a finger cut off by an occluder: 160 px (0.27)
-    gripper[50:53, 70:73] = True  # a speck of the background: 9 px
-    box = (10, 10, 63, 43)
-    kept, kept_box = keep_large_parts(gripper, box, join_fraction=0.2)
-    assert kept[10:30, 10:40].all() and kept[10:30, 50:58].all()
-    assert not kept[50:53, 70:73].any()
-    assert kept_box == (10, 10, 48, 20)
-    stricter, _ = keep_large_parts(gripper, box, join_fraction=0.3)
-    assert int(stricter.sum()) == 600
-    alone = np.zeros_like(gripper)
-    alone[5:9, 5:9] = True
-    same, same_box = keep_large_parts(alone, (5, 5, 4, 4))
-    assert np.array_equal(same, alone) and same_box == (5, 5, 4, 4)

@@ -40,7 +40,6 @@ __all__ = [
     "Box",
     "arm_contour",
     "isolate_gripper",
-    "keep_large_parts",
     "ColourGripper",
     "find_gripper_by_colour",
     "FingerObjects",
@@ -381,50 +380,6 @@ def _components_holding(
     by1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
     gripper[roi][by0:by1, bx0:bx1] = lut[labels[by0:by1, bx0:bx1]]
     return gripper, (x + bx0, y + by0, bx1 - bx0, by1 - by0)
-
-
-def keep_large_parts(
-    gripper: BoolImage, box: Box, join_fraction: float = _DEFAULT.join_fraction
-) -> tuple[BoolImage, Box | None]:
-    """The gripper without its small parts: the 8-connected components of at least
-    ``join_fraction`` of the largest one's size.
-
-    Gripper-coloured specks of the background that touch the arm contour join S2's
-    gripper (:func:`isolate_gripper`) and stretch the convex hull between its fingers
-    over the background; a gripper is a few large parts.
-
-    Parameters
-    ----------
-    gripper : ndarray, shape (H, W), bool
-    box : (x, y, width, height)
-        Bounding box of ``gripper``.
-    join_fraction : float
-
-    Returns
-    -------
-    gripper : ndarray, shape (H, W), bool
-    box : (x, y, width, height) or None
-
-    Examples
-    --------
-    >>> g = np.zeros((20, 20), bool); g[2:10, 2:12] = True; g[15, 18] = True
-    >>> kept, box = keep_large_parts(g, (2, 2, 17, 14))
-    >>> int(kept.sum()), box
-    (80, (2, 2, 10, 8))
-    """
-    roi = _slices(box)
-    n, labels_img, stats, _ = cv2.connectedComponentsWithStats(
-        np.ascontiguousarray(gripper[roi]).view(np.uint8), connectivity=8, ltype=cv2.CV_32S
-    )
-    if n <= 2:
-        return gripper, box
-    area = np.asarray(stats)[:, cv2.CC_STAT_AREA]
-    keep = area >= join_fraction * area[1:].max()
-    keep[0] = False
-    out = np.zeros_like(gripper)
-    part = keep[np.asarray(labels_img)]
-    out[roi] = part
-    return out, _bounding_box(part, (box[0], box[1]))
 
 
 def reaches_cut(mask: BoolImage, box: Box) -> bool:

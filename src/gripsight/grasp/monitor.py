@@ -42,7 +42,6 @@ from gripsight.grasp.contacts import (
     find_gripper_by_colour,
     grow_box,
     isolate_gripper,
-    keep_large_parts,
     measure_contact,
     objects_between_fingers,
     reaches_cut,
@@ -292,8 +291,6 @@ def assess_grasp(
             return _assess_by_colour(colour, depth32, params, intrinsics)
         return invalid("no arm contour", arm)
     gripper, box, lab_mask, lightness = _find_gripper(colour, arm, arm_box, lab_image, params)
-    if fall_back and box is not None:
-        gripper, box = keep_large_parts(gripper, box, params.join_fraction)
     gripper_pixels = int(np.count_nonzero(gripper))
     if fall_back and (box is None or gripper_pixels < params.min_gripper_pixels):
         # No gripper colour on the contours from the image bottom: by its colour alone.
