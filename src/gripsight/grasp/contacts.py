@@ -46,7 +46,9 @@ __all__ = [
     "objects_between_fingers",
     "count_contacts",
     "grow_box",
+    "grow_to_follow",
     "reaches_cut",
+    "part_reaches_cut",
     "ContactLength",
     "measure_contact",
 ]
@@ -173,21 +175,29 @@ def isolate_gripper(
     seeds = lab_roi & near_arm.view(np.bool_)
     if not seeds.any():
         return gripper, None
+    inside, (x0, y0, w, h) = _components_holding(lab_roi, seeds)
+    gripper[roi][y0 : y0 + h, x0 : x0 + w] = inside
+    return gripper, (region[0] + x0, region[1] + y0, w, h)
+
+
+def _components_holding(part: BoolImage, seeds: BoolImage) -> tuple[BoolImage, Box]:
+    """The 8-connected components of ``part`` that hold a pixel of ``seeds`` (some must),
+    cut to their joint bounding box, and that box within ``part``."""
     n, labels_img, stats, _ = cv2.connectedComponentsWithStats(
-        lab_roi.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+        part.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
     )
     labels = np.asarray(labels_img)
     lut = np.zeros(n, dtype=bool)
     lut[labels[seeds]] = True
     lut[0] = False
     chosen = np.asarray(stats)[lut]
-    # The components' joint box: only its pixels can be gripper.
+    # The components' joint box: only its pixels can be in them.
     x0 = int(chosen[:, cv2.CC_STAT_LEFT].min())
     y0 = int(chosen[:, cv2.CC_STAT_TOP].min())
     x1 = int((chosen[:, cv2.CC_STAT_LEFT] + chosen[:, cv2.CC_STAT_WIDTH]).max())
     y1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
-    gripper[roi][y0:y1, x0:x1] = lut[labels[y0:y1, x0:x1]]
-    return gripper, (region[0] + x0, region[1] + y0, x1 - x0, y1 - y0)
+    inside: BoolImage = lut[labels[y0:y1, x0:x1]]
+    return inside, (x0, y0, x1 - x0, y1 - y0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,18 +211,16 @@ class ColourGripper:
     box : (x, y, width, height) or None
         Bounding box of ``gripper``; None when no gripper-coloured region was found.
     lab_mask : ndarray, shape (H, W), bool
-        Gripper-coloured pixels inside ``searched`` (False elsewhere).
+        Gripper-coloured pixels of the region segmented at full resolution (False
+        elsewhere).
     lightness : ndarray, shape (H, W), uint8
-        Lab L inside ``searched`` (0 elsewhere).
-    searched : (x, y, width, height) or None
-        The region segmented at full resolution.
+        Lab L of that region (0 elsewhere).
     """
 
     gripper: BoolImage
     box: Box | None
     lab_mask: BoolImage
     lightness: NDArray[np.uint8]
-    searched: Box | None
 
 
 def find_gripper_by_colour(
@@ -280,7 +288,7 @@ def find_gripper_by_colour(
         coarse_mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
     )
     if n <= 1:
-        return ColourGripper(np.zeros_like(lab_mask), None, lab_mask, lightness, None)
+        return ColourGripper(np.zeros_like(lab_mask), None, lab_mask, lightness)
     stats = np.asarray(stats_img)
     areas = stats[1:, cv2.CC_STAT_AREA]
     largest = 1 + int(np.argmax(areas))
@@ -312,15 +320,10 @@ def find_gripper_by_colour(
             )
             lightness[roi] = lab[..., 0]
             done = region
-        gripper, box = _components_holding(lab_mask, seeds_coarse, step, region)
+        gripper, box = _holding_coarse_seeds(lab_mask, seeds_coarse, step, region)
         if box is None or not reaches_cut(gripper, region):
-            return ColourGripper(gripper, box, lab_mask, lightness, region)
-        bx, by, bw, bh = box
-        grown = grow_box(box, max(max(bw, bh) // 2, 1), colour.shape)
-        gx0, gy0 = min(region[0], grown[0]), min(region[1], grown[1])
-        gx1 = max(region[0] + region[2], grown[0] + grown[2])
-        gy1 = max(region[1] + region[3], grown[1] + grown[3])
-        region = (gx0, gy0, gx1 - gx0, gy1 - gy0)
+            return ColourGripper(gripper, box, lab_mask, lightness)
+        region = grow_to_follow(region, box, colour.shape)
 
 
 def _every_nth(image: NDArray[np.uint8], step: int) -> NDArray[np.uint8]:
@@ -349,7 +352,7 @@ class _Seeds:
         return out
 
 
-def _components_holding(
+def _holding_coarse_seeds(
     mask: BoolImage, seeds_coarse: _Seeds, step: int, region: Box
 ) -> tuple[BoolImage, Box | None]:
     """The 8-connected components of ``mask`` inside ``region`` that hold a seed of the
@@ -366,20 +369,21 @@ def _components_holding(
     gripper = np.zeros_like(mask)
     if not seeds.any():
         return gripper, None
-    n, labels_img, stats, _ = cv2.connectedComponentsWithStats(
-        part.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
-    )
-    labels = np.asarray(labels_img)
-    lut = np.zeros(n, dtype=bool)
-    lut[labels[seeds]] = True
-    lut[0] = False
-    chosen = np.asarray(stats)[lut]
-    bx0 = int(chosen[:, cv2.CC_STAT_LEFT].min())
-    by0 = int(chosen[:, cv2.CC_STAT_TOP].min())
-    bx1 = int((chosen[:, cv2.CC_STAT_LEFT] + chosen[:, cv2.CC_STAT_WIDTH]).max())
-    by1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
-    gripper[roi][by0:by1, bx0:bx1] = lut[labels[by0:by1, bx0:bx1]]
-    return gripper, (x + bx0, y + by0, bx1 - bx0, by1 - by0)
+    inside, (bx, by, bw, bh) = _components_holding(part, seeds)
+    gripper[roi][by : by + bh, bx : bx + bw] = inside
+    return gripper, (x + bx, y + by, bw, bh)
+
+
+def grow_to_follow(region: Box, box: Box, shape: tuple[int, ...]) -> Box:
+    """The region holding ``region`` and ``box`` grown by half its larger side, clipped to
+    an image of ``shape``: where to look again for something (in ``box``) that ran on to
+    a side of ``region``."""
+    x, y, w, h = box
+    grown = grow_box(box, max(max(w, h) // 2, 1), shape)
+    x0, y0 = min(region[0], grown[0]), min(region[1], grown[1])
+    x1 = max(region[0] + region[2], grown[0] + grown[2])
+    y1 = max(region[1] + region[3], grown[1] + grown[3])
+    return x0, y0, x1 - x0, y1 - y0
 
 
 def reaches_cut(mask: BoolImage, box: Box) -> bool:
@@ -388,8 +392,14 @@ def reaches_cut(mask: BoolImage, box: Box) -> bool:
     A component found inside ``box`` that does may run on beyond it.
     """
     x, y, w, h = box
-    height, width = mask.shape[:2]
-    part = mask[y : y + h, x : x + w]
+    return part_reaches_cut(mask[y : y + h, x : x + w], box, mask.shape)
+
+
+def part_reaches_cut(part: BoolImage, box: Box, shape: tuple[int, ...]) -> bool:
+    """Whether ``part`` (the pixels of ``box`` of an image of ``shape``) touches a side of
+    ``box`` that is not a side of the image."""
+    x, y, w, h = box
+    height, width = shape[:2]
     return bool(
         (y > 0 and part[0].any())
         or (y + h < height and part[-1].any())

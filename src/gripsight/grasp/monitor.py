@@ -37,13 +37,16 @@ from gripsight.errors import InputError
 from gripsight.events import GraspEvent
 from gripsight.frames import Frame, Intrinsics
 from gripsight.grasp.contacts import (
+    FingerObjects,
     arm_contour,
     count_contacts,
     find_gripper_by_colour,
     grow_box,
+    grow_to_follow,
     isolate_gripper,
     measure_contact,
     objects_between_fingers,
+    part_reaches_cut,
     reaches_cut,
 )
 from gripsight.grasp.edges import Box, any_depth, contact_points, depth_edges
@@ -321,12 +324,47 @@ def assess_grasp(
     points, count = count_contacts(
         raw, arm, gripper, found.objects, box, contact_radius_px=params.contact_radius_px
     )
-    measured = measure_contact(
+    return _judged(
         depth32,
+        gripper,
+        box,
+        found,
+        points,
+        count,
+        lightness,
+        params=params,
+        fx_px=focal_length_px(colour.shape[1], intrinsics, params.assumed_hfov_deg),
+        lab_mask=lab_mask,
+        edges=cues.edges,
+        arm=arm,
+        contact_map=raw,
+    )
+
+
+def _judged(
+    depth: NDArray[np.float32],
+    gripper: BoolImage,
+    box: Box,
+    found: FingerObjects,
+    points: BoolImage,
+    count: int,
+    lightness: NDArray[np.uint8],
+    *,
+    params: GraspParams,
+    fx_px: float,
+    lab_mask: BoolImage,
+    edges: BoolImage,
+    arm: BoolImage | None,
+    contact_map: BoolImage,
+) -> GraspStatus:
+    """The valid frame's status: the contact measured, the held rule and the colour
+    check applied to what the gripper isolation found (arrays of the same region)."""
+    measured = measure_contact(
+        depth,
         gripper,
         found.objects,
         box,
-        fx_px=focal_length_px(colour.shape[1], intrinsics, params.assumed_hfov_deg),
+        fx_px=fx_px,
         contact_radius_px=params.contact_radius_px,
         max_contact_gap_m=params.max_contact_gap_m,
         gripper_depth_band_m=params.gripper_depth_band_m,
@@ -340,7 +378,7 @@ def assess_grasp(
     return GraspStatus(
         held=held,
         contact_points=count,
-        gripper_pixels=gripper_pixels,
+        gripper_pixels=int(np.count_nonzero(gripper)),
         valid=True,
         reason=None if colour_ok else "gripper colour off calibration",
         raw_held=held,
@@ -348,9 +386,9 @@ def assess_grasp(
         l_shift=shift,
         colour_ok=colour_ok,
         lab_mask=lab_mask,
-        edges=cues.edges,
+        edges=edges,
         arm=arm,
-        contact_map=raw,
+        contact_map=contact_map,
         gripper=gripper,
         between=found.between,
         objects=found.objects,
@@ -417,7 +455,7 @@ def _assess_by_colour(
             min_inside_fraction=params.min_inside_fraction,
             min_object_pixels=params.min_object_pixels,
         )
-        if not _touches_cut(objects.objects, region, shape):
+        if not part_reaches_cut(objects.objects, region, shape):
             break
         region = (0, 0, shape[1], shape[0])  # an object runs on: label the whole frame
     raw = contact_points(
@@ -430,24 +468,23 @@ def _assess_by_colour(
     points, count = count_contacts(
         raw, cues.edges, g, objects.objects, local_box, contact_radius_px=r
     )
-    measured = measure_contact(
+    local = _judged(
         depth[roi],
         g,
-        objects.objects,
         local_box,
+        objects,
+        points,
+        count,
+        found.lightness[roi],
+        params=params,
         fx_px=focal_length_px(shape[1], intrinsics, params.assumed_hfov_deg),
-        contact_radius_px=r,
-        max_contact_gap_m=params.max_contact_gap_m,
-        gripper_depth_band_m=params.gripper_depth_band_m,
+        lab_mask=found.lab_mask,
+        edges=cues.edges,
+        arm=None,
+        contact_map=raw,
     )
-    if params.contact_rule == "points":
-        held = count >= params.min_contact_points
-    else:
-        held = measured.length_m >= params.min_contact_length_m
-    shift = _l_shift(found.lightness, gripper, box, params)
-    colour_ok = not abs(shift) > params.max_l_shift_fraction
 
-    def whole(part: BoolImage) -> BoolImage:
+    def whole(part: BoolImage | None) -> BoolImage:
         out = np.zeros(shape, dtype=bool)
         out[roi] = part
         return out
@@ -468,38 +505,17 @@ def _assess_by_colour(
             contact_threshold_m=params.contact_threshold_m,
             contact_radius_px=r,
         )
-    return GraspStatus(
-        held=held,
-        contact_points=count,
-        gripper_pixels=gripper_pixels,
-        valid=True,
-        reason=None if colour_ok else "gripper colour off calibration",
-        raw_held=held,
-        contact_length_m=measured.length_m,
-        l_shift=shift,
-        colour_ok=colour_ok,
+    return replace(
+        local,
         lab_mask=lab_mask,
         edges=edges,
         arm=arm,
         contact_map=contact_map,
         gripper=gripper,
-        between=whole(objects.between),
-        objects=whole(objects.objects),
-        contacts=whole(points),
-        contact_boundary=whole(measured.boundary),
-    )
-
-
-def _touches_cut(local: BoolImage, region: Box, shape: tuple[int, ...]) -> bool:
-    """Whether ``local`` (the pixels of ``region``) touches a side of ``region`` that is
-    not a side of an image of ``shape``."""
-    x, y, w, h = region
-    height, width = shape[:2]
-    return bool(
-        (y > 0 and local[0].any())
-        or (y + h < height and local[-1].any())
-        or (x > 0 and local[:, 0].any())
-        or (x + w < width and local[:, -1].any())
+        between=whole(local.between),
+        objects=whole(local.objects),
+        contacts=whole(local.contacts),
+        contact_boundary=whole(local.contact_boundary),
     )
 
 
@@ -560,13 +576,7 @@ def _find_gripper(
         gripper, box = isolate_gripper(lab_mask, arm, box=region)
         if box is None or not reaches_cut(gripper, region):
             return gripper, box, lab_mask, lightness
-        x, y, w, h = box
-        grown = grow_box(box, max(max(w, h) // 2, 1), shape)
-        # The next region holds this one and the grown gripper box.
-        x0, y0 = min(region[0], grown[0]), min(region[1], grown[1])
-        x1 = max(region[0] + region[2], grown[0] + grown[2])
-        y1 = max(region[1] + region[3], grown[1] + grown[3])
-        region = (x0, y0, x1 - x0, y1 - y0)
+        region = grow_to_follow(region, box, shape)
 
 
 def _slices(box: Box) -> tuple[slice, slice]:
