@@ -38,11 +38,17 @@ def main() -> None:
     parser.add_argument("datasets", nargs="+", metavar="NAME=DIR")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    print(f"{'data':<22}{'setting':<22}{'frames':>8}{'accuracy':>10}{'recall':>9}"
-          f"{'false held':>14}")
+    sets = []
     for item in args.datasets:
         name, _, folder = item.rpartition("=")
         trials = sorted((Path(folder) / "head").glob("trial-*"))
+        if not trials:
+            parser.error(f"{folder}: no head/trial-* folders (a gripsight simulate "
+                         "--camera head dataset?)")
+        sets.append((name or folder, trials))
+    print(f"{'data':<22}{'setting':<22}{'frames':>8}{'accuracy':>10}{'recall':>9}"
+          f"{'false held':>14}")
+    for name, trials in sets:
         for setting, params in SETTINGS.items():
             runs: list[GraspRun] = []
             for trial in trials:
@@ -51,7 +57,7 @@ def main() -> None:
                     runs.append(run)
             c = grasp_confusion(runs)
             not_held = c.tn + c.fp
-            print(f"{name or folder:<22}{setting:<22}{c.total:>8}{100 * c.accuracy:>9.1f}%"
+            print(f"{name:<22}{setting:<22}{c.total:>8}{100 * c.accuracy:>9.1f}%"
                   f"{100 * c.recall:>8.1f}%{f'{c.fp} of {not_held}':>14}")
 
 
