@@ -14,6 +14,8 @@ gripsight's flow settings), and times both detectors and the paper-literal pipel
     python benchmarks/slip_worlds.py --tune /tmp/worldA --report /tmp/worldB \\
         --preset /tmp/preset --workers 2
 
+``--looked-at`` and ``--report`` take several datasets each (rows named by folder).
+
 No finger calibration is used: each trial of A and B has its own camera pose, and a user's
 recordings come without one.
 
@@ -79,17 +81,21 @@ def scores(runs: list[SequenceRun], threshold: float) -> dict[str, float | int |
 
 
 def accuracy_table(worlds: dict[str, Path], workers: int) -> None:
-    print(f"{'world':<22}{'method':<32}{'n':>4}{'acc':>8}{'rec':>8}{'plain':>8}"
-          f"{'early':>9}{'delay':>7}")
+    print(
+        f"{'world':<30}{'method':<32}{'n':>4}{'acc':>8}{'rec':>8}{'plain':>8}"
+        f"{'early':>9}{'delay':>7}"
+    )
     for world, root in worlds.items():
         sequences = find_sequences(root)
         for name, (params, threshold) in methods().items():
             results = run_dataset(sequences, params, workers=workers)
             s = scores(results.runs, threshold)
             delay = "-" if s["delay"] is None else f"{s['delay']:.0f}"
-            print(f"{world:<22}{name:<32}{s['n']:>4}{100 * s['acc']:>7.1f}%"
-                  f"{100 * s['rec']:>7.1f}%{100 * s['plain']:>7.1f}%"
-                  f"{s['early']:>4} of {s['held']:<2}{delay:>5}")
+            print(
+                f"{world:<30}{name:<32}{s['n']:>4}{100 * s['acc']:>7.1f}%"
+                f"{100 * s['rec']:>7.1f}%{100 * s['plain']:>7.1f}%"
+                f"{s['early']:>4} of {s['held']:<2}{delay:>5}"
+            )
             for skipped in results.skipped:
                 print(f"    skipped {skipped.sequence}: {skipped.reason}")
 
@@ -107,43 +113,69 @@ def speed_table(sequence: Path, paper_frames: int) -> None:
             detector.update(frame)
         return n / (time.perf_counter() - start)
 
-    default = fps(lambda: ReferenceSlipDetector(SlipParams(), intrinsics=info.intrinsics),
-                  len(frames))
-    layers = fps(lambda: SlipDetector(dataclasses.replace(SlipParams(), method="layers")),
-                 len(frames))
-    paper = fps(lambda: SlipDetector(preset_config("paper").slip),
-                min(paper_frames, len(frames)))
-    print(f"\nspeed on {sequence} ({info.width}x{info.height}, {len(frames)} frames in "
-          "memory, one OpenCV thread)")
+    default = fps(
+        lambda: ReferenceSlipDetector(SlipParams(), intrinsics=info.intrinsics), len(frames)
+    )
+    layers = fps(
+        lambda: SlipDetector(dataclasses.replace(SlipParams(), method="layers")), len(frames)
+    )
+    paper = fps(lambda: SlipDetector(preset_config("paper").slip), min(paper_frames, len(frames)))
+    print(
+        f"\nspeed on {sequence} ({info.width}x{info.height}, {len(frames)} frames in "
+        "memory, one OpenCV thread)"
+    )
     print(f"{'detector':<34}{'fps':>8}{'ms/frame':>10}{'x paper':>9}")
-    for name, value in (("paper-literal (--paper)", paper), ("S0 layers (gripsight flow)",
-                        layers), ("default (reference)", default)):
+    for name, value in (
+        ("paper-literal (--paper)", paper),
+        ("S0 layers (gripsight flow)", layers),
+        ("default (reference)", default),
+    ):
         print(f"{name:<34}{value:>8.1f}{1000 / value:>10.2f}{value / paper:>9.1f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tune", type=Path, required=True, help="world A (settings chosen here)")
-    parser.add_argument("--report", type=Path, required=True, help="world B (held out)")
-    parser.add_argument("--looked-at", type=Path, default=None,
-                        help="a world B dataset whose failures were studied while the "
-                             "method was built (reported, but not held out)")
+    parser.add_argument(
+        "--report",
+        type=Path,
+        required=True,
+        nargs="+",
+        help="world B datasets that played no part in choosing (held out)",
+    )
+    parser.add_argument(
+        "--looked-at",
+        type=Path,
+        default=[],
+        nargs="+",
+        help="world B datasets whose failures were studied while the "
+        "method was built (reported, but not held out)",
+    )
     parser.add_argument("--preset", type=Path, required=True, help="preset world (held out)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--speed-sequence", type=Path, default=None,
-                        help="a 640x480 wrist trial to time (default: the first of --report)")
-    parser.add_argument("--paper-frames", type=int, default=30,
-                        help="frames the slow paper-literal pipeline is timed on")
+    parser.add_argument(
+        "--speed-sequence",
+        type=Path,
+        default=None,
+        help="a 640x480 wrist trial to time (default: the first of --report)",
+    )
+    parser.add_argument(
+        "--paper-frames",
+        type=int,
+        default=30,
+        help="frames the slow paper-literal pipeline is timed on",
+    )
     parser.add_argument("--skip-accuracy", action="store_true")
     args = parser.parse_args()
-    worlds = {"A (tuned here)": args.tune / "wrist"}
-    if args.looked_at is not None:
-        worlds["B, seed 2 (studied)"] = args.looked_at / "wrist"
-    worlds["B (held out)"] = args.report / "wrist"
-    worlds["preset (held out)"] = args.preset / "wrist"
+    worlds = {f"A {args.tune.name} (tuned)": args.tune / "wrist"}
+    for root in args.looked_at:
+        worlds[f"B {root.name} (looked at)"] = root / "wrist"
+    for root in args.report:
+        worlds[f"B {root.name} (held out)"] = root / "wrist"
+    worlds[f"preset {args.preset.name} (held out)"] = args.preset / "wrist"
     if not args.skip_accuracy:
         accuracy_table(worlds, args.workers)
-    sequence = args.speed_sequence or find_sequences(worlds["B (held out)"])[0][0]
+    sequence = args.speed_sequence or find_sequences(args.report[0] / "wrist")[0][0]
     speed_table(sequence, args.paper_frames)
 
 

@@ -19,7 +19,9 @@ from gripsight.slip.reference import (
     find_object_geometry,
     fit_support_plane,
     normalise_brightness,
+    run_shift_px,
     slip_detector_for,
+    top_edge_column_shifts,
     top_edge_rows,
     top_edge_shift_px,
 )
@@ -112,6 +114,55 @@ def test_the_top_edge_shift_is_measured_in_pixels() -> None:
     passing = ref.copy()
     passing[5:30, 50:60] = True
     assert top_edge_shift_px(rows, passing, columns) == pytest.approx(0.0)
+
+
+def fingers_and_object(object_top: int) -> np.ndarray:
+    """Two wide static fingers (top at row 40) and, between them, a narrow object whose
+    top edge is at ``object_top``: the object holds 20 of the gap's 80 columns."""
+    mask = np.zeros((120, 160), bool)
+    mask[40:, 40:70] = True
+    mask[40:, 90:120] = True
+    mask[object_top:, 70:90] = True
+    return mask
+
+
+def test_a_narrow_object_sliding_beside_static_fingers_moves_a_run_of_columns() -> None:
+    columns = slice(40, 120)
+    depth = np.full((120, 160), 0.2, np.float32)
+    ref = fingers_and_object(20)
+    rows = top_edge_rows(ref, columns)
+    slid = fingers_and_object(32)  # the object slid down 12 px, the fingers did not
+    # The fingers hold the majority of the columns, so the majority sees nothing ...
+    assert top_edge_shift_px(rows, slid, columns) == pytest.approx(0.0)
+    # ... while the object's 20 columns all moved by 12 px.
+    shifts = top_edge_column_shifts(rows, slid, columns, depth, 0.17)
+    assert run_shift_px([shifts, shifts], 15) == pytest.approx(12.0)
+    # A run wider than the object is not held by it.
+    assert run_shift_px([shifts], 25) == pytest.approx(0.0)
+    # Up is a shift too.
+    up = top_edge_column_shifts(rows, fingers_and_object(10), columns, depth, 0.17)
+    assert run_shift_px([up], 15) == pytest.approx(10.0)
+
+
+def test_something_in_front_of_the_edge_abstains_and_a_passing_bar_does_not_last() -> None:
+    columns = slice(40, 120)
+    ref = fingers_and_object(20)
+    rows = top_edge_rows(ref, columns)
+    depth = np.full((120, 160), 0.2, np.float32)
+    # A bar nearer than the object joins the mask over the object's columns.
+    bar = ref.copy()
+    bar[2:, 70:90] = True
+    near = depth.copy()
+    near[:, 70:90] = 0.1
+    assert np.isnan(top_edge_column_shifts(rows, bar, columns, near, 0.17)[30:50]).all()
+    # At the object's depth it cannot be told from the object by depth; but it moves
+    # on, so the same columns do not hold the shift on two frames.
+    here = top_edge_column_shifts(rows, bar, columns, depth, 0.17)
+    assert run_shift_px([here], 15) == pytest.approx(18.0)
+    moved_on = ref.copy()
+    moved_on[2:, 95:115] = True
+    there = top_edge_column_shifts(rows, moved_on, columns, depth, 0.17)
+    assert run_shift_px([here, there], 15) == pytest.approx(0.0)
 
 
 def test_settling_waits_for_the_closure_to_stop() -> None:

@@ -25,8 +25,9 @@ __all__ = ["add_evaluate_parser", "format_table", "check_scaleout_options", "wit
 _DESCRIPTION = """\
 Run the slip detector over every sequence of DATASET (every folder below it holding a
 sequence.json) and compare with label.slip. A sequence is predicted to slip when any
-frame from the grasp start on fires; the grasp start is the first frame at which the mean
-finger closure of gripper.csv reaches 95 % of its rise (frame 0 without gripper.csv).
+frame from the grasp start on fires; the grasp start is the closure's first plateau in
+gripper.csv: the first frame, once the mean finger closure has risen, from which it stays
+still for a few readings (frame 0 without gripper.csv; docs/evaluation.md has the rule).
 Prints accuracy, precision, recall and F1 for all, textured and untextured objects, the
 confusion matrix, and where labels give onset_frame the detection delay and the false
 alarms before the onset. Sequences that cannot be read are listed as skipped; the exit

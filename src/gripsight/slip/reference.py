@@ -582,6 +582,10 @@ def measure_displacement(
     )
 
 
+#: Rows below a column's new top edge checked for something passing in front.
+_OUTLINE_BELOW_PX = 4
+
+
 def top_edge_rows(mask: NDArray[np.bool_], columns: slice) -> NDArray[np.float32]:
     """The first row of ``mask`` in each of ``columns`` (NaN where the column is empty
     or the mask reaches the image top, where the edge is a cut)."""
@@ -612,6 +616,56 @@ def top_edge_shift_px(
     if both.sum() < 3:
         return 0.0
     return majority_value(np.abs(now[both] - reference_rows[both]), majority)
+
+
+def top_edge_column_shifts(
+    reference_rows: NDArray[np.float32],
+    mask: NDArray[np.bool_],
+    columns: slice,
+    depth_m: NDArray[np.float32],
+    nearer_than_m: float,
+) -> NDArray[np.float32]:
+    """Each column's top-edge shift from the reference, in pixels (down positive).
+
+    NaN where either edge is missing, and where the mask's pixels just below the new
+    edge lie nearer than ``nearer_than_m``: something in front of the object, not the
+    object, now makes the edge there.
+    """
+    now = top_edge_rows(mask, columns)
+    shift = (now - reference_rows).astype(np.float32)
+    have = np.flatnonzero(np.isfinite(shift))
+    if have.size:
+        start = columns.start or 0
+        cols = start + have
+        rows = now[have].astype(np.intp)
+        h = depth_m.shape[0]
+        below = np.full(have.size, np.inf, dtype=np.float32)
+        for down in range(_OUTLINE_BELOW_PX):
+            z = depth_m[np.minimum(rows + down, h - 1), cols]
+            below = np.minimum(below, np.where(z > 0, z, np.inf))
+        shift[have[below < nearer_than_m]] = np.nan
+    return shift
+
+
+def run_shift_px(shifts: list[NDArray[np.float32]], min_run_px: int) -> float:
+    """The largest shift that ``min_run_px`` neighbouring columns all exceed in one
+    direction, on every frame of ``shifts`` (each :func:`top_edge_column_shifts`).
+
+    A stretch of the object's edge moves together and stays moved; the static fingers'
+    columns do not count against it, and something passing through the view holds the
+    same columns for only a frame or two.
+    """
+    if not shifts or min_run_px < 1:
+        return 0.0
+    stack = np.stack(shifts)
+    best = 0.0
+    for signed in (stack, -stack):
+        per_column = np.where(np.isfinite(signed), signed, -np.inf).min(axis=0)
+        if per_column.size < min_run_px:
+            continue
+        runs = np.lib.stride_tricks.sliding_window_view(per_column, min_run_px).min(axis=1)
+        best = max(best, float(runs.max()))
+    return best
 
 
 class Settling:
@@ -674,6 +728,9 @@ class _Reference:
     area: int
     depth_window_m: tuple[float, float]
     object_depth_m: float
+    #: The object's nearest depth (2nd percentile): nearer than this by ``occlusion_m``
+    #: is something in front of it.
+    near_m: float
     region: NDArray[np.bool_]
     #: Every sampled object pixel in the gap, textured or not (the depth cue).
     all_index: NDArray[np.intp]
@@ -764,6 +821,9 @@ class ReferenceSlipDetector:
         self._settling = Settling(self.params.reference)
         self._reference: _Reference | None = None
         self._recent: deque[float] = deque(maxlen=self.params.reference.persist_frames)
+        self._edge_shifts: deque[NDArray[np.float32]] = deque(
+            maxlen=self.params.reference.persist_frames
+        )
         self._slipping = False
         self._still_frames = 0
         self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
@@ -858,10 +918,20 @@ class ReferenceSlipDetector:
             score = max(score, displacement.majority_mm)
         if p.silhouette:
             band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
+            mean_f = 0.5 * (k.fx + k.fy)
             shift_px = top_edge_shift_px(
                 ref.top_rows, found.mask, band, majority=self.params.majority
             )
-            mean_f = 0.5 * (k.fx + k.fy)
+            if p.outline_min_width_mm > 0:
+                run_px = max(
+                    3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / ref.object_depth_m))
+                )
+                self._edge_shifts.append(
+                    top_edge_column_shifts(
+                        ref.top_rows, found.mask, band, depth, ref.near_m - p.occlusion_m
+                    )
+                )
+                shift_px = max(shift_px, run_shift_px(list(self._edge_shifts), run_px))
             outline_mm = shift_px * ref.object_depth_m * 1000.0 / mean_f
             score = max(score, p.outline_gain * outline_mm)
         if self._slipping:
@@ -942,6 +1012,7 @@ class ReferenceSlipDetector:
             top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
             area=int(mask.sum()),
             depth_window_m=window,
+            near_m=near,
             object_depth_m=depth,
             region=region,
         )
@@ -949,6 +1020,7 @@ class ReferenceSlipDetector:
         self._still_frames = 0
         self._previous = None
         self._recent.clear()
+        self._edge_shifts.clear()
 
     def _judged(
         self,
