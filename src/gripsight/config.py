@@ -330,12 +330,17 @@ class ReferenceParams:
     min_textured_fraction: Annotated[float, Range(ge=0, le=1)] = 0.1
     #: The texture-free outline cue: how far the object's top edge has moved.
     silhouette: bool = True
-    #: The outline's shift is the larger of the shift the majority of the gap's
-    #: columns exceed and the one that a run of neighbouring columns this wide (at the
-    #: object's depth) all exceed in one direction on ``persist_frames`` frames: an
-    #: object narrower than half the gap, beside the fingers' static outline, is seen
-    #: too. 0: the majority only (chosen on world A with world B seeds 2 and 5).
+    #: Besides the shift that the majority of the gap's columns exceed, the outline
+    #: counts the one that a run of neighbouring columns this wide (at the object's
+    #: depth) all exceed in one direction on ``persist_frames`` frames: an object
+    #: narrower than half the gap, beside the fingers' static outline, is seen too.
+    #: 0: the majority only (chosen on world A with world B seeds 2 and 5).
     outline_min_width_mm: Annotated[float, Range(ge=0)] = 20.0
+    #: The run counts at this fraction of its displacement (``outline_gain`` is the
+    #: majority's): it has held the same columns on ``persist_frames`` frames, with
+    #: what passes in front left out, so it is not discounted (chosen on world A with
+    #: world B seeds 2 and 5).
+    outline_run_gain: Annotated[float, Range(ge=0)] = 1.0
     #: For the lost test, the object's mask counts within this distance of the
     #: reference mask: what joins the object farther away (an arm passing behind it)
     #: does not keep a dropped object present.

@@ -919,9 +919,11 @@ class ReferenceSlipDetector:
         if p.silhouette:
             band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
             mean_f = 0.5 * (k.fx + k.fy)
+            mm_per_px = ref.object_depth_m * 1000.0 / mean_f
             shift_px = top_edge_shift_px(
                 ref.top_rows, found.mask, band, majority=self.params.majority
             )
+            score = max(score, p.outline_gain * shift_px * mm_per_px)
             if p.outline_min_width_mm > 0:
                 run_px = max(
                     3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / ref.object_depth_m))
@@ -931,9 +933,8 @@ class ReferenceSlipDetector:
                         ref.top_rows, found.mask, band, depth, ref.near_m - p.occlusion_m
                     )
                 )
-                shift_px = max(shift_px, run_shift_px(list(self._edge_shifts), run_px))
-            outline_mm = shift_px * ref.object_depth_m * 1000.0 / mean_f
-            score = max(score, p.outline_gain * outline_mm)
+                run_mm = run_shift_px(list(self._edge_shifts), run_px) * mm_per_px
+                score = max(score, p.outline_run_gain * run_mm)
         if self._slipping:
             self._follow_motion(grey, depth, mask)
         flow_in_box = None if flow is None else (flow, box)
