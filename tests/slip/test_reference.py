@@ -76,6 +76,23 @@ def test_the_table_never_joins_the_object() -> None:
     assert found.depth_m == pytest.approx(0.2)
 
 
+def test_the_palm_along_the_image_bottom_is_not_taken_for_the_object() -> None:
+    # A palm block at 8 cm across the whole gap band at the image bottom, bigger in the
+    # band than the object standing above it, 20 cm away, between the fingers.
+    depth = np.zeros((K.height, K.width), np.float32)
+    depth[140:, 60:260] = 0.08
+    depth[40:140, 140:180] = 0.2
+    found = find_object_geometry(depth, K, params=ReferenceParams(mask_step_px=1))
+    assert found.mask is not None
+    assert found.depth_m == pytest.approx(0.2)
+    assert found.mask[40:138, 142:178].all() and not found.mask[150:, :].any()
+    # Nothing above it in the gap: the near surface along the bottom is the object.
+    alone = np.zeros_like(depth)
+    alone[140:, 60:260] = 0.08
+    found = find_object_geometry(alone, K, params=ReferenceParams(mask_step_px=1))
+    assert found.depth_m == pytest.approx(0.08)
+
+
 def test_a_face_filling_the_gap_is_not_taken_for_the_support() -> None:
     # No table: the object's flat face is the largest plane; it must stay the object.
     depth = np.zeros((K.height, K.width), np.float32)

@@ -70,6 +70,9 @@ _CROP_MARGIN_PX = 24
 _SUPPORT_MIN_STANDING = 0.1
 #: Rows at the image bottom that something near fills across this fraction are the palm.
 _PALM_MIN_WIDTH = 0.7
+#: A surface along the image bottom this many gap-band widths wide, with another one
+#: standing farther above it in the band, is the palm (the other is the object).
+_PALM_MIN_BANDS = 1.5
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: DIS refuses images smaller than this.
@@ -327,6 +330,8 @@ def find_object_geometry(
         votes = np.bincount(labels[:, band].ravel(), minlength=count)
     votes[0] = 0
     best = int(np.argmax(votes))
+    if follow is None:
+        best = _above_the_palm(labels, votes, best, band, depth_m, params.min_object_fraction)
     if votes[best] < max(1.0, params.min_object_fraction * h * w):
         return GeometryMask(
             mask=None, plane=plane, depth_m=None, reason="no object between the fingers"
@@ -337,6 +342,45 @@ def find_object_geometry(
     mask = grown & valid
     depth = float(np.median(depth_m[mask]))
     return GeometryMask(mask=mask, plane=plane, depth_m=depth)
+
+
+def _above_the_palm(
+    labels: NDArray[np.int32],
+    votes: NDArray[np.intp],
+    best: int,
+    band: slice,
+    depth_m: NDArray[np.float32],
+    min_fraction: float,
+) -> int:
+    """The surface filling most of the gap band, unless it is the gripper's palm.
+
+    The palm is the surface along the image bottom that spans the whole gap band and
+    half as much again, with another surface standing above it in the band, farther from
+    the camera: the fingers and the object between them. Then that surface is the
+    object.
+    """
+    h, w = labels.shape
+    if not (labels[h - 1, band] == best).all():
+        return best
+    # Wider than the gap by half on the bottom row: the palm spans the gripper, an
+    # object held in front of the fingers about the gap.
+    band_px = band.stop - band.start
+    if np.count_nonzero(labels[h - 1] == best) < _PALM_MIN_BANDS * band_px:
+        return best
+    order = np.argsort(votes)[::-1]
+    if order.size < 2:
+        return best
+    other = int(order[1])
+    if other == 0 or votes[other] < max(1.0, min_fraction * h * w):
+        return best
+    mine, theirs = labels == best, labels == other
+    rows_mine = np.flatnonzero(mine[:, band].any(axis=1))
+    rows_theirs = np.flatnonzero(theirs[:, band].any(axis=1))
+    if rows_theirs.size == 0 or np.median(rows_theirs) >= np.median(rows_mine):
+        return best
+    if float(np.median(depth_m[theirs])) <= float(np.median(depth_m[mine])):
+        return best
+    return other
 
 
 def _find_object_at_step(
