@@ -331,7 +331,9 @@ def find_object_geometry(
     votes[0] = 0
     best = int(np.argmax(votes))
     if follow is None:
-        best = _above_the_palm(labels, votes, best, band, depth_m, params.min_object_fraction)
+        best = _above_the_palm(
+            np.asarray(labels), votes, best, band, depth_m, params.min_object_fraction
+        )
     if votes[best] < max(1.0, params.min_object_fraction * h * w):
         return GeometryMask(
             mask=None, plane=plane, depth_m=None, reason="no object between the fingers"
@@ -345,7 +347,7 @@ def find_object_geometry(
 
 
 def _above_the_palm(
-    labels: NDArray[np.int32],
+    labels: NDArray[np.integer],
     votes: NDArray[np.intp],
     best: int,
     band: slice,
