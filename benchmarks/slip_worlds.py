@@ -173,6 +173,13 @@ def main() -> None:
     for root in args.report:
         worlds[f"B {root.name} (held out)"] = root / "wrist"
     worlds[f"preset {args.preset.name} (held out)"] = args.preset / "wrist"
+    for root in worlds.values():
+        if not root.is_dir():
+            parser.exit(
+                2,
+                f"slip_worlds.py: {root}: no such folder (a gripsight simulate "
+                "dataset holds wrist/)\n",
+            )
     if not args.skip_accuracy:
         accuracy_table(worlds, args.workers)
     sequence = args.speed_sequence or find_sequences(args.report[0] / "wrist")[0][0]
