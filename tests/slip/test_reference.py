@@ -93,6 +93,25 @@ def test_the_palm_along_the_image_bottom_is_not_taken_for_the_object() -> None:
     assert found.depth_m == pytest.approx(0.08)
 
 
+def test_the_palm_is_found_through_depth_holes_and_only_under_the_object() -> None:
+    params = ReferenceParams(mask_step_px=1)
+    # Speckle: every 40th pixel of the palm's bottom row has no reading.
+    depth = np.zeros((K.height, K.width), np.float32)
+    depth[140:, 60:260] = 0.08
+    depth[40:140, 140:180] = 0.2
+    depth[-1, 60:260:40] = 0.0
+    found = find_object_geometry(depth, K, params=params)
+    assert found.depth_m == pytest.approx(0.2)
+    # A farther surface beside the palm's narrower top (the table at its side, in the
+    # gap band), not above it, is not the object: the palm with the object on it is.
+    beside = np.zeros_like(depth)
+    beside[220:, 60:260] = 0.08  # the palm's base along the bottom
+    beside[60:220, 130:190] = 0.08  # its top and the object on it: one near surface
+    beside[80:215, 113:125] = 0.3  # the table at its side
+    found = find_object_geometry(beside, K, params=params)
+    assert found.depth_m == pytest.approx(0.08)
+
+
 def test_a_face_filling_the_gap_is_not_taken_for_the_support() -> None:
     # No table: the object's flat face is the largest plane; it must stay the object.
     depth = np.zeros((K.height, K.width), np.float32)

@@ -73,6 +73,9 @@ _PALM_MIN_WIDTH = 0.7
 #: A surface along the image bottom this many gap-band widths wide, with another one
 #: standing farther above it in the band, is the palm (the other is the object).
 _PALM_MIN_BANDS = 1.5
+#: ... and covers this fraction of the gap band on the bottom row (the rest: depth holes
+#: and speckle, which short-range stereo cameras leave in any surface).
+_PALM_MIN_COVER = 0.9
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: DIS refuses images smaller than this.
@@ -356,13 +359,13 @@ def _above_the_palm(
 ) -> int:
     """The surface filling most of the gap band, unless it is the gripper's palm.
 
-    The palm is the surface along the image bottom that spans the whole gap band and
-    half as much again, with another surface standing above it in the band, farther from
+    The palm is the surface along the image bottom that spans the gap band (all of it
+    but depth holes) and half as much again, with another surface standing above it in the band, farther from
     the camera: the fingers and the object between them. Then that surface is the
     object.
     """
     h, w = labels.shape
-    if not (labels[h - 1, band] == best).all():
+    if np.mean(labels[h - 1, band] == best) < _PALM_MIN_COVER:
         return best
     # Wider than the gap by half on the bottom row: the palm spans the gripper, an
     # object held in front of the fingers about the gap.
@@ -376,9 +379,11 @@ def _above_the_palm(
     if other == 0 or votes[other] < max(1.0, min_fraction * h * w):
         return best
     mine, theirs = labels == best, labels == other
-    rows_mine = np.flatnonzero(mine[:, band].any(axis=1))
-    rows_theirs = np.flatnonzero(theirs[:, band].any(axis=1))
-    if rows_theirs.size == 0 or np.median(rows_theirs) >= np.median(rows_mine):
+    # Above the palm, not beside it: the other surface's pixels in the band lie, for the
+    # most part, above nearly all of the palm's there.
+    rows_mine = np.nonzero(mine[:, band])[0]
+    rows_theirs = np.nonzero(theirs[:, band])[0]
+    if rows_theirs.size == 0 or np.median(rows_theirs) >= np.percentile(rows_mine, 10):
         return best
     if float(np.median(depth_m[theirs])) <= float(np.median(depth_m[mine])):
         return best
