@@ -15,6 +15,9 @@ from gripsight.slip.detector import SlipDetector
 from gripsight.slip.reference import (
     ReferenceSlipDetector,
     Settling,
+    chromaticity,
+    depth_patch_shift_mm,
+    depth_shift_mm,
     fill_near_holes,
     find_object_geometry,
     fit_support_plane,
@@ -199,6 +202,50 @@ def test_something_in_front_of_the_edge_abstains_and_a_passing_bar_does_not_last
     moved_on[2:, 95:115] = True
     there = top_edge_column_shifts(rows, moved_on, columns, depth, 0.17)
     assert run_shift_px([here, there], 15) == pytest.approx(0.0)
+
+
+def test_a_part_of_one_surface_that_moves_is_found_by_its_depth_patch() -> None:
+    # The palm and fingers (static) and a plain object are one surface at 0.2 m; the
+    # object's part, a quarter of the mask, comes 4 mm nearer.
+    ref = np.full((120, 160), 0.2, np.float32)
+    mask = np.zeros(ref.shape, bool)
+    mask[20:120, 0:160] = True
+    now = ref.copy()
+    now[30:80, 50:110] -= 0.004
+    index = np.flatnonzero(mask)
+    assert depth_shift_mm(ref, now, index) == pytest.approx(0.0)  # outvoted
+    kw = dict(min_cells=100, step_px=2, min_change_mm=1.0)
+    assert depth_patch_shift_mm(ref, now, mask, **kw) == pytest.approx(4.0, abs=1e-3)
+    # A patch of 5 x 5 cells, under min_cells (the one above has 25 x 30): none.
+    small = ref.copy()
+    small[30:40, 50:60] -= 0.004
+    assert depth_patch_shift_mm(ref, small, mask, **kw) == 0.0
+    # Where the image changed (a bar at about the object's depth passing in front),
+    # the cells are left out.
+    changed = np.ones((60, 80), bool)
+    changed[15:40, 25:55] = False
+    assert depth_patch_shift_mm(ref, now, mask, same_look=changed, **kw) == 0.0
+    # Something nearer than occlusion_m is in front, not the object.
+    front = ref.copy()
+    front[30:80, 50:110] = 0.15
+    assert depth_patch_shift_mm(ref, front, mask, **kw) == 0.0
+    # Changes of opposite signs are two patches, each measured on its own.
+    both = now.copy()
+    both[85:115, 10:150] += 0.003
+    assert depth_patch_shift_mm(ref, both, mask, **kw) == pytest.approx(4.0, abs=1e-3)
+
+
+def test_the_look_is_compared_in_chromaticity_and_normalised_brightness() -> None:
+    rng = np.random.default_rng(2)
+    green = np.zeros((40, 40, 3), np.uint8)
+    green[...] = (40, 160, 40)
+    green = np.clip(green + rng.normal(0, 2, green.shape), 0, 255).astype(np.uint8)
+    chroma = chromaticity(green)
+    dim = (green * 0.6).astype(np.uint8)
+    assert np.abs(chromaticity(dim) - chroma).max() < 0.03  # the light dimmed
+    teal = np.zeros_like(green)
+    teal[...] = (20, 130, 130)  # about as bright as the green
+    assert np.abs(chromaticity(teal) - chroma).max() > 0.15
 
 
 def test_settling_waits_for_the_closure_to_stop() -> None:

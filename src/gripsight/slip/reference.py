@@ -59,6 +59,9 @@ __all__ = [
     "intrinsics_or_assumed",
     "slip_detector_for",
     "majority_value",
+    "depth_shift_mm",
+    "depth_patch_shift_mm",
+    "chromaticity",
 ]
 
 _DEFAULTS = ReferenceParams()
@@ -78,6 +81,13 @@ _PALM_MIN_BANDS = 1.5
 _PALM_MIN_COVER = 0.9
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
+#: The depth patch cue keeps this far inside the reference mask: the 5x5 smoothing
+#: and a stereo camera's edges mix the background into the object's border.
+_PATCH_ERODE_PX = 7
+#: ... and only where the brightness (normalised as the flow's) changed by at most this,
+#: and the chromaticity (r, g over r + g + b) by at most this.
+_PATCH_MAX_GREY = 10
+_PATCH_MAX_CHROMA = 0.03
 #: DIS refuses images smaller than this.
 _DIS_MIN_SIDE_PX = 12
 
@@ -360,9 +370,9 @@ def _above_the_palm(
     """The surface filling most of the gap band, unless it is the gripper's palm.
 
     The palm is the surface along the image bottom that spans the gap band (all of it
-    but depth holes) and half as much again, with another surface standing above it in the band, farther from
-    the camera: the fingers and the object between them. Then that surface is the
-    object.
+    but depth holes) and half as much again, with another surface standing above it in
+    the band, farther from the camera: the fingers and the object between them. Then
+    that surface is the object.
     """
     h, w = labels.shape
     if np.mean(labels[h - 1, band] == best) < _PALM_MIN_COVER:
@@ -789,6 +799,11 @@ class _Reference:
     top_rows: NDArray[np.float32]
     #: Depth averaged over 5x5 pixels (the depth cue).
     smooth_depth_m: NDArray[np.float32]
+    #: The mask eroded past its edges, where the smoothed depth mixes in what lies
+    #: behind (the depth patch cue).
+    patch_mask: NDArray[np.bool_]
+    #: Chromaticity on the depth patch cue's grid (:func:`_same_look`).
+    chroma: NDArray[np.float32]
 
 
 def textured_pixels(
@@ -836,6 +851,85 @@ def depth_shift_mm(
     if ok.sum() < 0.25 * max(1, index.size):
         return 0.0
     return majority_value(np.abs(z_now[ok] - z_ref[ok]), majority) * 1000.0
+
+
+def _patch_mask(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``mask`` with its speckle holes closed, then eroded by ``_PATCH_ERODE_PX``."""
+    closed = cv2.morphologyEx(mask.view(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    size = 2 * _PATCH_ERODE_PX + 1
+    return cv2.erode(closed, np.ones((size, size), np.uint8)).view(bool) & mask
+
+
+def chromaticity(colour: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """``(r, g) / (r + g + b)`` of an RGB image, ``(H, W, 2)``: unchanged when the light
+    dims or brightens."""
+    rgb = colour.astype(np.float32)
+    total = rgb.sum(axis=2, keepdims=True) + np.float32(1.0)
+    return np.asarray(rgb[..., :2] / total, dtype=np.float32)
+
+
+def _same_look(
+    ref: _Reference, colour: NDArray[np.uint8], grey: NDArray[np.uint8], step_px: int
+) -> NDArray[np.bool_]:
+    """On the grid of every ``step_px``-th pixel: where the image looks as on the
+    reference frame (chromaticity within ``_PATCH_MAX_CHROMA``, brightness normalised
+    over the reference mask within ``_PATCH_MAX_GREY``)."""
+    now_grey = normalise_brightness(grey, ref.mask)[::step_px, ::step_px]
+    ok = cv2.absdiff(now_grey, ref.grey[::step_px, ::step_px]) <= _PATCH_MAX_GREY
+    chroma = chromaticity(np.ascontiguousarray(colour[::step_px, ::step_px]))
+    if ref.chroma.shape != chroma.shape:
+        return ok
+    ok &= np.abs(chroma - ref.chroma).max(axis=2) <= _PATCH_MAX_CHROMA
+    return ok
+
+
+def depth_patch_shift_mm(
+    ref_depth_m: NDArray[np.float32],
+    depth_m: NDArray[np.float32],
+    mask: NDArray[np.bool_],
+    *,
+    min_cells: int,
+    step_px: int,
+    min_change_mm: float,
+    occlusion_m: float = _DEFAULTS.occlusion_m,
+    same_look: NDArray[np.bool_] | None = None,
+) -> float:
+    """The depth change of the largest patch of ``mask`` that moved as one, millimetres.
+
+    On a grid of every ``step_px``-th pixel of ``mask``, the cells whose (smoothed)
+    depth changed by more than ``min_change_mm`` the same way, towards or away from the
+    camera, are labelled into 4-connected patches; the largest, when it has at least
+    ``min_cells`` cells, gives the median of its changes. Cells without a reading on
+    either frame, or now occluded by something nearer than ``occlusion_m``, are not in
+    any patch, nor, with ``same_look`` (on the grid), the cells outside it (where the
+    image changed:
+    a plain surface that moves along the view looks the same, a bar passing just in
+    front of it does not). 0.0 without such a patch. The majority vote of :func:`depth_shift_mm`
+    misses an object that is one surface with the fingers and palm around it, which do
+    not move; this finds the part that did.
+    """
+    z_ref = ref_depth_m[::step_px, ::step_px]
+    z_now = depth_m[::step_px, ::step_px]
+    inside = mask[::step_px, ::step_px] & (z_ref > 0) & (z_now > 0)
+    inside &= z_now >= z_ref - np.float32(occlusion_m)
+    if same_look is not None:
+        inside &= same_look
+    if np.count_nonzero(inside) < min_cells:
+        return 0.0
+    change_mm = (z_now - z_ref) * np.float32(1000.0)
+    cut = np.float32(min_change_mm)
+    best = 0.0
+    for moved in (inside & (change_mm > cut), inside & (change_mm < -cut)):
+        if np.count_nonzero(moved) < min_cells:
+            continue
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(
+            moved.view(np.uint8), connectivity=4
+        )
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        largest = int(np.argmax(areas)) + 1
+        if areas[largest - 1] >= min_cells:
+            best = max(best, float(np.median(np.abs(change_mm[labels == largest]))))
+    return best
 
 
 class ReferenceSlipDetector:
@@ -941,13 +1035,30 @@ class ReferenceSlipDetector:
         box = _box((ref.mask, mask), _CROP_MARGIN_PX)
         displacement: Displacement | None = None
         flow: NDArray[np.float32] | None = None
+        smoothed = smooth_depth(depth)
         score = depth_shift_mm(
             ref.smooth_depth_m,
-            smooth_depth(depth),
+            smoothed,
             ref.all_index,
             occlusion_m=p.occlusion_m,
             majority=self.params.majority,
         )
+        if p.depth_patch_min_mm > 0:
+            step = 2 * p.mask_step_px
+            side_px = p.depth_patch_min_mm / 1000.0 * 0.5 * (k.fx + k.fy) / ref.object_depth_m
+            score = max(
+                score,
+                depth_patch_shift_mm(
+                    ref.smooth_depth_m,
+                    smoothed,
+                    ref.patch_mask,
+                    min_cells=max(4, int(round((side_px / step) ** 2))),
+                    step_px=step,
+                    min_change_mm=0.5 * p.threshold_mm,
+                    occlusion_m=p.occlusion_m,
+                    same_look=_same_look(ref, frame.colour, grey, step),
+                ),
+            )
         if ref.index.size:
             # The same pixels on both frames set the brightness scale, so a change of
             # mask does not read as a change of light.
@@ -1061,6 +1172,10 @@ class ReferenceSlipDetector:
             index=index,
             all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
             smooth_depth_m=smooth_depth(depth_m),
+            patch_mask=_patch_mask(mask),
+            chroma=chromaticity(
+                np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
+            ),
             top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
             area=int(mask.sum()),
             depth_window_m=window,
