@@ -874,7 +874,8 @@ def _same_look(
     """On the grid of every ``step_px``-th pixel: where the image looks as on the
     reference frame (chromaticity within ``_PATCH_MAX_CHROMA``, brightness normalised
     over the reference mask within ``_PATCH_MAX_GREY``)."""
-    now_grey = normalise_brightness(grey, ref.mask)[::step_px, ::step_px]
+    mask = np.ascontiguousarray(ref.mask[::step_px, ::step_px])
+    now_grey = normalise_brightness(np.ascontiguousarray(grey[::step_px, ::step_px]), mask)
     ok = cv2.absdiff(now_grey, ref.grey[::step_px, ::step_px]) <= _PATCH_MAX_GREY
     chroma = chromaticity(np.ascontiguousarray(colour[::step_px, ::step_px]))
     if ref.chroma.shape != chroma.shape:
@@ -1046,9 +1047,9 @@ class ReferenceSlipDetector:
         if p.depth_patch_min_mm > 0:
             step = 2 * p.mask_step_px
             side_px = p.depth_patch_min_mm / 1000.0 * 0.5 * (k.fx + k.fy) / ref.object_depth_m
-            score = max(
-                score,
-                depth_patch_shift_mm(
+
+            def patch(look: NDArray[np.bool_] | None) -> float:
+                return depth_patch_shift_mm(
                     ref.smooth_depth_m,
                     smoothed,
                     ref.patch_mask,
@@ -1056,9 +1057,12 @@ class ReferenceSlipDetector:
                     step_px=step,
                     min_change_mm=0.5 * p.threshold_mm,
                     occlusion_m=p.occlusion_m,
-                    same_look=_same_look(ref, frame.colour, grey, step),
-                ),
-            )
+                    same_look=look,
+                )
+
+            # The look is compared only where a patch moved (most frames: none).
+            if patch(None) > 0.0:
+                score = max(score, patch(_same_look(ref, frame.colour, grey, step)))
         if ref.index.size:
             # The same pixels on both frames set the brightness scale, so a change of
             # mask does not read as a change of light.
