@@ -341,11 +341,12 @@ class ReferenceParams:
     #: what passes in front left out, so it is not discounted (chosen on world A with
     #: world B seeds 2 and 5).
     outline_run_gain: Annotated[float, Range(ge=0)] = 1.0
-    #: The depth cue also counts a patch of the object at least this wide and high
+    #: The depth cue also counts a patch of the object holding a square this wide
     #: (millimetres at the object's depth) whose depth changed the same way by more than
-    #: half ``threshold_mm`` at every pixel: a part of the object that moved, where the
-    #: fingers and palm joined in one surface with it outvote it (0 = majority only).
-    depth_patch_min_mm: Annotated[float, Range(ge=0)] = 20.0
+    #: half ``threshold_mm`` at every pixel, its look unchanged: a part of the object
+    #: that moved, where the fingers and palm joined in one surface with it outvote it
+    #: (0 = majority only; chosen on world A with world B seeds 2, 4, 5 and 7).
+    depth_patch_min_mm: Annotated[float, Range(ge=0)] = 10.0
     #: For the lost test, the object's mask counts within this distance of the
     #: reference mask: what joins the object farther away (an arm passing behind it)
     #: does not keep a dropped object present.

@@ -214,9 +214,9 @@ def test_a_part_of_one_surface_that_moves_is_found_by_its_depth_patch() -> None:
     now[30:80, 50:110] -= 0.004
     index = np.flatnonzero(mask)
     assert depth_shift_mm(ref, now, index) == pytest.approx(0.0)  # outvoted
-    kw = dict(min_cells=100, step_px=2, min_change_mm=1.0)
+    kw = dict(min_side_cells=10, step_px=2, min_change_mm=1.0)
     assert depth_patch_shift_mm(ref, now, mask, **kw) == pytest.approx(4.0, abs=1e-3)
-    # A patch of 5 x 5 cells, under min_cells (the one above has 25 x 30): none.
+    # A patch of 5 x 5 cells holds no 10 x 10 square (the one above has 25 x 30): none.
     small = ref.copy()
     small[30:40, 50:60] -= 0.004
     assert depth_patch_shift_mm(ref, small, mask, **kw) == 0.0

@@ -88,6 +88,7 @@ _PATCH_ERODE_PX = 7
 #: and the chromaticity (r, g over r + g + b) by at most this.
 _PATCH_MAX_GREY = 10
 _PATCH_MAX_CHROMA = 0.03
+_CELL_CLOSING = np.ones((3, 3), np.uint8)
 #: DIS refuses images smaller than this.
 _DIS_MIN_SIDE_PX = 12
 
@@ -884,12 +885,20 @@ def _same_look(
     return ok
 
 
+def _measured(filled: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Pixels whose 5x5 smoothed depth holds no filled-in (unmeasured) depth."""
+    if not filled.any():
+        return np.ones(filled.shape, dtype=bool)
+    near = cv2.dilate(filled.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+    return ~near
+
+
 def depth_patch_shift_mm(
     ref_depth_m: NDArray[np.float32],
     depth_m: NDArray[np.float32],
     mask: NDArray[np.bool_],
     *,
-    min_cells: int,
+    min_side_cells: int,
     step_px: int,
     min_change_mm: float,
     occlusion_m: float = _DEFAULTS.occlusion_m,
@@ -899,15 +908,17 @@ def depth_patch_shift_mm(
 
     On a grid of every ``step_px``-th pixel of ``mask``, the cells whose (smoothed)
     depth changed by more than ``min_change_mm`` the same way, towards or away from the
-    camera, are labelled into 4-connected patches; the largest, when it has at least
-    ``min_cells`` cells, gives the median of its changes. Cells without a reading on
-    either frame, or now occluded by something nearer than ``occlusion_m``, are not in
-    any patch, nor, with ``same_look`` (on the grid), the cells outside it (where the
-    image changed:
-    a plain surface that moves along the view looks the same, a bar passing just in
-    front of it does not). 0.0 without such a patch. The majority vote of :func:`depth_shift_mm`
-    misses an object that is one surface with the fingers and palm around it, which do
-    not move; this finds the part that did.
+    camera, are labelled into 4-connected patches. A patch counts when it holds a square
+    of ``min_side_cells`` by ``min_side_cells`` cells (a part of the object that moved,
+    not the thin strip along an edge that a small motion uncovers); the largest that
+    counts gives the median of its changes. Cells without a reading on either frame, or
+    now occluded by something nearer than ``occlusion_m``, are in no patch; nor, with
+    ``same_look`` (on the grid), the cells outside it, where the image changed: a plain
+    surface that moves along the view looks the same, a bar passing just in front of it
+    does not. 0.0 without such a patch.
+
+    The majority vote of :func:`depth_shift_mm` misses an object that is one surface
+    with the fingers and palm around it, which do not move; this finds the part that did.
     """
     z_ref = ref_depth_m[::step_px, ::step_px]
     z_now = depth_m[::step_px, ::step_px]
@@ -915,21 +926,26 @@ def depth_patch_shift_mm(
     inside &= z_now >= z_ref - np.float32(occlusion_m)
     if same_look is not None:
         inside &= same_look
-    if np.count_nonzero(inside) < min_cells:
+    side = max(1, min_side_cells)
+    if np.count_nonzero(inside) < side * side:
         return 0.0
     change_mm = (z_now - z_ref) * np.float32(1000.0)
     cut = np.float32(min_change_mm)
+    inside_u8 = (mask[::step_px, ::step_px]).view(np.uint8)
+    square = np.ones((side, side), np.uint8)
     best = 0.0
     for moved in (inside & (change_mm > cut), inside & (change_mm < -cut)):
-        if np.count_nonzero(moved) < min_cells:
+        if np.count_nonzero(moved) < side * side:
             continue
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(
-            moved.view(np.uint8), connectivity=4
-        )
-        areas = stats[1:, cv2.CC_STAT_AREA]
-        largest = int(np.argmax(areas)) + 1
-        if areas[largest - 1] >= min_cells:
-            best = max(best, float(np.median(np.abs(change_mm[labels == largest]))))
+        # Cells a speckle left without a reading do not split a patch.
+        cells = cv2.morphologyEx(moved.view(np.uint8), cv2.MORPH_CLOSE, _CELL_CLOSING) & inside_u8
+        core = cv2.erode(cells, square, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        if not core.any():
+            continue
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(cells, connectivity=4)
+        holding = np.unique(labels[core.view(bool)])
+        largest = int(holding[np.argmax(stats[holding, cv2.CC_STAT_AREA])])
+        best = max(best, float(np.median(np.abs(change_mm[labels == largest]))))
     return best
 
 
@@ -972,6 +988,8 @@ class ReferenceSlipDetector:
         )
         self._slipping = False
         self._still_frames = 0
+        #: Pixels of this frame whose depth was measured, not filled in (the depth patch).
+        self._measured: NDArray[np.bool_] = np.ones((0, 0), dtype=bool)
         self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
             None
         )
@@ -1009,6 +1027,7 @@ class ReferenceSlipDetector:
         if not (raw_depth > 0).any():
             return self._invalid(frame, "no depth readings", None)
         depth, filled = fill_near_holes(raw_depth, params=p)
+        self._measured = _measured(filled)
         found = _find_object_at_step(
             depth,
             k,
@@ -1052,8 +1071,8 @@ class ReferenceSlipDetector:
                 return depth_patch_shift_mm(
                     ref.smooth_depth_m,
                     smoothed,
-                    ref.patch_mask,
-                    min_cells=max(4, int(round((side_px / step) ** 2))),
+                    ref.patch_mask & self._measured,
+                    min_side_cells=max(2, int(round(side_px / step))),
                     step_px=step,
                     min_change_mm=0.5 * p.threshold_mm,
                     occlusion_m=p.occlusion_m,
@@ -1176,7 +1195,7 @@ class ReferenceSlipDetector:
             index=index,
             all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
             smooth_depth_m=smooth_depth(depth_m),
-            patch_mask=_patch_mask(mask),
+            patch_mask=_patch_mask(mask) & self._measured,
             chroma=chromaticity(
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
             ),
