@@ -938,7 +938,8 @@ def depth_patch_shift_mm(
         if np.count_nonzero(moved) < side * side:
             continue
         # Cells a speckle left without a reading do not split a patch.
-        cells = cv2.morphologyEx(moved.view(np.uint8), cv2.MORPH_CLOSE, _CELL_CLOSING) & inside_u8
+        closed = cv2.morphologyEx(moved.view(np.uint8), cv2.MORPH_CLOSE, _CELL_CLOSING)
+        cells = np.asarray(closed, dtype=np.uint8) & inside_u8
         core = cv2.erode(cells, square, borderType=cv2.BORDER_CONSTANT, borderValue=0)
         if not core.any():
             continue
