@@ -18,9 +18,10 @@ motion. This detector uses what a wrist RGB-D camera knows instead:
    not motion), read at a fixed number of object pixels, scaled by their depth; plus the
    object's mean change of depth. The majority displacement (S0's vote, on millimetres)
    is the score.
-4. **Texture-free cues** (:func:`top_edge_shift_px`, :func:`depth_shift_mm`): how far
-   the object's top edge has moved, and how far its depth has changed, for plain objects
-   that give no flow.
+4. **Texture-free cues** (:func:`top_edge_shift_px`, :func:`top_edge_column_shifts`,
+   :func:`depth_shift_mm`, :func:`depth_patch_shift_mm`): how far the object's top edge
+   has moved, and how far its depth has changed (over the majority of the object, or a
+   patch of it that moved as one), for plain objects that give no flow.
 5. **The object lost**: a mask that keeps less than ``lost_fraction`` of the reference
    area is a drop (or the object left the gap), scored as ``lost_mm``.
 
@@ -879,8 +880,6 @@ def _same_look(
     now_grey = normalise_brightness(np.ascontiguousarray(grey[::step_px, ::step_px]), mask)
     ok = cv2.absdiff(now_grey, ref.grey[::step_px, ::step_px]) <= _PATCH_MAX_GREY
     chroma = chromaticity(np.ascontiguousarray(colour[::step_px, ::step_px]))
-    if ref.chroma.shape != chroma.shape:
-        return ok
     ok &= np.abs(chroma - ref.chroma).max(axis=2) <= _PATCH_MAX_CHROMA
     return ok
 
@@ -1067,12 +1066,13 @@ class ReferenceSlipDetector:
         if p.depth_patch_min_mm > 0:
             step = 2 * p.mask_step_px
             side_px = p.depth_patch_min_mm / 1000.0 * 0.5 * (k.fx + k.fy) / ref.object_depth_m
+            measured = ref.patch_mask & self._measured
 
             def patch(look: NDArray[np.bool_] | None) -> float:
                 return depth_patch_shift_mm(
                     ref.smooth_depth_m,
                     smoothed,
-                    ref.patch_mask & self._measured,
+                    measured,
                     min_side_cells=max(2, int(round(side_px / step))),
                     step_px=step,
                     min_change_mm=0.5 * p.threshold_mm,
