@@ -3,9 +3,11 @@
 Each ``NAME=DIR`` is a ``gripsight simulate DIR --camera head --world W`` dataset. Every
 head trial runs through the monitor as ``gripsight evaluate DIR/head --task grasp`` does
 (gripper colour from each trial's ``calibration/``, its intrinsics, the monitor's
-hysteresis), once per setting: the default (``gripper_isolation = "both"``), the colour
-isolation alone, and the previous default (S2's arm contour alone, contact length
-3 cm). Name the roles in NAME (which set chose the settings, which are held out):
+hysteresis), once per setting: the default (the finger readings of ``gripper.csv``
+decide, ``grasp.closure.mode = "decide"``), the readings and the camera both needed
+(``"confirm"``), the camera alone (``"ignore"``: the previous default), and the camera
+alone with the colour isolation. Name the roles in NAME (which set chose the settings,
+which are held out):
 
     python benchmarks/grasp_worlds.py "A21 (tune)=simA" "B25 (held out)=simB"
 
@@ -20,16 +22,20 @@ from pathlib import Path
 
 import cv2
 
-from gripsight.config import GraspParams
+from gripsight.config import ClosureParams, GraspParams
 from gripsight.evaluation.execute import Skipped
 from gripsight.evaluation.grasp import GraspRun, grasp_confusion, run_grasp_sequence
 
+_CAMERA = dataclasses.replace(
+    GraspParams(), closure=dataclasses.replace(ClosureParams(), mode="ignore")
+)
 SETTINGS = {
-    "default (both)": GraspParams(),
-    "colour": dataclasses.replace(GraspParams(), gripper_isolation="colour"),
-    "before (arm, 3 cm)": dataclasses.replace(
-        GraspParams(), gripper_isolation="arm", min_contact_length_m=0.03
+    "default (readings)": GraspParams(),
+    "confirm": dataclasses.replace(
+        GraspParams(), closure=dataclasses.replace(ClosureParams(), mode="confirm")
     ),
+    "camera only": _CAMERA,
+    "camera, colour": dataclasses.replace(_CAMERA, gripper_isolation="colour"),
 }
 
 

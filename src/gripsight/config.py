@@ -41,6 +41,7 @@ __all__ = [
     "SlipParams",
     "LabRange",
     "LabCalibrationParams",
+    "ClosureParams",
     "GraspParams",
     "RegionParams",
     "TactilePreprocessParams",
@@ -503,12 +504,65 @@ class LabCalibrationParams:
 
 
 @dataclass(frozen=True)
+class ClosureParams:
+    """Held from the gripper's finger readings (``gripper.csv``): the fingers stopped
+    between open and closed (:mod:`gripsight.grasp.closure`; *gripsight*, not S2).
+
+    Closures are ``gripper.csv``'s, 0 open and 1 closed; rates are closure units per
+    second, from the frames' ``stamp_s``.
+    """
+
+    #: How the readings join the camera's verdict. ``"decide"``: on a frame with gripper
+    #: readings, they decide and the camera's verdict is reported beside them; without
+    #: readings, the camera decides. ``"confirm"``: held needs both. ``"ignore"``: the
+    #: camera alone, as S2 (the ``paper`` preset). Chosen on ``gripsight simulate
+    #: --world A --camera head``, seed 21; docs/grasp.md has the numbers.
+    mode: Literal["decide", "confirm", "ignore"] = "decide"
+    #: A closure at or below this is an open gripper.
+    open_below: Annotated[float, Range(ge=0, lt=1)] = 0.05
+    #: A closure at or above this is a gripper closed on nothing (a thin object held
+    #: closer than this reads not held).
+    closed_above: Annotated[float, Range(gt=0, le=1)] = 0.95
+    #: Closing faster than this is still closing (not yet on the object, or running on
+    #: after it left). A full close takes about a second on the simulated gripper
+    #: (1.2 per second); 0.05 to 0.4 score alike on world A.
+    max_closing_per_s: Annotated[float, Range(ge=0)] = 0.1
+    #: Opening faster than this is a release (a grip loosened more slowly, as for a
+    #: regrasp, still holds).
+    max_opening_per_s: Annotated[float, Range(ge=0)] = 0.5
+    #: Hysteresis on the frames the readings decide (``grasp.enter_frames`` and
+    #: ``leave_frames`` stay for the camera's): the readings do not flicker as the
+    #: camera's verdict does, so 1 (per frame; on world A 98.3 % against 97.6 % with the
+    #: camera's 2 and 3).
+    enter_frames: Annotated[int, Range(ge=1)] = 1
+    leave_frames: Annotated[int, Range(ge=1)] = 1
+
+    def __post_init__(self) -> None:
+        _check(self.enter_frames >= 1, "grasp.closure.enter_frames", ">= 1", self.enter_frames)
+        _check(self.leave_frames >= 1, "grasp.closure.leave_frames", ">= 1", self.leave_frames)
+        _check(
+            self.mode in ("decide", "confirm", "ignore"),
+            "grasp.closure.mode",
+            "one of decide, confirm, ignore",
+            self.mode,
+        )
+        _check(
+            0 <= self.open_below < self.closed_above <= 1,
+            "grasp.closure.open_below, closed_above",
+            "0 <= open_below < closed_above <= 1",
+            (self.open_below, self.closed_above),
+        )
+
+
+@dataclass(frozen=True)
 class GraspParams:
     """The S2 grasp-status monitor: held or not, from an RGB-D head camera."""
 
     #: S2 §3 / Algorithm 1: the Lab components of the gripper.
     gripper_lab: LabRange = field(default_factory=LabRange)
     calibration: LabCalibrationParams = field(default_factory=LabCalibrationParams)
+    #: The gripper's finger readings, where the frames have them (*gripsight*).
+    closure: ClosureParams = field(default_factory=ClosureParams)
     #: S2 §3: a pixel is a depth edge when its depth jumps by more than this to one of
     #: its 8 neighbours: "0.01 depth units (approximately 1 cm)". Pixels bordering
     #: missing depth are edges too (S2 §3, Fig. 7).
@@ -1202,6 +1256,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 gripper_isolation="arm",
                 enter_frames=1,
                 leave_frames=1,
+                closure=ClosureParams(mode="ignore"),
             ),
             # S1 §2.4.1: every frame searched from the reference, no consistency check,
             # corners found once.

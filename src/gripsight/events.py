@@ -101,8 +101,9 @@ class GraspEvent:
     held : bool
         The monitor's verdict after its hysteresis: contact between the gripper and an
         object between its fingers, by ``grasp.contact_rule`` (a contact length in metres
-        by default; S2 Algorithm 1's ``min_contact_points`` under ``--paper``). False on
-        a frame that is not valid.
+        by default; S2 Algorithm 1's ``min_contact_points`` under ``--paper``), or, where
+        the frame has the gripper's finger readings, the fingers stopped between open
+        and closed (``grasp.closure.mode``). False on a frame that is not valid.
     contact_points : int
         Contact points between the gripper and an object contained between its fingers,
         in pixels (S2 Algorithm 1's ``nContactPoints``). 0 when not valid.
@@ -114,7 +115,9 @@ class GraspEvent:
     reason : str or None
         ``"no depth"``, ``"no depth readings"``, ``"no arm contour"``,
         ``"no gripper pixels"``; on a valid frame None, or ``"gripper colour off
-        calibration"`` when the gripper no longer looks like its calibration.
+        calibration"`` when the gripper no longer looks like its calibration, or one of
+        the camera's reasons prefixed ``"camera: "`` where the gripper's finger readings
+        decided a frame the camera could not judge (``grasp.closure.mode``).
 
     References
     ----------

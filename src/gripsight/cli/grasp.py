@@ -34,6 +34,13 @@ state changes after grasp.enter_frames held or grasp.leave_frames not-held frame
 row. A frame whose gripper looks lighter or darker than its calibration says so in
 reason.
 
+Where the source has the gripper's finger readings (gripper.csv, a ROS bag's gripper
+topic), they decide by default: held while the fingers stand stopped between open and
+closed (neither closing nor opening fast), as a parallel gripper does on an object it
+holds; the camera's verdict is still computed (frames it cannot judge say "camera: ..."
+in reason). --set grasp.closure.mode=confirm needs both; =ignore (and --paper) uses the
+camera alone.
+
 The gripper's colour comes from, in this order: --calibration FILE (written by
 `gripsight grasp calibrate`), the sequence's own calibration/ folder, or a
 [grasp.gripper_lab] table in --config. With none of them the command stops with an

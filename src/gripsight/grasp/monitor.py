@@ -20,8 +20,10 @@ Pipeline (S2 §3, Fig. 8):
    (``"points"``);
 5. a colour check: how far the gripper's median L lies from the middle of the
    calibrated L range;
-6. :class:`GraspMonitor` only: hysteresis over frames (``enter_frames``,
-   ``leave_frames``).
+6. :class:`GraspMonitor` only: the gripper's finger readings, where the frames have
+   them (:mod:`~gripsight.grasp.closure`, ``grasp.closure.mode``: by default they
+   decide, and the camera's verdict is reported beside them), then hysteresis over
+   frames (``enter_frames``, ``leave_frames``).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from gripsight.config import GraspParams
 from gripsight.errors import InputError
 from gripsight.events import GraspEvent
 from gripsight.frames import Frame, Intrinsics
+from gripsight.grasp.closure import closure_of, fingers_on_object
 from gripsight.grasp.contacts import (
     FingerObjects,
     arm_contour,
@@ -87,8 +90,18 @@ class GraspStatus:
         ``"no gripper pixels"`` when not valid; on a valid frame ``"gripper colour off
         calibration"`` when the colour check fails, else None.
     raw_held : bool
-        This frame's own verdict: ``contact_length_m >= min_contact_length_m`` (rule
-        ``"length"``) or ``contact_points >= min_contact_points`` (``"points"``).
+        This frame's own verdict. From :func:`assess_grasp`, the camera's:
+        ``contact_length_m >= min_contact_length_m`` (rule ``"length"``) or
+        ``contact_points >= min_contact_points`` (``"points"``); from
+        :class:`GraspMonitor`, joined with the finger readings by
+        ``grasp.closure.mode``.
+    vision_held : bool
+        The camera's own verdict on this frame (False when the camera could not judge
+        it), whatever decided ``raw_held``.
+    closure_held : bool or None
+        :class:`GraspMonitor` only: the finger readings' verdict
+        (:func:`~gripsight.grasp.closure.fingers_on_object`); None when the frame has no
+        gripper reading or ``grasp.closure.mode = "ignore"``.
     contact_length_m : float
         Length of the gripper's boundary touching a contained object at the gripper's
         depth, metres.
@@ -128,6 +141,8 @@ class GraspStatus:
     valid: bool
     reason: str | None = None
     raw_held: bool = False
+    vision_held: bool = False
+    closure_held: bool | None = None
     contact_length_m: float = 0.0
     l_shift: float = math.nan
     colour_ok: bool = True
@@ -382,6 +397,7 @@ def _judged(
         valid=True,
         reason=None if colour_ok else "gripper colour off calibration",
         raw_held=held,
+        vision_held=held,
         contact_length_m=measured.length_m,
         l_shift=shift,
         colour_ok=colour_ok,
@@ -595,6 +611,16 @@ class GraspMonitor:
     reported ``enter_frames - 1`` frames after the first held frame, a loss
     ``leave_frames - 1`` frames after the first not-held one.
 
+    Where a frame has gripper readings (``frame.gripper``), the fingers' own verdict
+    (:func:`~gripsight.grasp.closure.fingers_on_object`, from this reading and the one
+    before) joins the camera's by ``params.closure.mode``: ``"decide"`` (the default)
+    takes it as the frame's verdict, with the hysteresis of ``params.closure``
+    (``enter_frames``, ``leave_frames``: 1, per frame), and the frame is valid even
+    where the camera could not judge it (``reason`` then starts ``"camera: "``);
+    ``"confirm"`` needs both;
+    ``"ignore"`` uses the camera alone. ``status.vision_held`` and
+    ``status.closure_held`` keep both verdicts.
+
     Parameters
     ----------
     params : GraspParams
@@ -617,12 +643,14 @@ class GraspMonitor:
         self.last: GraspStatus | None = None
         self.held_ = False
         self.run_ = 0  # consecutive frames disagreeing with held_
+        self.closure_: tuple[float, float] | None = None  # last (stamp_s, closure)
 
     def reset(self) -> None:
-        """Forget the last status and the held state."""
+        """Forget the last status, the last gripper reading and the held state."""
         self.last = None
         self.held_ = False
         self.run_ = 0
+        self.closure_ = None
 
     def update(self, frame: Frame) -> GraspEvent:
         """Judge ``frame``."""
@@ -633,14 +661,40 @@ class GraspMonitor:
         status = assess_grasp(
             frame.colour, frame.depth, params=self.params, intrinsics=self.intrinsics
         )
-        raw = status.valid and status.raw_held
+        vision = status.valid and status.raw_held
+        closure_params = self.params.closure
+        closure_held: bool | None = None
+        if closure_params.mode != "ignore" and frame.gripper is not None:
+            closure = closure_of(frame.gripper)
+            closure_held = fingers_on_object(
+                closure, frame.stamp_s, self.closure_, params=closure_params
+            )
+            self.closure_ = (frame.stamp_s, closure)
+        valid, reason = status.valid, status.reason
+        enter, leave = self.params.enter_frames, self.params.leave_frames
+        if closure_held is None:
+            raw = vision
+        elif closure_params.mode == "decide":
+            raw = closure_held
+            enter, leave = closure_params.enter_frames, closure_params.leave_frames
+            if not valid:
+                valid, reason = True, f"camera: {reason}"
+        else:
+            raw = closure_held and vision
         if raw == self.held_:
             self.run_ = 0
         else:
             self.run_ += 1
-            need = self.params.leave_frames if self.held_ else self.params.enter_frames
-            if self.run_ >= need:
+            if self.run_ >= (leave if self.held_ else enter):
                 self.held_, self.run_ = raw, 0
-        status = replace(status, held=self.held_ and status.valid)
+        status = replace(
+            status,
+            held=self.held_ and valid,
+            valid=valid,
+            reason=reason,
+            raw_held=raw,
+            vision_held=vision,
+            closure_held=closure_held,
+        )
         self.last = status
         return GraspAnalysis(status.event(frame.index, frame.stamp_s), status)

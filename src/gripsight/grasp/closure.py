@@ -1,0 +1,78 @@
+"""Held or not from the gripper's own finger readings: the fingers stopped on something.
+
+A parallel gripper closing on an object stops where the object blocks it: its closure
+stays between open and closed while the object is between the fingers, and runs on to
+closed when the object leaves them (dropped, or slid out) under a force-controlled grasp.
+:func:`fingers_on_object` reads that from two consecutive ``gripper.csv`` readings
+(:class:`~gripsight.frames.GripperState`); :class:`~gripsight.grasp.monitor.GraspMonitor`
+uses it beside the camera (``grasp.closure.mode``).
+
+What it cannot tell: *what* the fingers stopped on (the object, the table, another
+obstacle), and a loss under a position-controlled grasp that holds its width after the
+object left. The camera's verdict is computed beside it and reported on every frame.
+
+This is *gripsight*'s, not S2's: S2 judges from the RGB-D frame alone.
+"""
+
+from __future__ import annotations
+
+from gripsight.config import ClosureParams
+from gripsight.frames import GripperState
+
+__all__ = ["closure_of", "fingers_on_object"]
+
+_DEFAULT = ClosureParams()
+
+
+def closure_of(gripper: GripperState) -> float:
+    """The gripper's closure: the mean of its two fingers', in ``[0, 1]`` (1 closed)."""
+    return 0.5 * (gripper.left_closure + gripper.right_closure)
+
+
+def fingers_on_object(
+    closure: float,
+    stamp_s: float,
+    previous: tuple[float, float] | None,
+    *,
+    params: ClosureParams = _DEFAULT,
+) -> bool:
+    """Whether the fingers stand stopped on something between them.
+
+    Parameters
+    ----------
+    closure : float
+        This frame's closure (:func:`closure_of`), 0 open, 1 closed.
+    stamp_s : float
+        This frame's time, seconds.
+    previous : (float, float) or None
+        The previous reading's ``(stamp_s, closure)``; None on the first reading (the
+        fingers are then taken as still).
+    params : ClosureParams
+
+    Returns
+    -------
+    bool
+        True when the closure lies strictly between ``params.open_below`` and
+        ``params.closed_above``, is not closing faster than
+        ``params.max_closing_per_s`` and not opening faster than
+        ``params.max_opening_per_s`` (closure units per second).
+
+    Examples
+    --------
+    >>> fingers_on_object(0.6, 1.0, (0.967, 0.6))     # stopped half closed
+    True
+    >>> fingers_on_object(0.64, 1.0, (0.967, 0.6))    # still closing (1.2 per second)
+    False
+    >>> fingers_on_object(1.0, 1.0, (0.967, 1.0))     # closed on nothing
+    False
+    """
+    if not params.open_below < closure < params.closed_above:
+        return False
+    if previous is None:
+        return True
+    stamp_then, closure_then = previous
+    dt_s = stamp_s - stamp_then
+    if dt_s <= 0.0:  # a repeated stamp: no rate to read
+        return True
+    rate_per_s = (closure - closure_then) / dt_s
+    return -params.max_opening_per_s <= rate_per_s <= params.max_closing_per_s
