@@ -321,6 +321,13 @@ class ReferenceParams:
     #: A pixel whose brightness (normalised: the object's spread is 40 levels) differs
     #: by more than this where the flow takes it is not tracked and does not vote.
     match_max_grey: Annotated[float, Range(gt=0)] = 30.0
+    #: Add the median depth change at the pixels the flow matched to the flow's score
+    #: (``hypot(lateral, depth)``). Off: a flow a pixel off on a sloped surface (a
+    #: cylinder's flank, a box's edge) reads there as millimetres of depth, and the
+    #: object's motion along the optical axis is measured without the flow by the depth
+    #: cues (``depth_shift_mm``, ``depth_patch_shift_mm``). Chosen on world A and world B
+    #: seeds 2, 4, 5 and 7 (docs/slip.md); ``true`` is the previous behaviour.
+    flow_depth_change: bool = False
     #: Fewer voters than this fraction of the samples: the frame is not judged.
     min_voters_fraction: Annotated[float, Range(gt=0, le=1)] = 0.25
     #: Only pixels whose brightness gradient reaches this (grey levels per pixel) vote

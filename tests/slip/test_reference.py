@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterator
 
+import cv2
 import numpy as np
 import pytest
 
@@ -21,6 +22,7 @@ from gripsight.slip.reference import (
     fill_near_holes,
     find_object_geometry,
     fit_support_plane,
+    measure_displacement,
     normalise_brightness,
     run_shift_px,
     slip_detector_for,
@@ -153,6 +155,33 @@ def test_the_top_edge_shift_is_measured_in_pixels() -> None:
     passing = ref.copy()
     passing[5:30, 50:60] = True
     assert top_edge_shift_px(rows, passing, columns) == pytest.approx(0.0)
+
+
+def test_the_flow_score_is_lateral_and_a_sloped_surface_adds_no_depth() -> None:
+    """A textured surface that slopes steeply away (a cylinder's flank), shifted 1 px
+    across the image: the flow reads about a pixel, 0.67 mm at 0.2 m; the depth at the
+    pixels it matched differs by 10 mm, which the previous score added."""
+    rng = np.random.default_rng(3)
+    h, w = K.height, K.width
+    grey = np.asarray(
+        cv2.GaussianBlur(rng.integers(0, 255, size=(h, w)).astype(np.uint8), (0, 0), 1.5)
+    )
+    grey = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX)
+    moved = np.roll(grey, 1, axis=1)
+    slope = (0.2 + 0.01 * (np.arange(w, dtype=np.float32) - 160))[None, :]  # 10 mm a px
+    depth = np.broadcast_to(slope, (h, w)).astype(np.float32).copy()
+    mask = np.zeros((h, w), bool)
+    mask[80:160, 140:180] = True
+    index = np.flatnonzero(mask)
+    box = (100, 40, 120, 160)
+    params = ReferenceParams()
+    now, _ = measure_displacement(grey, depth, index, moved, depth, box, K, params=params)
+    assert now.image_px == pytest.approx(1.0, abs=0.2)
+    assert now.depth_mm == pytest.approx(10.0, abs=1.0)
+    assert now.majority_mm == pytest.approx(0.67, abs=0.15)
+    legacy = dataclasses.replace(params, flow_depth_change=True)
+    before, _ = measure_displacement(grey, depth, index, moved, depth, box, K, params=legacy)
+    assert before.majority_mm == pytest.approx(np.hypot(0.67, 10.0), abs=1.0)
 
 
 def fingers_and_object(object_top: int) -> np.ndarray:

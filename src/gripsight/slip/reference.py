@@ -484,9 +484,10 @@ def normalise_brightness(grey: NDArray[np.uint8], mask: NDArray[np.bool_]) -> ND
 class Displacement:
     """The object's displacement since the reference, from flow and depth.
 
-    ``majority_mm`` is S0's vote on millimetres: the displacement that the majority of
-    the voting pixels exceed. ``image_px`` and ``direction_deg`` are the median flow in
-    the image (0 = +x right, 90 = +y down); ``depth_mm`` the object's median change of
+    ``majority_mm`` is S0's vote on millimetres: the lateral displacement (across the
+    optical axis) that the majority of the voting pixels exceed; with
+    ``flow_depth_change``, combined with ``depth_mm`` as ``hypot``. ``image_px`` and
+    ``direction_deg`` are the median flow in the image (0 = +x right, 90 = +y down); ``depth_mm`` the object's median change of
     depth (positive: away from the camera). ``voters`` is how many sampled pixels voted
     (not occluded, with a depth reading).
     """
@@ -627,7 +628,9 @@ def measure_displacement(
             flow,
         )
     depth_shift = float(np.median(dz_mm[voting]))
-    majority_mm = math.hypot(majority_value(lateral_mm[voting], majority), depth_shift)
+    majority_mm = majority_value(lateral_mm[voting], majority)
+    if params.flow_depth_change:
+        majority_mm = math.hypot(majority_mm, depth_shift)
     fv = f[voting]
     mx, my = float(np.median(fv[:, 0])), float(np.median(fv[:, 1]))
     image_px = math.hypot(mx, my)
