@@ -537,6 +537,10 @@ class ClosureParams:
     #: Opening faster than this is a release (a grip loosened more slowly, as for a
     #: regrasp, still holds).
     max_opening_per_s: Annotated[float, Range(ge=0)] = 0.5
+    #: A change of the closure of at most this between two readings is read as still,
+    #: whatever the time between them: one count of an 8-bit position reading is 0.004,
+    #: and at 30 frames a second a one-count jitter would read 0.12 per second.
+    still_change: Annotated[float, Range(ge=0, lt=1)] = 0.005
     #: Hysteresis on the frames the readings decide (``grasp.enter_frames`` and
     #: ``leave_frames`` stay for the camera's): the readings do not flicker as the
     #: camera's verdict does, so 1 (per frame; on world A 98.3 % against 97.6 % with the

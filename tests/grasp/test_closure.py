@@ -24,6 +24,7 @@ FPS = 30.0
         (0.60, 0.60, True),  # stopped half closed: something between the fingers
         (0.64, 0.60, False),  # closing at 1.2 per second: not there yet
         (0.603, 0.60, True),  # creeping (0.09 per second): a soft object yielding
+        (0.606, 0.60, False),  # 0.18 per second: still closing, slowly
         (1.00, 0.96, False),  # closed: nothing between the fingers
         (0.97, 0.97, False),  # stopped, but past closed_above: a sheet is too thin
         (0.00, 0.00, False),  # open
@@ -33,6 +34,13 @@ FPS = 30.0
 )
 def test_the_fingers_stopped_on_something(closure: float, before: float, held: bool) -> None:
     assert fingers_on_object(closure, 1.0 / FPS, (0.0, before)) is held
+
+
+def test_a_one_count_jitter_of_an_8_bit_position_is_still() -> None:
+    count = 1 / 255
+    assert fingers_on_object(0.6 + count, 1 / FPS, (0.0, 0.6))
+    assert fingers_on_object(0.6 + count, 1 / 120, (0.0, 0.6))  # however fast the camera
+    assert not fingers_on_object(0.6 + 2 * count, 1 / FPS, (0.0, 0.6))  # 0.24 per second
 
 
 def test_a_first_reading_or_a_repeated_stamp_is_read_as_still() -> None:

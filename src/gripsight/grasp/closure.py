@@ -53,7 +53,8 @@ def fingers_on_object(
     -------
     bool
         True when the closure lies strictly between ``params.open_below`` and
-        ``params.closed_above``, is not closing faster than
+        ``params.closed_above``, and has changed by at most ``params.still_change``
+        since the previous reading or is not closing faster than
         ``params.max_closing_per_s`` and not opening faster than
         ``params.max_opening_per_s`` (closure units per second).
 
@@ -71,8 +72,9 @@ def fingers_on_object(
     if previous is None:
         return True
     stamp_then, closure_then = previous
+    change = closure - closure_then
     dt_s = stamp_s - stamp_then
-    if dt_s <= 0.0:  # a repeated stamp: no rate to read
+    if abs(change) <= params.still_change or dt_s <= 0.0:  # still, or no rate to read
         return True
-    rate_per_s = (closure - closure_then) / dt_s
+    rate_per_s = change / dt_s
     return -params.max_opening_per_s <= rate_per_s <= params.max_closing_per_s

@@ -487,9 +487,9 @@ class Displacement:
     ``majority_mm`` is S0's vote on millimetres: the lateral displacement (across the
     optical axis) that the majority of the voting pixels exceed; with
     ``flow_depth_change``, combined with ``depth_mm`` as ``hypot``. ``image_px`` and
-    ``direction_deg`` are the median flow in the image (0 = +x right, 90 = +y down); ``depth_mm`` the object's median change of
-    depth (positive: away from the camera). ``voters`` is how many sampled pixels voted
-    (not occluded, with a depth reading).
+    ``direction_deg`` are the median flow in the image (0 = +x right, 90 = +y down);
+    ``depth_mm`` the object's median change of depth (positive: away from the camera).
+    ``voters`` is how many sampled pixels voted (not occluded, with a depth reading).
     """
 
     majority_mm: float
