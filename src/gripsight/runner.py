@@ -291,6 +291,11 @@ class GraspSummary:
     monitor_seconds: float
     seconds: float
     invalid_reasons: dict[str, int] = field(default_factory=dict)
+    #: Frames whose verdict the gripper's finger readings decided
+    #: (``grasp.closure.mode = "decide"``), and of those, the frames where the camera's
+    #: own verdict agreed with theirs.
+    readings_frames: int = 0
+    camera_agreed_frames: int = 0
 
     @property
     def ms_per_frame(self) -> float:
@@ -332,14 +337,19 @@ def run_grasp(
     GraspSummary
     """
     monitor = GraspMonitor(params, intrinsics=source.info.intrinsics)
-    held = 0
+    held = readings = agreed = 0
     changes: list[tuple[int, bool]] = []
     last: bool | None = None
+    deciding = params.closure.mode == "decide"
 
     def tally(step: Step[GraspAnalysis, GraspEvent]) -> None:
-        nonlocal held, last
+        nonlocal held, last, readings, agreed
         event = step.event
         held += event.held
+        status = step.analysis.status
+        if deciding and status.closure_held is not None:
+            readings += 1
+            agreed += status.vision_held == status.closure_held
         if event.valid:
             if last is not None and event.held != last:
                 changes.append((event.frame, event.held))
@@ -368,6 +378,8 @@ def run_grasp(
         monitor_seconds=summary.detector_seconds,
         seconds=summary.seconds,
         invalid_reasons=summary.invalid_reasons,
+        readings_frames=readings,
+        camera_agreed_frames=agreed,
     )
 
 

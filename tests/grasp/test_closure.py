@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +15,8 @@ from gripsight.errors import ConfigError
 from gripsight.frames import Frame, GripperState
 from gripsight.grasp import GraspMonitor
 from gripsight.grasp.closure import closure_of, fingers_on_object
+from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
+from gripsight.synthetic.head import render_calibration_images
 
 from .conftest import view
 
@@ -125,3 +130,22 @@ def test_the_paper_preset_ignores_the_readings_and_bad_values_are_refused() -> N
         apply_overrides(preset_config("gripsight"), ["grasp.closure.open_below=0.96"])
     with pytest.raises(ConfigError, match=r"grasp\.closure\.max_closing_per_s"):
         apply_overrides(preset_config("gripsight"), ["grasp.closure.max_closing_per_s=-1"])
+
+
+def test_the_grasp_command_says_what_decided(tmp_path: Path) -> None:
+    held_view = view(grasp_frame=0)  # the camera sees the box held on every frame
+    folder = tmp_path / "seq"
+    with SequenceWriter(folder, fps=FPS, intrinsics=None, camera="external") as writer:
+        for frame in _frames(held_view.frame.colour, held_view.frame.depth):
+            writer.write(frame)
+    write_calibration_images(folder, render_calibration_images(seed=0))
+    done = subprocess.run(
+        [sys.executable, "-m", "gripsight", "grasp", str(folder)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    lines = dict(line.split(None, 1) for line in done.stdout.splitlines() if "  " in line)
+    # The readings hold frames 16-25 only; the camera holds all 40.
+    assert "held frames       10" in done.stdout
+    assert "decided by        finger readings on 40 frames" in done.stdout
+    assert lines["decided"].endswith("(the camera agreed on 10)")

@@ -216,6 +216,11 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
     if summary.invalid_reasons:
         why = ", ".join(f"{r} ({n})" for r, n in summary.invalid_reasons.items())
         lines.append(f"not judged        {why}")
+    if summary.readings_frames:
+        lines.append(
+            f"decided by        finger readings on {summary.readings_frames} frames "
+            f"(the camera agreed on {summary.camera_agreed_frames})"
+        )
     lines += [
         f"held frames       {summary.held_frames}",
         f"changes           {changes}",
