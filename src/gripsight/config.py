@@ -544,7 +544,7 @@ class ClosureParams:
     #: Hysteresis on the frames the readings decide (``grasp.enter_frames`` and
     #: ``leave_frames`` stay for the camera's): the readings do not flicker as the
     #: camera's verdict does, so 1 (per frame; on world A 98.3 % against 97.6 % with the
-    #: camera's 2 and 3).
+    #: camera's 2 and 3, before ``still_change``).
     enter_frames: Annotated[int, Range(ge=1)] = 1
     leave_frames: Annotated[int, Range(ge=1)] = 1
 

@@ -53,10 +53,10 @@ def fingers_on_object(
     -------
     bool
         True when the closure lies strictly between ``params.open_below`` and
-        ``params.closed_above``, and has changed by at most ``params.still_change``
-        since the previous reading or is not closing faster than
-        ``params.max_closing_per_s`` and not opening faster than
-        ``params.max_opening_per_s`` (closure units per second).
+        ``params.closed_above`` and either has changed by at most
+        ``params.still_change`` since the previous reading, or changes at a rate
+        between ``-params.max_opening_per_s`` and ``params.max_closing_per_s``
+        (closure units per second).
 
     Examples
     --------

@@ -617,9 +617,8 @@ class GraspMonitor:
     takes it as the frame's verdict, with the hysteresis of ``params.closure``
     (``enter_frames``, ``leave_frames``: 1, per frame), and the frame is valid even
     where the camera could not judge it (``reason`` then starts ``"camera: "``);
-    ``"confirm"`` needs both;
-    ``"ignore"`` uses the camera alone. ``status.vision_held`` and
-    ``status.closure_held`` keep both verdicts.
+    ``"confirm"`` needs both; ``"ignore"`` uses the camera alone.
+    ``status.vision_held`` and ``status.closure_held`` keep both verdicts.
 
     Parameters
     ----------
