@@ -50,6 +50,10 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
 def _pose_rows(folder: Path) -> np.ndarray:
     with (folder / "object_pose.csv").open() as handle:
         rows = list(csv.DictReader(handle))
+    # Every cell is a plain number, the stamps those of gripper.csv.
+    stamps = [float(r["stamp_s"]) for r in rows]
+    with (folder / "gripper.csv").open() as handle:
+        assert stamps == [float(r["stamp_s"]) for r in csv.DictReader(handle)]
     return np.array([[float(r[k]) for k in ("x_m", "y_m", "z_m")] for r in rows])
 
 

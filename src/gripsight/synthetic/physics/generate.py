@@ -277,7 +277,7 @@ def _pose_csv(times: NDArray[np.float64], object2palm: NDArray[np.float64]) -> s
     out.write("frame,stamp_s,x_m,y_m,z_m,qx,qy,qz,qw\n")
     for i, (t, pose, q) in enumerate(zip(times, object2palm, quats, strict=True)):
         cells = [f"{v:.9g}" for v in (*pose[:3, 3], *q)]
-        out.write(f"{i},{t!r},{','.join(cells)}\n")
+        out.write(f"{i},{float(t)!r},{','.join(cells)}\n")
     return out.getvalue()
 
 
