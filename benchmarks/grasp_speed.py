@@ -113,7 +113,7 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
                     calls.append(time.perf_counter() - t0)
                 times.append(1000 * min(calls))
             everything[isolation] += times
-            print(f"{str(folder)[-28:]:<28}{isolation:<11}{len(times):>7}"
+            print(f"{str(folder)[-27:]:<27} {isolation:<11}{len(times):>7}"
                   f"{np.median(times):>11.2f}{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
     if everything["arm"]:
         arm = float(np.median(everything["arm"]))

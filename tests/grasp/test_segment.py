@@ -172,3 +172,20 @@ def test_one_pass_colour_mask_is_the_mask_of_the_normalised_image(normalised: bo
         got = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=normalised)
         assert got.dtype == np.bool_
         np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize(
+    "lab_range",
+    [
+        LabRange(l_min=70, l_max=200, a_min=150, a_max=176, b_min=158, b_max=182),
+        LabRange(l_min=0, l_max=255, a_min=0, a_max=255, b_min=100, b_max=101),
+        LabRange(l_min=255, l_max=255, a_min=120, a_max=136, b_min=0, b_max=30),
+    ],
+)
+def test_one_pass_colour_mask_on_every_lab_value(lab_range: LabRange) -> None:
+    """All 256**3 Lab values: the tables agree with segmenting the normalised image."""
+    axis = np.arange(256, dtype=np.uint8)
+    lab = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(4096, 4096, 3)
+    expected = segment_lab(normalise_chroma(lab), lab_range=lab_range)
+    got = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=True)
+    np.testing.assert_array_equal(got, expected)

@@ -232,8 +232,9 @@ def gripper_colour_mask(
     ``segment_lab(lab, ...)``), without building the normalised image: at a given
     lightness L the scaling of :func:`normalise_chroma` is monotonic in a and in b, so
     the range of the normalised chroma is an interval of the raw a and b at that L.
-    Those intervals are tabled once per range (256 lightnesses), and each pixel is
-    tested against its lightness's row (:func:`cv2.inRange` with per-pixel bounds).
+    Those intervals are tabled once per range (256 lightnesses, empty outside the L
+    range), and each pixel's a and b are tested against its lightness's row
+    (:func:`cv2.inRange` with per-pixel bounds, one channel at a time).
 
     Parameters
     ----------
@@ -249,38 +250,38 @@ def gripper_colour_mask(
     """
     if not chroma_normalised:
         return segment_lab(lab, lab_range=lab_range)
-    lower, upper = _normalised_bounds(lab_range)
-    lightness = cv2.extractChannel(lab, 0)
-    by_lightness = cv2.merge((lightness, lightness, lightness))
-    low = cv2.LUT(by_lightness, lower)
-    high = cv2.LUT(by_lightness, upper)
-    return np.asarray(cv2.inRange(lab, low, high), dtype=np.uint8).view(np.bool_)
+    a_low, a_high, b_low, b_high = _normalised_bounds(lab_range)
+    lightness, a, b = cv2.split(lab)
+    in_a = cv2.inRange(a, cv2.LUT(lightness, a_low), cv2.LUT(lightness, a_high))
+    in_b = cv2.inRange(b, cv2.LUT(lightness, b_low), cv2.LUT(lightness, b_high))
+    return np.asarray(cv2.bitwise_and(in_a, in_b), dtype=np.uint8).view(np.bool_)
 
 
 @lru_cache(maxsize=16)
-def _normalised_bounds(lab_range: LabRange) -> tuple[ColourImage, ColourImage]:
-    """Per lightness, the raw (L, a, b) bounds whose normalised chroma is in ``lab_range``.
+def _normalised_bounds(
+    lab_range: LabRange,
+) -> tuple[ColourImage, ColourImage, ColourImage, ColourImage]:
+    """Per lightness, the raw a and b bounds whose normalised chroma is in ``lab_range``.
 
-    Two ``(256, 1, 3)`` uint8 tables for :func:`cv2.LUT`, indexed by L; an empty
-    interval is ``low = 255, high = 0``.
+    Four ``(256,)`` uint8 tables for :func:`cv2.LUT`, indexed by L: a's lower and upper
+    bound, b's lower and upper bound. An empty interval (and every L outside
+    ``l_min``-``l_max``) is ``low = 255, high = 0``.
     """
-    lower = np.zeros((256, 1, 3), dtype=np.uint8)
-    upper = np.zeros((256, 1, 3), dtype=np.uint8)
     table = _SCALED_CHROMA.reshape(256, 256)  # [L, raw] -> normalised
-    for channel, (lo, hi) in enumerate(
-        ((lab_range.a_min, lab_range.a_max), (lab_range.b_min, lab_range.b_max)), start=1
-    ):
+    outside_l = np.ones(256, dtype=bool)
+    outside_l[lab_range.l_min : lab_range.l_max + 1] = False
+    tables: list[ColourImage] = []
+    for lo, hi in ((lab_range.a_min, lab_range.a_max), (lab_range.b_min, lab_range.b_max)):
         inside = (table >= lo) & (table <= hi)
         first = np.argmax(inside, axis=1)
         last = 255 - np.argmax(inside[:, ::-1], axis=1)
-        empty = ~inside.any(axis=1)
-        lower[:, 0, channel] = np.where(empty, 255, first)
-        upper[:, 0, channel] = np.where(empty, 0, last)
-    lower[:, 0, 0] = lab_range.l_min
-    upper[:, 0, 0] = lab_range.l_max
-    lower.setflags(write=False)
-    upper.setflags(write=False)
-    return lower, upper
+        empty = ~inside.any(axis=1) | outside_l
+        lower = np.where(empty, 255, first).astype(np.uint8)
+        upper = np.where(empty, 0, last).astype(np.uint8)
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+        tables += [lower, upper]
+    return tables[0], tables[1], tables[2], tables[3]
 
 
 def _check_pairs(
