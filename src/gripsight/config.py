@@ -318,6 +318,10 @@ class ReferenceParams:
     erode_px: Annotated[int, Range(ge=0)] = 3
     #: A pixel now nearer than its reference depth by more than this is occluded.
     occlusion_m: Annotated[float, Range(gt=0)] = 0.03
+    #: The depth cue's majority counts only the pixels that still look as on the
+    #: reference frame (brightness normalised, chromaticity), as the depth patch cue
+    #: does: something passing just in front of the object is no change of its depth.
+    depth_look: bool = True
     #: A pixel whose brightness (normalised: the object's spread is 40 levels) differs
     #: by more than this where the flow takes it is not tracked and does not vote.
     match_max_grey: Annotated[float, Range(gt=0)] = 30.0

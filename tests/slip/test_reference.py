@@ -264,6 +264,22 @@ def test_a_part_of_one_surface_that_moves_is_found_by_its_depth_patch() -> None:
     assert depth_patch_shift_mm(ref, both, mask, **kw) == pytest.approx(4.0, abs=1e-3)
 
 
+def test_the_depth_majority_counts_only_pixels_that_look_as_before() -> None:
+    ref = np.full((60, 80), 0.2, np.float32)
+    index = np.arange(ref.size)
+    # A bar 15 mm in front (less than occlusion_m) over three quarters of the object.
+    now = ref.copy()
+    now[:, :60] -= 0.015
+    assert depth_shift_mm(ref, now, index) == pytest.approx(15.0, abs=1e-3)
+    looks_alike = np.ones(ref.shape, bool)
+    looks_alike[:, :60] = False  # where the bar is, the image changed
+    assert depth_shift_mm(ref, now, index, same_look=looks_alike.ravel()) == 0.0
+    # A plain object that comes 5 mm nearer looks the same: it still counts.
+    nearer = ref - np.float32(0.005)
+    same = np.ones(ref.size, bool)
+    assert depth_shift_mm(ref, nearer, index, same_look=same) == pytest.approx(5.0, abs=1e-3)
+
+
 def test_the_look_is_compared_in_chromaticity_and_normalised_brightness() -> None:
     rng = np.random.default_rng(2)
     green = np.zeros((40, 40, 3), np.uint8)
@@ -335,6 +351,32 @@ def test_a_dimming_light_is_not_slip(small: GraspScene) -> None:
 
     still = dataclasses.replace(small, slip_onset_frame=None)
     assert not any(e.slip for e in events(still, dim))
+
+
+def test_a_bar_passing_just_in_front_of_a_held_object_is_not_slip(small: GraspScene) -> None:
+    def bar(frame: Frame) -> Frame:
+        # Frames 60-65: a blue bar 15 mm in front of everything near in the middle columns.
+        if not 60 <= frame.index < 66 or frame.depth is None:
+            return frame
+        depth, colour = frame.depth.copy(), frame.colour.copy()
+        cols = slice(int(frame.width * 0.3), int(frame.width * 0.7))
+        near = np.zeros(depth.shape, bool)
+        near[:, cols] = (depth[:, cols] > 0) & (depth[:, cols] < 0.25)
+        depth[near] -= np.float32(0.015)
+        colour[near] = (30, 30, 200)
+        return dataclasses.replace(frame, colour=colour, depth=depth)
+
+    still = dataclasses.replace(small, slip_onset_frame=None)
+    assert not any(e.slip for e in events(still, bar))
+    # Without the look, the bar reads as 15 mm of depth change.
+    source = SyntheticGraspSource(still)
+    params = SlipParams()
+    blind = dataclasses.replace(
+        params, reference=dataclasses.replace(params.reference, depth_look=False)
+    )
+    detector = ReferenceSlipDetector(blind, intrinsics=source.info.intrinsics)
+    fired = [e.frame for e in (detector.update(bar(f)) for f in source) if e.slip]
+    assert fired and 60 <= fired[0] <= 62
 
 
 def test_without_gripper_readings_the_mask_settles_the_grasp(small: GraspScene) -> None:

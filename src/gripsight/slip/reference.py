@@ -809,6 +809,8 @@ class _Reference:
     patch_mask: NDArray[np.bool_]
     #: Chromaticity on the depth patch cue's grid (:func:`_same_look`).
     chroma: NDArray[np.float32]
+    #: Chromaticity at ``all_index``, ``(N, 2)`` (:func:`_same_look_at`).
+    all_chroma: NDArray[np.float32]
 
 
 def textured_pixels(
@@ -844,15 +846,21 @@ def depth_shift_mm(
     *,
     occlusion_m: float = _DEFAULTS.occlusion_m,
     majority: float = 0.5,
+    same_look: NDArray[np.bool_] | None = None,
 ) -> float:
     """How far the object's depth has changed at ``index``, in millimetres: the change
     the majority of its pixels exceed (S0's vote, on depth). Pixels without a reading on
     either frame, or now occluded by something nearer than ``occlusion_m``, do not count;
+    nor, with ``same_look`` (one flag per ``index``), the pixels where the image changed;
     0.0 when fewer than a quarter of the pixels count. A rigid object pulled out along
-    the camera's axis, or turning, changes depth in place, with or without texture."""
+    the camera's axis, or turning, changes depth in place, with or without texture; a
+    plain surface that does so looks the same, a bar passing just in front of it (nearer
+    by less than ``occlusion_m``) does not."""
     z_ref = ref_depth_m.ravel()[index]
     z_now = depth_m.ravel()[index]
     ok = (z_ref > 0) & (z_now > 0) & (z_now >= z_ref - np.float32(occlusion_m))
+    if same_look is not None:
+        ok &= same_look
     if ok.sum() < 0.25 * max(1, index.size):
         return 0.0
     return majority_value(np.abs(z_now[ok] - z_ref[ok]), majority) * 1000.0
@@ -885,6 +893,18 @@ def _same_look(
     chroma = chromaticity(np.ascontiguousarray(colour[::step_px, ::step_px]))
     ok &= np.abs(chroma - ref.chroma).max(axis=2) <= _PATCH_MAX_CHROMA
     return ok
+
+
+def _same_look_at(
+    ref: _Reference, colour: NDArray[np.uint8], grey: NDArray[np.uint8]
+) -> NDArray[np.bool_]:
+    """:func:`_same_look` at the depth cue's pixels (``ref.all_index``), one flag each."""
+    index = ref.all_index
+    now_grey = normalise_brightness(grey, ref.mask).ravel()[index].astype(np.int16)
+    ok = np.abs(now_grey - ref.grey.ravel()[index].astype(np.int16)) <= _PATCH_MAX_GREY
+    chroma = chromaticity(colour.reshape(-1, 1, 3)[index])[:, 0]
+    ok &= np.abs(chroma - ref.all_chroma).max(axis=1) <= _PATCH_MAX_CHROMA
+    return np.asarray(ok, dtype=bool)
 
 
 def _measured(filled: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -1066,6 +1086,17 @@ class ReferenceSlipDetector:
             occlusion_m=p.occlusion_m,
             majority=self.params.majority,
         )
+        if p.depth_look and score > p.threshold_mm:
+            # Only where the depth moved (most frames: not): does the object still look
+            # as it did there, or is something else in front of it?
+            score = depth_shift_mm(
+                ref.smooth_depth_m,
+                smoothed,
+                ref.all_index,
+                occlusion_m=p.occlusion_m,
+                majority=self.params.majority,
+                same_look=_same_look_at(ref, frame.colour, grey),
+            )
         if p.depth_patch_min_mm > 0:
             step = 2 * p.mask_step_px
             side_px = p.depth_patch_min_mm / 1000.0 * 0.5 * (k.fx + k.fy) / ref.object_depth_m
@@ -1191,18 +1222,20 @@ class ReferenceSlipDetector:
         index = _sample_index(textured, p.sample_pixels, p.erode_px)
         if textured.sum() < p.min_textured_fraction * gap.sum():
             index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
+        all_index = _sample_index(gap, p.sample_pixels, p.erode_px)
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
             depth_m=depth_m.copy(),
             mask=mask.copy(),
             index=index,
-            all_index=_sample_index(gap, p.sample_pixels, p.erode_px),
+            all_index=all_index,
             smooth_depth_m=smooth_depth(depth_m),
             patch_mask=_patch_mask(mask) & self._measured,
             chroma=chromaticity(
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
             ),
+            all_chroma=chromaticity(frame.colour.reshape(-1, 1, 3)[all_index])[:, 0],
             top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
             area=int(mask.sum()),
             depth_window_m=window,
