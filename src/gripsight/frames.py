@@ -88,6 +88,11 @@ class GripperState:
     right_closure: float
     object_mass_kg: float | None = None
 
+    @property
+    def closure(self) -> float:
+        """The mean of the two fingers' closures, in ``[0, 1]`` (1 closed)."""
+        return 0.5 * (self.left_closure + self.right_closure)
+
     def __post_init__(self) -> None:
         for name in ("left_closure", "right_closure"):
             value = getattr(self, name)

@@ -242,7 +242,7 @@ def _score_sequence(
             event = detector.update(frame)
             scores.append(_score(event))
             g = frame.gripper
-            closures.append(None if g is None else (g.left_closure + g.right_closure) / 2)
+            closures.append(None if g is None else g.closure)
     except (GripsightError, cv2.error, OSError) as err:
         return Skipped(name, str(err))
     if info.label.slip is None:

@@ -25,8 +25,9 @@ _DEFAULT = ClosureParams()
 
 
 def closure_of(gripper: GripperState) -> float:
-    """The gripper's closure: the mean of its two fingers', in ``[0, 1]`` (1 closed)."""
-    return 0.5 * (gripper.left_closure + gripper.right_closure)
+    """The gripper's closure: the mean of its two fingers', in ``[0, 1]`` (1 closed;
+    :attr:`GripperState.closure <gripsight.frames.GripperState.closure>`)."""
+    return gripper.closure
 
 
 def fingers_on_object(

@@ -1062,7 +1062,7 @@ class ReferenceSlipDetector:
         )
         closure = None
         if frame.gripper is not None:
-            closure = 0.5 * (frame.gripper.left_closure + frame.gripper.right_closure)
+            closure = frame.gripper.closure
         grey = to_grey(frame.colour)
         if ref is None:
             if not self._settling.update(closure, found.mask):
@@ -1079,24 +1079,22 @@ class ReferenceSlipDetector:
         displacement: Displacement | None = None
         flow: NDArray[np.float32] | None = None
         smoothed = smooth_depth(depth)
-        score = depth_shift_mm(
-            ref.smooth_depth_m,
-            smoothed,
-            ref.all_index,
-            occlusion_m=p.occlusion_m,
-            majority=self.params.majority,
-        )
-        if p.depth_look and score > p.threshold_mm:
-            # Only where the depth moved (most frames: not): does the object still look
-            # as it did there, or is something else in front of it?
-            score = depth_shift_mm(
+
+        def depth_majority(look: NDArray[np.bool_] | None) -> float:
+            return depth_shift_mm(
                 ref.smooth_depth_m,
                 smoothed,
                 ref.all_index,
                 occlusion_m=p.occlusion_m,
                 majority=self.params.majority,
-                same_look=_same_look_at(ref, frame.colour, grey),
+                same_look=look,
             )
+
+        score = depth_majority(None)
+        if p.depth_look and score > p.threshold_mm:
+            # Only where the depth moved (most frames: not): does the object still look
+            # as it did there, or is something else in front of it?
+            score = depth_majority(_same_look_at(ref, frame.colour, grey))
         if p.depth_patch_min_mm > 0:
             step = 2 * p.mask_step_px
             side_px = p.depth_patch_min_mm / 1000.0 * 0.5 * (k.fx + k.fy) / ref.object_depth_m
