@@ -287,6 +287,10 @@ class ReferenceParams:
     plane_tolerance_m: Annotated[float, Range(gt=0)] = 0.012
     #: The plane must hold this fraction of the sampled points outside the gap.
     plane_min_inliers: Annotated[float, Range(gt=0, le=1)] = 0.3
+    #: After the reference: a plane that holds more than this fraction of the
+    #: reference object's pixels (where they have depth now) cuts through the object
+    #: and is not its support (an arm or a bar beside it). 1: no such test.
+    support_max_cut: Annotated[float, Range(gt=0, le=1)] = 0.05
     #: Fewer object pixels than this fraction of the image is no object.
     min_object_fraction: Annotated[float, Range(ge=0, lt=1)] = 0.002
     #: Slip when the object's displacement since the reference exceeds this on

@@ -125,6 +125,36 @@ def test_a_face_filling_the_gap_is_not_taken_for_the_support() -> None:
     assert found.mask is not None and found.mask.sum() > 0.9 * 220 * 200
 
 
+def test_a_plane_cutting_through_the_object_is_not_its_support() -> None:
+    # A slanted face (45 degrees, a bar or arm beside the object) fills the view outside
+    # the gap; its plane runs through the middle of the box's face at 0.2 m.
+    params = ReferenceParams(mask_step_px=1)
+    u = (np.arange(K.width, dtype=np.float32) - K.cx) / K.fx
+    depth = np.zeros((K.height, K.width), np.float32)
+    outside = np.r_[:110, 210 : K.width]
+    depth[:200, outside] = (0.2 / (1.0 - u[outside]))[None, :]
+    box = np.zeros(depth.shape, dtype=bool)
+    box[40:133, 120:200] = True
+    depth[box] = 0.2
+    # Before the reference, the face is taken for the support and cuts the box in two.
+    taken = find_object_geometry(depth, K, params=params)
+    assert taken.plane is not None and taken.mask is not None
+    assert (taken.mask & box).sum() < 0.6 * box.sum()
+    # Following the object, the face holds most of it: no support, none of it is cut.
+    found = find_object_geometry(depth, K, params=params, follow=box)
+    assert found.plane is None and found.mask is not None
+    assert found.mask[box].all()
+    off = find_object_geometry(
+        depth, K, params=dataclasses.replace(params, support_max_cut=1.0), follow=box
+    )
+    assert off.plane is not None
+    # A table under the box holds none of the box as found on it, and stays the support.
+    table = table_and_box()
+    first = find_object_geometry(table, K)
+    on_table = find_object_geometry(table, K, follow=first.mask)
+    assert on_table.plane is not None and on_table.plane == first.plane
+
+
 def test_frames_without_usable_depth_are_refused_with_a_reason() -> None:
     none = find_object_geometry(np.zeros((K.height, K.width), np.float32), K)
     assert none.mask is None and none.reason == "no depth readings"

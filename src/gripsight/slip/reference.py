@@ -316,7 +316,15 @@ def find_object_geometry(
         # A support has the object standing out of it, towards the camera, in the gap.
         # A plane that the gap's pixels lie on (or behind) is the object's own face seen
         # beyond the gap, not a support.
-        if (in_band & off_plane[:, band]).sum() >= _SUPPORT_MIN_STANDING * in_band.sum():
+        standing = (in_band & off_plane[:, band]).sum() >= _SUPPORT_MIN_STANDING * in_band.sum()
+        # Nor does a support cut through the object it holds: a plane that runs through
+        # much of the object's surface as it was (a bar or an arm beside it, seen at a
+        # slant) is something else.
+        if standing and follow is not None:
+            seen = follow & valid
+            cut = int(np.count_nonzero(seen & ~off_plane))
+            standing = cut <= params.support_max_cut * max(1, int(np.count_nonzero(seen)))
+        if standing:
             valid &= off_plane
         else:
             plane = None
