@@ -54,6 +54,10 @@ NOT_TUNABLES = {
     "gripsight.slip.reference.find_object_geometry.fingers_x_px",  # (None, None): no fingers
     "gripsight.slip.reference.palm_rows.min_width",  # structure: the palm spans the view
     "gripsight.slip.reference.smooth_depth.size_px",  # structure: a 5x5 neighbourhood
+    # 0: the mask's own edge; the detector passes mask_step_px when outline_refine is on.
+    "gripsight.slip.reference.top_edge_rows.refine_px",
+    "gripsight.slip.reference.top_edge_shift_px.refine_px",
+    "gripsight.slip.reference.top_edge_column_shifts.refine_px",
 }
 
 

@@ -346,6 +346,10 @@ class ReferenceParams:
     min_textured_fraction: Annotated[float, Range(ge=0, le=1)] = 0.1
     #: The texture-free outline cue: how far the object's top edge has moved.
     silhouette: bool = True
+    #: The top edge is sought again at full resolution, within ``mask_step_px`` rows of
+    #: the mask's edge (found on every ``mask_step_px``-th pixel, so on that grid), where
+    #: the depth joins the object's. False: on the mask's grid (the earlier behaviour).
+    outline_refine: bool = True
     #: Besides the shift that the majority of the gap's columns exceed, the outline
     #: counts the one that a run of neighbouring columns this wide (at the object's
     #: depth) all exceed in one direction on ``persist_frames`` frames: an object

@@ -187,6 +187,30 @@ def test_the_top_edge_shift_is_measured_in_pixels() -> None:
     assert top_edge_shift_px(rows, passing, columns) == pytest.approx(0.0)
 
 
+def test_the_top_edge_is_found_at_full_resolution_from_a_coarse_mask() -> None:
+    # The object's face at 0.25 m from row 33 (odd), the background at 0.6 m above; the
+    # mask, found on every second pixel, starts at row 34.
+    depth = np.full((120, 160), 0.6, np.float32)
+    depth[33:, 50:110] = 0.25
+    mask = np.zeros((120, 160), bool)
+    mask[34:, 50:110] = True
+    columns = slice(40, 120)
+    coarse = top_edge_rows(mask, columns)
+    fine = top_edge_rows(mask, columns, depth_m=depth, refine_px=2)
+    inside = np.isfinite(coarse)
+    assert np.all(coarse[inside] == 34) and np.all(fine[inside] == 33)
+    assert np.array_equal(np.isfinite(fine), inside)
+    # A hole just above the edge and one in the face itself change nothing.
+    depth[32, 60:70] = 0.0
+    depth[33, 80:90] = 0.0
+    holed = top_edge_rows(mask, columns, depth_m=depth, refine_px=2)
+    assert np.all(holed[20:30] == 33) and np.all(holed[40:50] == 34)
+    # A slide of one pixel is seen as one pixel, not as zero or two.
+    slid = depth.copy()
+    slid[33, 50:110] = 0.6
+    assert top_edge_shift_px(fine, mask, columns, depth_m=slid, refine_px=2) == 1.0
+
+
 def test_the_flow_score_is_lateral_and_a_sloped_surface_adds_no_depth() -> None:
     """A textured surface that slopes steeply away (a cylinder's flank), shifted 1 px
     across the image: the flow reads about a pixel, 0.67 mm at 0.2 m; the depth at the

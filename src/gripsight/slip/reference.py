@@ -660,14 +660,56 @@ def measure_displacement(
 _OUTLINE_BELOW_PX = 4
 
 
-def top_edge_rows(mask: NDArray[np.bool_], columns: slice) -> NDArray[np.float32]:
+def top_edge_rows(
+    mask: NDArray[np.bool_],
+    columns: slice,
+    *,
+    depth_m: NDArray[np.float32] | None = None,
+    refine_px: int = 0,
+    depth_step_m: float = _DEFAULTS.depth_step_m,
+) -> NDArray[np.float32]:
     """The first row of ``mask`` in each of ``columns`` (NaN where the column is empty
-    or the mask reaches the image top, where the edge is a cut)."""
+    or the mask reaches the image top, where the edge is a cut).
+
+    With ``depth_m`` and ``refine_px`` > 0, each column's edge is sought again at full
+    resolution within ``refine_px`` rows of the mask's (a mask found on every n-th
+    pixel has its edge on that grid): the first row there whose depth lies within
+    ``depth_step_m`` of the object's just inside the edge.
+    """
     part = mask[:, columns]
     has = part.any(axis=0)
     first = np.argmax(part, axis=0).astype(np.float32)
     first[~has | (first == 0)] = np.nan
+    if depth_m is not None and refine_px > 0:
+        first = _refined_rows(first, depth_m, columns, refine_px, depth_step_m)
     return np.asarray(first, dtype=np.float32)
+
+
+def _refined_rows(
+    rows: NDArray[np.float32],
+    depth_m: NDArray[np.float32],
+    columns: slice,
+    refine_px: int,
+    depth_step_m: float,
+) -> NDArray[np.float32]:
+    have = np.flatnonzero(np.isfinite(rows))
+    if not have.size:
+        return rows
+    h = depth_m.shape[0]
+    cols = (columns.start or 0) + have
+    edge = rows[have].astype(np.intp)
+    inside = depth_m[np.minimum(edge + refine_px, h - 1), cols]
+    inside = np.where(inside > 0, inside, depth_m[edge, cols])
+    found = np.full(have.size, -1, dtype=np.intp)
+    for offset in range(-refine_px, refine_px + 1):
+        r = np.clip(edge + offset, 0, h - 1)
+        z = depth_m[r, cols]
+        joins = (found < 0) & (z > 0) & (np.abs(z - inside) < depth_step_m)
+        found[joins] = r[joins]
+    out = rows.copy()
+    ok = found > 0
+    out[have[ok]] = found[ok].astype(np.float32)
+    return out
 
 
 def top_edge_shift_px(
@@ -676,16 +718,19 @@ def top_edge_shift_px(
     columns: slice,
     *,
     majority: float = 0.5,
+    depth_m: NDArray[np.float32] | None = None,
+    refine_px: int = 0,
 ) -> float:
     """How far the object's top edge has moved from the reference's, in pixels: the
-    shift that the majority of the gap's columns exceed.
+    shift that the majority of the gap's columns exceed (``depth_m``, ``refine_px``: see
+    :func:`top_edge_rows`).
 
     The texture-free cue. On a wrist camera the object's top edge is seen against what
     lies beyond it; a plain object that slides moves that edge even where its surface
     gives no flow, while the fingers' and the palm's outlines stay. Columns where
     something passes in front change too, but only the majority counts.
     """
-    now = top_edge_rows(mask, columns)
+    now = top_edge_rows(mask, columns, depth_m=depth_m, refine_px=refine_px)
     both = np.isfinite(now) & np.isfinite(reference_rows)
     if both.sum() < 3:
         return 0.0
@@ -698,14 +743,17 @@ def top_edge_column_shifts(
     columns: slice,
     depth_m: NDArray[np.float32],
     nearer_than_m: float,
+    *,
+    refine_px: int = 0,
 ) -> NDArray[np.float32]:
-    """Each column's top-edge shift from the reference, in pixels (down positive).
+    """Each column's top-edge shift from the reference, in pixels (down positive;
+    ``refine_px``: see :func:`top_edge_rows`).
 
     NaN where either edge is missing, and where the mask's pixels just below the new
     edge lie nearer than ``nearer_than_m``: something in front of the object, not the
     object, now makes the edge there.
     """
-    now = top_edge_rows(mask, columns)
+    now = top_edge_rows(mask, columns, depth_m=depth_m, refine_px=refine_px)
     shift = (now - reference_rows).astype(np.float32)
     have = np.flatnonzero(np.isfinite(shift))
     if have.size:
@@ -1146,8 +1194,14 @@ class ReferenceSlipDetector:
             band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
             mean_f = 0.5 * (k.fx + k.fy)
             mm_per_px = ref.object_depth_m * 1000.0 / mean_f
+            refine = p.mask_step_px if p.outline_refine else 0
             shift_px = top_edge_shift_px(
-                ref.top_rows, found.mask, band, majority=self.params.majority
+                ref.top_rows,
+                found.mask,
+                band,
+                majority=self.params.majority,
+                depth_m=depth,
+                refine_px=refine,
             )
             score = max(score, p.outline_gain * shift_px * mm_per_px)
             if p.outline_min_width_mm > 0:
@@ -1156,7 +1210,12 @@ class ReferenceSlipDetector:
                 )
                 self._edge_shifts.append(
                     top_edge_column_shifts(
-                        ref.top_rows, found.mask, band, depth, ref.near_m - p.occlusion_m
+                        ref.top_rows,
+                        found.mask,
+                        band,
+                        depth,
+                        ref.near_m - p.occlusion_m,
+                        refine_px=refine,
                     )
                 )
                 run_mm = run_shift_px(list(self._edge_shifts), run_px) * mm_per_px
@@ -1242,7 +1301,12 @@ class ReferenceSlipDetector:
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
             ),
             all_chroma=chromaticity(frame.colour.reshape(-1, 1, 3)[all_index])[:, 0],
-            top_rows=top_edge_rows(mask, _gap_band(mask.shape[1], k, p.gap_width_fraction)),
+            top_rows=top_edge_rows(
+                mask,
+                _gap_band(mask.shape[1], k, p.gap_width_fraction),
+                depth_m=depth_m,
+                refine_px=p.mask_step_px if p.outline_refine else 0,
+            ),
             area=int(mask.sum()),
             depth_window_m=window,
             near_m=near,
