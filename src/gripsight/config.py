@@ -350,6 +350,10 @@ class ReferenceParams:
     #: the mask's edge (found on every ``mask_step_px``-th pixel, so on that grid), where
     #: the depth joins the object's. False: on the mask's grid (the earlier behaviour).
     outline_refine: bool = True
+    #: The outline cue's pixels are millimetres at the depth just inside the top edge.
+    #: False: at the mask's median depth, which the palm and fingers may hold when they
+    #: are one surface with the object (the earlier behaviour).
+    outline_edge_depth: bool = True
     #: Besides the shift that the majority of the gap's columns exceed, the outline
     #: counts the one that a run of neighbouring columns this wide (at the object's
     #: depth) all exceed in one direction on ``persist_frames`` frames: an object

@@ -769,6 +769,24 @@ def top_edge_column_shifts(
     return shift
 
 
+def _edge_depth_m(
+    rows: NDArray[np.float32],
+    depth_m: NDArray[np.float32],
+    columns: slice,
+    inset_px: int,
+    otherwise_m: float,
+) -> float:
+    """The median depth ``inset_px`` rows inside the top edge ``rows`` (from
+    :func:`top_edge_rows`), ``otherwise_m`` where no column has a reading there."""
+    have = np.flatnonzero(np.isfinite(rows))
+    if not have.size:
+        return otherwise_m
+    r = np.minimum(rows[have].astype(np.intp) + inset_px, depth_m.shape[0] - 1)
+    z = depth_m[r, (columns.start or 0) + have]
+    z = z[z > 0]
+    return float(np.median(z)) if z.size else otherwise_m
+
+
 def run_shift_px(shifts: list[NDArray[np.float32]], min_run_px: int) -> float:
     """The largest shift that ``min_run_px`` neighbouring columns all exceed in one
     direction, on every frame of ``shifts`` (each :func:`top_edge_column_shifts`).
@@ -850,6 +868,10 @@ class _Reference:
     area: int
     depth_window_m: tuple[float, float]
     object_depth_m: float
+    #: The depth just inside the object's top edge (median over the gap's columns): the
+    #: outline cue's pixels are millimetres there, not at the mask's median, which the
+    #: palm and fingers may hold.
+    edge_depth_m: float
     #: The object's nearest depth (2nd percentile): nearer than this by ``occlusion_m``
     #: is something in front of it.
     near_m: float
@@ -1193,7 +1215,8 @@ class ReferenceSlipDetector:
         if p.silhouette:
             band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
             mean_f = 0.5 * (k.fx + k.fy)
-            mm_per_px = ref.object_depth_m * 1000.0 / mean_f
+            edge_z = ref.edge_depth_m if p.outline_edge_depth else ref.object_depth_m
+            mm_per_px = edge_z * 1000.0 / mean_f
             refine = p.mask_step_px if p.outline_refine else 0
             shift_px = top_edge_shift_px(
                 ref.top_rows,
@@ -1206,7 +1229,7 @@ class ReferenceSlipDetector:
             score = max(score, p.outline_gain * shift_px * mm_per_px)
             if p.outline_min_width_mm > 0:
                 run_px = max(
-                    3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / ref.object_depth_m))
+                    3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / edge_z))
                 )
                 self._edge_shifts.append(
                     top_edge_column_shifts(
@@ -1288,6 +1311,10 @@ class ReferenceSlipDetector:
         if textured.sum() < p.min_textured_fraction * gap.sum():
             index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
         all_index = _sample_index(gap, p.sample_pixels, p.erode_px)
+        band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
+        top_rows = top_edge_rows(
+            mask, band, depth_m=depth_m, refine_px=p.mask_step_px if p.outline_refine else 0
+        )
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
@@ -1301,16 +1328,12 @@ class ReferenceSlipDetector:
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
             ),
             all_chroma=chromaticity(frame.colour.reshape(-1, 1, 3)[all_index])[:, 0],
-            top_rows=top_edge_rows(
-                mask,
-                _gap_band(mask.shape[1], k, p.gap_width_fraction),
-                depth_m=depth_m,
-                refine_px=p.mask_step_px if p.outline_refine else 0,
-            ),
+            top_rows=top_rows,
             area=int(mask.sum()),
             depth_window_m=window,
             near_m=near,
             object_depth_m=depth,
+            edge_depth_m=_edge_depth_m(top_rows, depth_m, band, p.mask_step_px, depth),
             region=region,
         )
         self._slipping = False
