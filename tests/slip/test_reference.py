@@ -211,6 +211,41 @@ def test_the_top_edge_is_found_at_full_resolution_from_a_coarse_mask() -> None:
     assert top_edge_shift_px(fine, mask, columns, depth_m=slid, refine_px=2) == 1.0
 
 
+def one_surface_with_the_palm(object_top_row: int) -> np.ndarray:
+    """A palm 0.1 m away along the image bottom (60 % of the width), rising in one
+    surface (a ramp: the fingers' faces) to a plain object 0.3 m away whose top edge is
+    at ``object_top_row``; a far wall (0.9 m) around them."""
+    depth = np.full((K.height, K.width), 0.9, np.float32)
+    depth[160:, 64:256] = 0.1
+    ramp = np.linspace(0.3, 0.1, 60, dtype=np.float32)
+    depth[100:160, 120:200] = ramp[:, None]
+    depth[object_top_row:100, 130:190] = 0.3
+    return depth
+
+
+@pytest.mark.parametrize("edge_depth, fires", [(True, True), (False, False)])
+def test_the_outline_is_measured_at_the_edge_depth_not_the_palm(
+    edge_depth: bool, fires: bool
+) -> None:
+    # The object slides 4 px down, 4 mm at 0.3 m; the mask's median depth is the
+    # palm's (0.1 m), at which 4 px are 1.3 mm, under the 2 mm threshold.
+    params = SlipParams()
+    params = dataclasses.replace(
+        params,
+        reference=dataclasses.replace(params.reference, outline_edge_depth=edge_depth),
+    )
+    detector = ReferenceSlipDetector(params, intrinsics=K)
+    grey = np.full((K.height, K.width, 3), 128, np.uint8)
+    out = []
+    for i in range(16):
+        depth = one_surface_with_the_palm(40 if i < 8 else 44)
+        out.append(detector.update(Frame(grey, depth, i / 30.0, i)))
+    assert all(e.valid for e in out[3:]) and not any(e.slip for e in out[:8])
+    assert any(e.slip for e in out[8:]) == fires
+    if fires:
+        assert max(e.displacement_mm or 0.0 for e in out) == pytest.approx(4.0, abs=0.5)
+
+
 def test_the_flow_score_is_lateral_and_a_sloped_surface_adds_no_depth() -> None:
     """A textured surface that slopes steeply away (a cylinder's flank), shifted 1 px
     across the image: the flow reads about a pixel, 0.67 mm at 0.2 m; the depth at the
