@@ -685,6 +685,13 @@ def top_edge_rows(
     return np.asarray(first, dtype=np.float32)
 
 
+def _depth_below(
+    depth_m: NDArray[np.float32], rows: NDArray[np.intp], cols: NDArray[np.intp], down_px: int
+) -> NDArray[np.float32]:
+    """The depth ``down_px`` rows below ``rows`` (clipped to the image) in ``cols``."""
+    return np.asarray(depth_m[np.minimum(rows + down_px, depth_m.shape[0] - 1), cols])
+
+
 def _refined_rows(
     rows: NDArray[np.float32],
     depth_m: NDArray[np.float32],
@@ -698,7 +705,7 @@ def _refined_rows(
     h = depth_m.shape[0]
     cols = (columns.start or 0) + have
     edge = rows[have].astype(np.intp)
-    inside = depth_m[np.minimum(edge + refine_px, h - 1), cols]
+    inside = _depth_below(depth_m, edge, cols, refine_px)
     inside = np.where(inside > 0, inside, depth_m[edge, cols])
     found = np.full(have.size, -1, dtype=np.intp)
     for offset in range(-refine_px, refine_px + 1):
@@ -731,6 +738,13 @@ def top_edge_shift_px(
     something passes in front change too, but only the majority counts.
     """
     now = top_edge_rows(mask, columns, depth_m=depth_m, refine_px=refine_px)
+    return _edge_shift_px(reference_rows, now, majority)
+
+
+def _edge_shift_px(
+    reference_rows: NDArray[np.float32], now: NDArray[np.float32], majority: float
+) -> float:
+    """:func:`top_edge_shift_px` from the current edge's rows."""
     both = np.isfinite(now) & np.isfinite(reference_rows)
     if both.sum() < 3:
         return 0.0
@@ -754,16 +768,25 @@ def top_edge_column_shifts(
     object, now makes the edge there.
     """
     now = top_edge_rows(mask, columns, depth_m=depth_m, refine_px=refine_px)
+    return _column_shifts_px(reference_rows, now, columns, depth_m, nearer_than_m)
+
+
+def _column_shifts_px(
+    reference_rows: NDArray[np.float32],
+    now: NDArray[np.float32],
+    columns: slice,
+    depth_m: NDArray[np.float32],
+    nearer_than_m: float,
+) -> NDArray[np.float32]:
+    """:func:`top_edge_column_shifts` from the current edge's rows."""
     shift = (now - reference_rows).astype(np.float32)
     have = np.flatnonzero(np.isfinite(shift))
     if have.size:
-        start = columns.start or 0
-        cols = start + have
+        cols = (columns.start or 0) + have
         rows = now[have].astype(np.intp)
-        h = depth_m.shape[0]
         below = np.full(have.size, np.inf, dtype=np.float32)
         for down in range(_OUTLINE_BELOW_PX):
-            z = depth_m[np.minimum(rows + down, h - 1), cols]
+            z = _depth_below(depth_m, rows, cols, down)
             below = np.minimum(below, np.where(z > 0, z, np.inf))
         shift[have[below < nearer_than_m]] = np.nan
     return shift
@@ -781,8 +804,7 @@ def _edge_depth_m(
     have = np.flatnonzero(np.isfinite(rows))
     if not have.size:
         return otherwise_m
-    r = np.minimum(rows[have].astype(np.intp) + inset_px, depth_m.shape[0] - 1)
-    z = depth_m[r, (columns.start or 0) + have]
+    z = _depth_below(depth_m, rows[have].astype(np.intp), (columns.start or 0) + have, inset_px)
     z = z[z > 0]
     return float(np.median(z)) if z.size else otherwise_m
 
@@ -1217,28 +1239,20 @@ class ReferenceSlipDetector:
             mean_f = 0.5 * (k.fx + k.fy)
             edge_z = ref.edge_depth_m if p.outline_edge_depth else ref.object_depth_m
             mm_per_px = edge_z * 1000.0 / mean_f
-            refine = p.mask_step_px if p.outline_refine else 0
-            shift_px = top_edge_shift_px(
-                ref.top_rows,
+            # The current edge, found once for both counts.
+            now_rows = top_edge_rows(
                 found.mask,
                 band,
-                majority=self.params.majority,
                 depth_m=depth,
-                refine_px=refine,
+                refine_px=p.mask_step_px if p.outline_refine else 0,
             )
+            shift_px = _edge_shift_px(ref.top_rows, now_rows, self.params.majority)
             score = max(score, p.outline_gain * shift_px * mm_per_px)
             if p.outline_min_width_mm > 0:
-                run_px = max(
-                    3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / edge_z))
-                )
+                run_px = max(3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / edge_z)))
                 self._edge_shifts.append(
-                    top_edge_column_shifts(
-                        ref.top_rows,
-                        found.mask,
-                        band,
-                        depth,
-                        ref.near_m - p.occlusion_m,
-                        refine_px=refine,
+                    _column_shifts_px(
+                        ref.top_rows, now_rows, band, depth, ref.near_m - p.occlusion_m
                     )
                 )
                 run_mm = run_shift_px(list(self._edge_shifts), run_px) * mm_per_px
