@@ -355,8 +355,9 @@ class ReferenceParams:
     #: are one surface with the object (the earlier behaviour).
     outline_edge_depth: bool = True
     #: Besides the shift that the majority of the gap's columns exceed, the outline
-    #: counts the one that a run of neighbouring columns this wide (at the object's
-    #: depth) all exceed in one direction on ``persist_frames`` frames: an object
+    #: counts the one that a run of neighbouring columns this wide (at the depth the
+    #: outline is measured at: ``outline_edge_depth``) all exceed in one direction on
+    #: ``persist_frames`` frames: an object
     #: narrower than half the gap, beside the fingers' static outline, is seen too.
     #: 0: the majority only (chosen on world A with world B seeds 2 and 5).
     outline_min_width_mm: Annotated[float, Range(ge=0)] = 20.0
