@@ -11,6 +11,8 @@ from gripsight.config import GraspParams, LabRange
 from gripsight.errors import InputError
 from gripsight.frames import Frame
 from gripsight.grasp import GraspEvent, GraspMonitor, assess_grasp
+from gripsight.grasp.contacts import Segmented, find_gripper_by_colour
+from gripsight.grasp.segment import gripper_colour_mask, rgb_to_lab
 from gripsight.synthetic.head import HeadScene, SyntheticHeadSource, render_head_view
 
 from .conftest import view
@@ -281,6 +283,35 @@ def test_the_coarse_search_finds_the_same_gripper_as_every_pixel() -> None:
         assert np.array_equal(fine.gripper, coarse.gripper)
         assert np.array_equal(coarse.gripper, v.gripper_mask)
         assert (fine.held, fine.contact_length_m) == (coarse.held, coarse.contact_length_m)
+
+
+def test_the_colour_fallback_reuses_the_colour_already_segmented() -> None:
+    v = view(grasp_frame=0, distractor=True)
+    colour = v.frame.colour
+    kwargs = {"lab_range": PARAMS.gripper_lab,
+              "chroma_normalised": PARAMS.calibration.chroma_normalised}
+    alone = find_gripper_by_colour(colour, **kwargs)
+    assert alone.box is not None
+    whole = (0, 0, colour.shape[1], colour.shape[0])
+    lab = rgb_to_lab(colour)
+    mask = gripper_colour_mask(lab, **kwargs)
+    same = find_gripper_by_colour(
+        colour, **kwargs, segmented=Segmented(mask, np.ascontiguousarray(lab[..., 0]), whole)
+    )
+    assert np.array_equal(same.gripper, alone.gripper) and same.box == alone.box
+    assert np.array_equal(same.lightness, alone.lightness)
+    # What was segmented is copied, not converted again: a region said to hold no
+    # gripper colour gives no full-resolution gripper there.
+    blank = find_gripper_by_colour(
+        colour, **kwargs, segmented=Segmented(np.zeros_like(mask), lab[..., 0].copy(), whole)
+    )
+    assert not blank.gripper.any()
+    # Where the region runs out of the segmented box, it is converted.
+    corner = (0, 0, 4, 4)
+    outside = find_gripper_by_colour(
+        colour, **kwargs, segmented=Segmented(np.zeros_like(mask), lab[..., 0].copy(), corner)
+    )
+    assert np.array_equal(outside.gripper, alone.gripper)
 
 
 def test_colour_and_arm_isolation_agree_where_the_arm_contour_holds_the_gripper() -> None:

@@ -42,6 +42,8 @@ __all__ = [
     "arm_contour",
     "isolate_gripper",
     "ColourGripper",
+    "Segmented",
+    "box_inside",
     "find_gripper_by_colour",
     "FingerObjects",
     "objects_between_fingers",
@@ -206,8 +208,37 @@ def _components_holding(part: BoolImage, seeds: BoolImage) -> tuple[BoolImage, B
     y0 = int(chosen[:, cv2.CC_STAT_TOP].min())
     x1 = int((chosen[:, cv2.CC_STAT_LEFT] + chosen[:, cv2.CC_STAT_WIDTH]).max())
     y1 = int((chosen[:, cv2.CC_STAT_TOP] + chosen[:, cv2.CC_STAT_HEIGHT]).max())
-    inside: BoolImage = lut[labels[y0:y1, x0:x1]]
+    inside: BoolImage = np.take(lut, labels[y0:y1, x0:x1])
     return inside, (x0, y0, x1 - x0, y1 - y0)
+
+
+@dataclass(frozen=True, eq=False)
+class Segmented:
+    """The gripper colour already segmented inside ``box``.
+
+    Parameters
+    ----------
+    lab_mask : ndarray, shape (H, W), bool
+        Gripper-coloured pixels (valid inside ``box``).
+    lightness : ndarray, shape (H, W), uint8
+        Lab L (valid inside ``box``).
+    box : (x, y, width, height)
+    """
+
+    lab_mask: BoolImage
+    lightness: NDArray[np.uint8]
+    box: Box
+
+
+def box_inside(inner: Box, outer: Box) -> bool:
+    """Whether box ``inner`` lies inside box ``outer``.
+
+    >>> box_inside((2, 2, 3, 3), (0, 0, 5, 5)), box_inside((2, 2, 4, 3), (0, 0, 5, 5))
+    (True, False)
+    """
+    x, y, w, h = inner
+    ox, oy, ow, oh = outer
+    return x >= ox and y >= oy and x + w <= ox + ow and y + h <= oy + oh
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,6 +271,7 @@ def find_gripper_by_colour(
     chroma_normalised: bool,
     step_px: int = _DEFAULT.search_step_px,
     join_fraction: float = _DEFAULT.join_fraction,
+    segmented: Segmented | None = None,
 ) -> ColourGripper:
     """The gripper: the largest gripper-coloured region, with the large ones beside it.
 
@@ -264,6 +296,10 @@ def find_gripper_by_colour(
     step_px : int
         Coarse grid step, pixels (1 = every pixel).
     join_fraction : float
+    segmented : Segmented, optional
+        A region already segmented with the same ``lab_range`` (by S2's isolation, before
+        this falls back to the colour): step 2 copies its mask and lightness where its
+        region lies inside, instead of converting those pixels again.
 
     Returns
     -------
@@ -322,11 +358,15 @@ def find_gripper_by_colour(
     while True:
         if region != done:
             roi = _slices(region)
-            lab = rgb_to_lab(np.ascontiguousarray(colour[roi]))
-            lab_mask[roi] = gripper_colour_mask(
-                lab, lab_range=lab_range, chroma_normalised=chroma_normalised
-            )
-            lightness[roi] = lab[..., 0]
+            if segmented is not None and box_inside(region, segmented.box):
+                lab_mask[roi] = segmented.lab_mask[roi]
+                lightness[roi] = segmented.lightness[roi]
+            else:
+                lab = rgb_to_lab(np.ascontiguousarray(colour[roi]))
+                lab_mask[roi] = gripper_colour_mask(
+                    lab, lab_range=lab_range, chroma_normalised=chroma_normalised
+                )
+                lightness[roi] = lab[..., 0]
             done = region
         gripper, box = _holding_coarse_seeds(lab_mask, seeds_coarse, step, region)
         if box is None or not reaches_cut(gripper, region):
@@ -490,8 +530,11 @@ def objects_between_fingers(
     chosen, labels = contained
     which = np.flatnonzero(chosen)
     part = objects[_slices(region)]
-    for label in which:  # one pass per contained object, not per pixel
-        part |= labels == label
+    if len(which) > 2:  # noisy depth makes many: one table lookup for all of them
+        part[...] = np.take(chosen, labels)
+    else:  # one pass per contained object, not per pixel
+        for label in which:
+            part |= labels == label
     return FingerObjects(between, objects, len(which))
 
 

@@ -41,6 +41,7 @@ from gripsight.frames import Frame, Intrinsics
 from gripsight.grasp.closure import closure_of, fingers_on_object
 from gripsight.grasp.contacts import (
     FingerObjects,
+    Segmented,
     arm_contour,
     count_contacts,
     find_gripper_by_colour,
@@ -308,11 +309,16 @@ def assess_grasp(
         if fall_back:
             return _assess_by_colour(colour, depth32, params, intrinsics)
         return invalid("no arm contour", arm)
-    gripper, box, lab_mask, lightness = _find_gripper(colour, arm, arm_box, lab_image, params)
+    gripper, box, lab_mask, lightness, segmented = _find_gripper(
+        colour, arm, arm_box, lab_image, params
+    )
     gripper_pixels = int(np.count_nonzero(gripper))
     if fall_back and (box is None or gripper_pixels < params.min_gripper_pixels):
-        # No gripper colour on the contours from the image bottom: by its colour alone.
-        return _assess_by_colour(colour, depth32, params, intrinsics)
+        # No gripper colour on the contours from the image bottom: by its colour alone
+        # (the colour already segmented is not converted again).
+        return _assess_by_colour(
+            colour, depth32, params, intrinsics, Segmented(lab_mask, lightness, segmented)
+        )
     if box is None or gripper_pixels < params.min_gripper_pixels:
         raw = contact_map(None) if full else None
         return GraspStatus(
@@ -418,6 +424,7 @@ def _assess_by_colour(
     depth: NDArray[np.float32],
     params: GraspParams,
     intrinsics: Intrinsics | None,
+    segmented: Segmented | None = None,
 ) -> GraspStatus:
     """:func:`assess_grasp` with ``gripper_isolation = "colour"``.
 
@@ -442,6 +449,7 @@ def _assess_by_colour(
         chroma_normalised=params.calibration.chroma_normalised,
         step_px=params.search_step_px,
         join_fraction=params.join_fraction,
+        segmented=segmented,
     )
     gripper, box = found.gripper, found.box
     gripper_pixels = int(np.count_nonzero(gripper))
@@ -556,8 +564,9 @@ def _find_gripper(
     arm_box: Box,
     lab_image: NDArray[np.uint8] | None,
     params: GraspParams,
-) -> tuple[BoolImage, Box | None, BoolImage, NDArray[np.uint8]]:
-    """The isolated gripper, its box, the Lab mask it was found on and the lightness.
+) -> tuple[BoolImage, Box | None, BoolImage, NDArray[np.uint8], Box]:
+    """The isolated gripper, its box, the Lab mask it was found on, the lightness and
+    the region where those two were segmented.
 
     The gripper's outline is on the arm contour, so its colour is first looked for
     inside the contour's box; a gripper that runs on beyond a side of the box (a part
@@ -578,7 +587,8 @@ def _find_gripper(
     else:
         lab_mask = np.zeros(shape[:2], dtype=bool)
         lightness = np.zeros(shape[:2], dtype=np.uint8)
-    done: Box | None = None  # the part of lab_mask already segmented
+    # The part of lab_mask already segmented.
+    done: Box | None = (0, 0, shape[1], shape[0]) if lab_image is not None else None
     region = grow_box(arm_box, 1, shape)
     while True:
         if lab_image is None and region != done:
@@ -591,7 +601,8 @@ def _find_gripper(
             done = region
         gripper, box = isolate_gripper(lab_mask, arm, box=region)
         if box is None or not reaches_cut(gripper, region):
-            return gripper, box, lab_mask, lightness
+            assert done is not None
+            return gripper, box, lab_mask, lightness, done
         region = grow_to_follow(region, box, shape)
 
 
