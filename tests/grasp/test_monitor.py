@@ -352,3 +352,19 @@ def test_both_falls_back_to_colour_only_where_the_arm_contour_holds_no_gripper()
     )
     default = assess_grasp(normal.frame.colour, normal.frame.depth)
     assert default.arm is not None and np.array_equal(default.arm, s2.arm)
+
+
+@pytest.mark.parametrize("isolation", ["both", "colour", "arm"])
+def test_the_l_shift_is_the_median_lightness_of_the_gripper(isolation: str) -> None:
+    """The colour check's shift: the gripper's median Lab L against the range's middle,
+    in half widths (whatever way the median is found)."""
+    params = replace(GraspParams(), gripper_isolation=isolation)
+    lab_range = params.gripper_lab
+    for scene, index in ((HeadScene(seed=1, grasp_frame=0), 5), (HeadScene(seed=4), 2)):
+        frame = render_head_view(scene, index).frame
+        status = assess_grasp(frame.colour, frame.depth, params=params)
+        assert status.valid and status.gripper is not None
+        values = rgb_to_lab(frame.colour)[..., 0][status.gripper]
+        middle = (lab_range.l_min + lab_range.l_max) / 2
+        half = (lab_range.l_max - lab_range.l_min) / 2
+        assert status.l_shift == (float(np.median(values)) - middle) / half

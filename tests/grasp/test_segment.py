@@ -12,6 +12,7 @@ from gripsight.config import LabRange
 from gripsight.errors import InputError
 from gripsight.grasp.segment import (
     calibrate_lab_range,
+    gripper_colour_by_table,
     gripper_colour_mask,
     normalise_chroma,
     rgb_to_lab,
@@ -189,3 +190,37 @@ def test_one_pass_colour_mask_on_every_lab_value(lab_range: LabRange) -> None:
     expected = segment_lab(normalise_chroma(lab), lab_range=lab_range)
     got = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=True)
     np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_colour_by_table_is_the_lab_conversion_and_mask_bit_for_bit(normalised: bool) -> None:
+    """On random colours, a rendered gripper view and a view into a larger image: the
+    tables give the mask and L of converting to Lab, for two ranges."""
+    rng = np.random.default_rng(7)
+    noise = rng.integers(0, 256, (97, 131, 3), dtype=np.uint8)
+    view = _images_and_masks()[0][0]
+    ranges = [
+        LabRange(l_min=40, l_max=230, a_min=150, a_max=200, b_min=140, b_max=210),
+        LabRange(l_min=0, l_max=255, a_min=100, a_max=140, b_min=0, b_max=255),
+    ]
+    for image in (noise, view, view[13:200, 21:300]):
+        lab = rgb_to_lab(np.ascontiguousarray(image))
+        for lab_range in ranges:
+            mask, lightness = gripper_colour_by_table(
+                image, lab_range=lab_range, chroma_normalised=normalised
+            )
+            assert mask.dtype == np.bool_ and lightness.dtype == np.uint8
+            expected = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=normalised)
+            np.testing.assert_array_equal(mask, expected)
+            np.testing.assert_array_equal(lightness, lab[..., 0])
+    assert gripper_colour_by_table(view, lab_range=ranges[0], chroma_normalised=normalised)[
+        0
+    ].any(), "the rendered gripper is in the first range"
+
+
+def test_colour_by_table_refuses_what_is_not_an_rgb_image() -> None:
+    lab_range = LabRange(l_min=0, l_max=255, a_min=0, a_max=255, b_min=0, b_max=255)
+    with pytest.raises(InputError, match="colour"):
+        gripper_colour_by_table(
+            np.zeros((4, 4), np.uint8), lab_range=lab_range, chroma_normalised=False
+        )

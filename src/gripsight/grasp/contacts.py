@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from gripsight.config import GraspParams, LabRange
 from gripsight.grasp.edges import Box
-from gripsight.grasp.segment import gripper_colour_mask, rgb_to_lab
+from gripsight.grasp.segment import gripper_colour_by_table
 
 __all__ = [
     "Box",
@@ -327,8 +327,8 @@ def find_gripper_by_colour(
     lightness = np.zeros((height, width), dtype=np.uint8)
     step = max(int(step_px), 1)
     coarse = _every_nth(colour, step)
-    coarse_mask = gripper_colour_mask(
-        rgb_to_lab(coarse), lab_range=lab_range, chroma_normalised=chroma_normalised
+    coarse_mask, _ = gripper_colour_by_table(
+        coarse, lab_range=lab_range, chroma_normalised=chroma_normalised
     )
     n, labels_img, stats_img, _ = _components_with_stats(coarse_mask)
     if n <= 1:
@@ -362,11 +362,9 @@ def find_gripper_by_colour(
                 lab_mask[roi] = segmented.lab_mask[roi]
                 lightness[roi] = segmented.lightness[roi]
             else:
-                lab = rgb_to_lab(np.ascontiguousarray(colour[roi]))
-                lab_mask[roi] = gripper_colour_mask(
-                    lab, lab_range=lab_range, chroma_normalised=chroma_normalised
+                lab_mask[roi], lightness[roi] = gripper_colour_by_table(
+                    colour[roi], lab_range=lab_range, chroma_normalised=chroma_normalised
                 )
-                lightness[roi] = lab[..., 0]
             done = region
         gripper, box = _holding_coarse_seeds(lab_mask, seeds_coarse, step, region)
         if box is None or not reaches_cut(gripper, region):

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -56,6 +57,7 @@ from gripsight.grasp.contacts import (
 from gripsight.grasp.edges import Box, any_depth, contact_points, depth_edges
 from gripsight.grasp.segment import (
     check_colour,
+    gripper_colour_by_table,
     gripper_colour_mask,
     rgb_to_lab,
     segment_gripper_colour,
@@ -548,14 +550,18 @@ def _l_shift(
 ) -> float:
     """Median L of the gripper less the middle of the L range, in half widths."""
     roi = _slices(box)
-    inside = gripper[roi]
-    if not inside.any():
+    inside = np.ascontiguousarray(gripper[roi]).view(np.uint8)
+    # The median from the histogram of the gripper's L: the same value as np.median.
+    counts = cv2.calcHist([np.ascontiguousarray(lightness[roi])], [0], inside, [256], [0, 256])
+    below = np.cumsum(np.asarray(counts, dtype=np.int64).ravel())
+    n = int(below[-1])
+    if n == 0:
         return math.nan
-    values = lightness[roi][inside]
+    low, high = np.searchsorted(below, ((n - 1) // 2, n // 2), side="right")
     lab = params.gripper_lab
     middle = (lab.l_min + lab.l_max) / 2.0
     half = max((lab.l_max - lab.l_min) / 2.0, 0.5)
-    return (float(np.median(values)) - middle) / half
+    return ((int(low) + int(high)) / 2.0 - middle) / half
 
 
 def _find_gripper(
@@ -593,11 +599,9 @@ def _find_gripper(
     while True:
         if lab_image is None and region != done:
             roi = _slices(region)
-            lab = rgb_to_lab(colour[roi])
-            lab_mask[roi] = gripper_colour_mask(
-                lab, lab_range=lab_range, chroma_normalised=normalised
+            lab_mask[roi], lightness[roi] = gripper_colour_by_table(
+                colour[roi], lab_range=lab_range, chroma_normalised=normalised
             )
-            lightness[roi] = lab[..., 0]
             done = region
         gripper, box = isolate_gripper(lab_mask, arm, box=region)
         if box is None or not reaches_cut(gripper, region):
@@ -631,6 +635,10 @@ class GraspMonitor:
     ``"confirm"`` needs both; ``"ignore"`` uses the camera alone.
     ``status.vision_held`` and ``status.closure_held`` keep both verdicts.
 
+    The colour tables of ``params.gripper_lab`` are made when the monitor is (about
+    0.9 s the first time in a process, 0.2 s for each further range), so that the first
+    frame is not late.
+
     Parameters
     ----------
     params : GraspParams
@@ -654,6 +662,12 @@ class GraspMonitor:
         self.held_ = False
         self.run_ = 0  # consecutive frames disagreeing with held_
         self.closure_: tuple[float, float] | None = None  # last (stamp_s, closure)
+        # The colour tables (gripper_colour_by_table) are made now, not on the first frame.
+        gripper_colour_by_table(
+            np.zeros((1, 1, 3), dtype=np.uint8),
+            lab_range=params.gripper_lab,
+            chroma_normalised=params.calibration.chroma_normalised,
+        )
 
     def reset(self) -> None:
         """Forget the last status, the last gripper reading and the held state."""
