@@ -10,6 +10,7 @@ each and the ratio to the baseline, measured in this run.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -25,9 +26,14 @@ COMMANDS = {
 }
 
 
+#: Bytecode is written and read as on an installed copy: with PYTHONDONTWRITEBYTECODE set,
+#: every run would compile gripsight's modules from source again.
+_ENV = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _seconds(args: list[str]) -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL, env=_ENV)
     return time.perf_counter() - start
 
 
@@ -37,7 +43,7 @@ def main() -> None:
     runs = parser.parse_args().runs
     medians: dict[str, float] = {}
     for name, args in COMMANDS.items():
-        _seconds(args)  # warm the file cache
+        _seconds(args)  # warm the file cache and write the bytecode
         medians[name] = statistics.median(_seconds(args) for _ in range(runs))
     base = next(iter(medians.values()))
     print(f"{'command':<44} {'median s':>9} {'x baseline':>11}")
