@@ -224,3 +224,20 @@ def test_colour_by_table_refuses_what_is_not_an_rgb_image() -> None:
         gripper_colour_by_table(
             np.zeros((4, 4), np.uint8), lab_range=lab_range, chroma_normalised=False
         )
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_colour_by_table_on_every_rgb_colour(normalised: bool) -> None:
+    """All 256**3 RGB colours: the tables give the mask and L of the Lab conversion."""
+    code = np.arange(1 << 24, dtype=np.uint32)
+    rgb = np.stack([code >> 16, (code >> 8) & 0xFF, code & 0xFF], axis=-1).astype(np.uint8)
+    rgb = rgb.reshape(4096, 4096, 3)
+    lab = rgb_to_lab(rgb)
+    lab_range = LabRange(l_min=30, l_max=220, a_min=100, a_max=150, b_min=90, b_max=200)
+    mask, lightness = gripper_colour_by_table(
+        rgb, lab_range=lab_range, chroma_normalised=normalised
+    )
+    expected = gripper_colour_mask(lab, lab_range=lab_range, chroma_normalised=normalised)
+    assert 0 < int(expected.sum()) < expected.size
+    np.testing.assert_array_equal(mask, expected)
+    np.testing.assert_array_equal(lightness, lab[..., 0])

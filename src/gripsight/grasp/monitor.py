@@ -636,7 +636,7 @@ class GraspMonitor:
     ``status.vision_held`` and ``status.closure_held`` keep both verdicts.
 
     The colour tables of ``params.gripper_lab`` are made when the monitor is (about
-    0.9 s the first time in a process, 0.2 s for each further range), so that the first
+    0.9 s the first time in a process, 0.05 s for each further range), so that the first
     frame is not late.
 
     Parameters

@@ -251,8 +251,15 @@ def gripper_colour_mask(
     """
     if not chroma_normalised:
         return segment_lab(lab, lab_range=lab_range)
-    a_low, a_high, b_low, b_high = _normalised_bounds(lab_range)
     lightness, a, b = cv2.split(lab)
+    return _normalised_mask_of_planes(lightness, a, b, lab_range)
+
+
+def _normalised_mask_of_planes(
+    lightness: ColourImage, a: ColourImage, b: ColourImage, lab_range: LabRange
+) -> BoolImage:
+    """:func:`gripper_colour_mask` with the chroma normalised, of Lab's three planes."""
+    a_low, a_high, b_low, b_high = _normalised_bounds(lab_range)
     in_a = cv2.inRange(a, cv2.LUT(lightness, a_low), cv2.LUT(lightness, a_high))
     in_b = cv2.inRange(b, cv2.LUT(lightness, b_low), cv2.LUT(lightness, b_high))
     return np.asarray(cv2.bitwise_and(in_a, in_b), dtype=np.uint8).view(np.bool_)
@@ -266,7 +273,7 @@ def gripper_colour_by_table(
     The same mask as ``gripper_colour_mask(rgb_to_lab(colour), ...)`` and the same L as
     ``rgb_to_lab(colour)[..., 0]``, bit for bit: both are read from tables of all 2^24
     RGB colours, made by those two functions: the Lab of every colour once (48 MiB,
-    about 0.45 s on one core), the mask's table once per range (16 MiB, about 0.2 s;
+    about 0.7 s on one core), the mask's table once per range (16 MiB, about 0.05 s;
     the last four ranges' are kept). An image then costs two table reads a pixel: on a
     640x480 frame, one core, 1.2 ms against 2.4 ms for the conversion and the test.
 
@@ -332,10 +339,18 @@ def _lightness_table() -> ColourImage:
 @lru_cache(maxsize=4)
 def _range_table(lab_range: LabRange, chroma_normalised: bool) -> BoolImage:
     """:func:`gripper_colour_mask` of every RGB colour, by :func:`_rgb_codes`."""
-    lab = cv2.merge([plane.reshape(4096, 4096) for plane in _every_colour_lab()])
-    table = gripper_colour_mask(
-        np.asarray(lab, dtype=np.uint8), lab_range=lab_range, chroma_normalised=chroma_normalised
-    ).ravel()
+    planes = [plane.reshape(4096, 4096) for plane in _every_colour_lab()]
+    if chroma_normalised:
+        mask = _normalised_mask_of_planes(planes[0], planes[1], planes[2], lab_range)
+    else:  # segment_lab's test, one plane at a time (bounds included)
+        low, high = lab_bounds(lab_range)
+        inside = [
+            cv2.inRange(plane, int(lo), int(hi))
+            for plane, lo, hi in zip(planes, low, high, strict=True)
+        ]
+        both = cv2.bitwise_and(cv2.bitwise_and(inside[0], inside[1]), inside[2])
+        mask = np.asarray(both, dtype=np.uint8).view(np.bool_)
+    table = np.ascontiguousarray(mask).ravel()
     table.setflags(write=False)
     return table
 
