@@ -251,7 +251,7 @@ def gripper_colour_mask(
     """
     if not chroma_normalised:
         return segment_lab(lab, lab_range=lab_range)
-    lightness, a, b = cv2.split(lab)
+    lightness, a, b = (np.asarray(plane, dtype=np.uint8) for plane in cv2.split(lab))
     return _normalised_mask_of_planes(lightness, a, b, lab_range)
 
 
