@@ -58,8 +58,6 @@ from gripsight.grasp.edges import Box, any_depth, contact_points, depth_edges
 from gripsight.grasp.segment import (
     check_colour,
     gripper_colour_by_table,
-    gripper_colour_mask,
-    rgb_to_lab,
     segment_gripper_colour,
 )
 
@@ -272,12 +270,13 @@ def assess_grasp(
         return _assess_by_colour(colour, depth32, params, intrinsics)
     full = params.full_frame_masks
     normalised = params.calibration.chroma_normalised
-    lab_image = rgb_to_lab(colour) if full else None
-    lab_full = (
-        gripper_colour_mask(lab_image, lab_range=params.gripper_lab, chroma_normalised=normalised)
-        if lab_image is not None
+    # For pictures, the whole frame's colour at once (mask and lightness).
+    whole = (
+        gripper_colour_by_table(colour, lab_range=params.gripper_lab, chroma_normalised=normalised)
+        if full
         else None
     )
+    lab_full = whole[0] if whole is not None else None
     cues = depth_edges(depth32, depth_threshold_m=params.depth_threshold_m)
 
     def contact_map(box: Box | None) -> BoolImage:
@@ -312,7 +311,7 @@ def assess_grasp(
             return _assess_by_colour(colour, depth32, params, intrinsics)
         return invalid("no arm contour", arm)
     gripper, box, lab_mask, lightness, segmented = _find_gripper(
-        colour, arm, arm_box, lab_image, params
+        colour, arm, arm_box, whole, params
     )
     gripper_pixels = int(np.count_nonzero(gripper))
     if fall_back and (box is None or gripper_pixels < params.min_gripper_pixels):
@@ -568,7 +567,7 @@ def _find_gripper(
     colour: NDArray[np.uint8],
     arm: BoolImage,
     arm_box: Box,
-    lab_image: NDArray[np.uint8] | None,
+    whole: tuple[BoolImage, NDArray[np.uint8]] | None,
     params: GraspParams,
 ) -> tuple[BoolImage, Box | None, BoolImage, NDArray[np.uint8], Box]:
     """The isolated gripper, its box, the Lab mask it was found on, the lightness and
@@ -578,26 +577,23 @@ def _find_gripper(
     inside the contour's box; a gripper that runs on beyond a side of the box (a part
     without a depth edge, such as fingertips resting on a surface) is looked for again
     in a box grown by half the larger side of its own, up to the whole frame. The
-    result is the same as on the whole frame. With ``lab_image`` (the whole frame's
-    Lab) the whole frame is segmented at once. The lightness (Lab L) is filled wherever
-    the mask was segmented, which includes the gripper's box.
+    result is the same as on the whole frame. With ``whole`` (the whole frame's mask and
+    lightness, already segmented) nothing is segmented again. The lightness (Lab L) is
+    filled wherever the mask was segmented, which includes the gripper's box.
     """
     shape = colour.shape
     lab_range = params.gripper_lab
     normalised = params.calibration.chroma_normalised
-    if lab_image is not None:
-        lab_mask = gripper_colour_mask(
-            lab_image, lab_range=lab_range, chroma_normalised=normalised
-        )
-        lightness = np.ascontiguousarray(lab_image[..., 0])
+    if whole is not None:
+        lab_mask, lightness = whole
     else:
         lab_mask = np.zeros(shape[:2], dtype=bool)
         lightness = np.zeros(shape[:2], dtype=np.uint8)
     # The part of lab_mask already segmented.
-    done: Box | None = (0, 0, shape[1], shape[0]) if lab_image is not None else None
+    done: Box | None = (0, 0, shape[1], shape[0]) if whole is not None else None
     region = grow_box(arm_box, 1, shape)
     while True:
-        if lab_image is None and region != done:
+        if whole is None and region != done:
             roi = _slices(region)
             lab_mask[roi], lightness[roi] = gripper_colour_by_table(
                 colour[roi], lab_range=lab_range, chroma_normalised=normalised
