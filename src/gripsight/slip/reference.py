@@ -245,6 +245,12 @@ def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
     return slice(max(0, int(round(k.cx - half))), min(width, int(round(k.cx + half)) + 1))
 
 
+def _outline_refine_px(p: ReferenceParams) -> int:
+    """Rows around the mask's top edge it is sought again in (the reference's and each
+    frame's alike): the mask's grid step with ``outline_refine``, else 0."""
+    return p.mask_step_px if p.outline_refine else 0
+
+
 def find_object_geometry(
     depth_m: NDArray[np.float32],
     intrinsics: Intrinsics,
@@ -692,6 +698,15 @@ def _depth_below(
     return np.asarray(depth_m[np.minimum(rows + down_px, depth_m.shape[0] - 1), cols])
 
 
+def _edge_pixels(
+    rows: NDArray[np.float32], columns: slice
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The columns of ``columns`` that have a top edge (indices into ``rows``), and that
+    edge's image rows and columns."""
+    have = np.flatnonzero(np.isfinite(rows))
+    return have, rows[have].astype(np.intp), (columns.start or 0) + have
+
+
 def _refined_rows(
     rows: NDArray[np.float32],
     depth_m: NDArray[np.float32],
@@ -699,12 +714,10 @@ def _refined_rows(
     refine_px: int,
     depth_step_m: float,
 ) -> NDArray[np.float32]:
-    have = np.flatnonzero(np.isfinite(rows))
+    have, edge, cols = _edge_pixels(rows, columns)
     if not have.size:
         return rows
     h = depth_m.shape[0]
-    cols = (columns.start or 0) + have
-    edge = rows[have].astype(np.intp)
     inside = _depth_below(depth_m, edge, cols, refine_px)
     inside = np.where(inside > 0, inside, depth_m[edge, cols])
     found = np.full(have.size, -1, dtype=np.intp)
@@ -801,10 +814,10 @@ def _edge_depth_m(
 ) -> float:
     """The median depth ``inset_px`` rows inside the top edge ``rows`` (from
     :func:`top_edge_rows`), ``otherwise_m`` where no column has a reading there."""
-    have = np.flatnonzero(np.isfinite(rows))
+    have, edge, cols = _edge_pixels(rows, columns)
     if not have.size:
         return otherwise_m
-    z = _depth_below(depth_m, rows[have].astype(np.intp), (columns.start or 0) + have, inset_px)
+    z = _depth_below(depth_m, edge, cols, inset_px)
     z = z[z > 0]
     return float(np.median(z)) if z.size else otherwise_m
 
@@ -1244,7 +1257,7 @@ class ReferenceSlipDetector:
                 found.mask,
                 band,
                 depth_m=depth,
-                refine_px=p.mask_step_px if p.outline_refine else 0,
+                refine_px=_outline_refine_px(p),
             )
             shift_px = _edge_shift_px(ref.top_rows, now_rows, self.params.majority)
             score = max(score, p.outline_gain * shift_px * mm_per_px)
@@ -1327,7 +1340,7 @@ class ReferenceSlipDetector:
         all_index = _sample_index(gap, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
         top_rows = top_edge_rows(
-            mask, band, depth_m=depth_m, refine_px=p.mask_step_px if p.outline_refine else 0
+            mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p)
         )
         self._reference = _Reference(
             frame=frame.index,
