@@ -43,7 +43,7 @@ SCENES = {
 }
 
 #: Functions the monitor calls, timed as stages.
-STAGES = ("gripper_colour_mask", "depth_edges", "arm_contour", "isolate_gripper",
+STAGES = ("gripper_colour_by_table", "depth_edges", "arm_contour", "isolate_gripper",
           "find_gripper_by_colour", "objects_between_fingers", "contact_points",
           "count_contacts", "measure_contact", "_l_shift")
 
