@@ -85,7 +85,8 @@ def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, f
 
 def time_sequences(folders: list[str], every: int, repeat: int) -> None:
     """Median, 90th percentile and largest ms per frame over recorded sequences, for each
-    gripper isolation: the default ``both``, ``colour`` and S2's ``arm``."""
+    gripper isolation: the default ``both``, ``colour`` and S2's ``arm`` (each on every
+    second pixel, ``grasp.pixel_step``), and the default on every pixel, the baseline."""
     from gripsight.evaluation.grasp import sequence_lab_range
     from gripsight.sources.sequence import SequenceSource
 
@@ -93,7 +94,7 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
     print(f"\nrecorded sequences, every {every}th frame, fastest of {repeat} calls, one thread")
     print(f"{'sequence':<28}{'isolation':<11}{'frames':>7}{'median ms':>11}{'p90 ms':>8}"
           f"{'max ms':>8}")
-    everything: dict[str, list[float]] = {"both": [], "colour": [], "arm": []}
+    everything: dict[str, list[float]] = {"both": [], "both/1px": [], "colour": [], "arm": []}
     for folder in folders:
         params = GraspParams()
         lab = sequence_lab_range(folder, params)
@@ -103,7 +104,10 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
         intrinsics: Intrinsics | None = source.info.intrinsics
         frames = [frame for frame in source if frame.index % every == 0]
         for isolation in everything:
-            chosen = dataclasses.replace(params, gripper_isolation=isolation)
+            name, _, every_pixel = isolation.partition("/")
+            chosen = dataclasses.replace(params, gripper_isolation=name)
+            if every_pixel:
+                chosen = dataclasses.replace(chosen, pixel_step=1)
             times = []
             for frame in frames:
                 calls = []
@@ -116,11 +120,12 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
             print(f"{str(folder)[-27:]:<27} {isolation:<11}{len(times):>7}"
                   f"{np.median(times):>11.2f}{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
     if everything["arm"]:
-        arm = float(np.median(everything["arm"]))
+        base = float(np.median(everything["both/1px"]))
         for isolation, times in everything.items():
             print(f"{'all':<28}{isolation:<11}{len(times):>7}{np.median(times):>11.2f}"
                   f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}"
-                  f"   median {np.median(times) / arm:.2f} x arm")
+                  f"   median {np.median(times) / base:.2f} x both/1px")
+        print("both/1px: the default isolation on every pixel (grasp.pixel_step = 1)")
 
 
 def main() -> None:

@@ -37,6 +37,8 @@ NOT_TUNABLES = {
     "gripsight.grasp.contacts._bounding_box.origin",
     "gripsight.grasp.monitor.GraspStatus.__init__.contact_length_m",  # results, not tunables
     "gripsight.grasp.monitor.GraspStatus.__init__.l_shift",
+    # The step the status was made at (1: assess_grasp's own every-pixel status).
+    "gripsight.grasp.monitor.GraspStatus.__init__.pixel_step",
     "gripsight.tactile.blob.global_shift.iterations",  # median re-pairing, converged
     "gripsight.tactile.draw.draw_tactile.gain",  # drawing only
     "gripsight.tactile.lk.PointTracks.__init__.lost",

@@ -637,9 +637,13 @@ class GraspParams:
     #: the procedural scenes, where a finger face stands in front of the box).
     max_contact_gap_m: Annotated[float, Range(gt=0)] = 0.03
     #: ... and when the boundary pixel is within this many metres behind the nearest
-    #: part of the gripper (its 5th depth percentile), about a gripper's size
-    #: (*gripsight*): contacts far behind the gripper do not count.
-    gripper_depth_band_m: Annotated[float, Range(gt=0)] = 0.15
+    #: part of the gripper (its 5th depth percentile): contacts far behind the gripper
+    #: (a wall or floor of its colour) do not count. About an arm's reach, not a
+    #: gripper's size: a gripper of the arm's colour is isolated with the arm, whose
+    #: near end is then its nearest part (*gripsight*; chosen on ``gripsight simulate
+    #: --world A --camera head``, seed 21, camera alone: 0.15 m 70.9 %, 0.3 and 0.5 m
+    #: 73.8 %, 1 m and 10 m 74.6 %; see docs/grasp.md).
+    gripper_depth_band_m: Annotated[float, Range(gt=0)] = 1.0
     #: Focal length used when the camera intrinsics are unknown: from this horizontal
     #: field of view, degrees (S2 §4 used a Kinect, whose depth camera sees 57 deg).
     assumed_hfov_deg: Annotated[float, Range(gt=0, lt=180)] = 57.0
@@ -676,9 +680,20 @@ class GraspParams:
     #: bounding box, for pictures like S2 Fig. 10 (*gripsight*). The verdict is the same
     #: either way; ``false`` computes them only where they can change it.
     full_frame_masks: bool = False
+    #: The monitor works on every this-many-th pixel of every this-many-th row. The
+    #: pixel parameters above (``contact_radius_px``, ``bottom_margin_px``,
+    #: ``min_object_pixels``, ``min_gripper_pixels``, ``search_step_px``) are for the
+    #: whole frame and are scaled to it; the held rule is in metres. The masks, pixel
+    #: counts and contact points of a ``GraspStatus`` are at that resolution
+    #: (``GraspStatus.pixel_step``; ``grasp.monitor.at_frame_size`` scales a mask back).
+    #: *gripsight*, chosen on ``gripsight simulate --world A --camera head``, seed 21,
+    #: camera alone: 1 (every pixel, S2 and the ``paper`` preset) 74.6 %, 2 79.7 %, 3
+    #: 78.9 %; see docs/grasp.md.
+    pixel_step: Annotated[int, Range(ge=1, le=8)] = 2
 
     def __post_init__(self) -> None:
         _check(self.depth_threshold_m > 0, "grasp.depth_threshold_m", "> 0", self.depth_threshold_m)
+        _check(1 <= self.pixel_step <= 8, "grasp.pixel_step", "in 1..8", self.pixel_step)
         _check(
             self.contact_threshold_m > self.depth_threshold_m,
             "grasp.contact_threshold_m",
@@ -1277,6 +1292,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
             grasp=replace(
                 GraspParams(),
                 contact_radius_px=1,
+                pixel_step=1,
                 min_contact_points=1,
                 gripper_lab=PLAIN_LAB_RANGE,
                 calibration=LabCalibrationParams(mad_k=0.0, chroma_normalised=False),

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from gripsight.config import Config
 from gripsight.events import GraspState, WatchEvent
 from gripsight.frames import CameraPlacement, Frame, Intrinsics
-from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor
+from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor, at_frame_size
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
 
 __all__ = ["WatchAnalysis", "Watcher", "grasp_state"]
@@ -104,7 +104,8 @@ class Watcher:
         slip: SlipAnalysis | None = None
         reason = status.reason
         if held and status.objects is not None:
-            slip = self._detector.analyse(frame, object_mask=status.objects)
+            objects = at_frame_size(status.objects, status.pixel_step, frame.colour.shape)
+            slip = self._detector.analyse(frame, object_mask=objects)
             reason = slip.event.reason
         else:
             # Keep the detector's history going, without judging what is not held.

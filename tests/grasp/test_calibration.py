@@ -11,6 +11,7 @@ import pytest
 from gripsight.config import LabRange, load_config
 from gripsight.errors import ConfigError, SourceError
 from gripsight.grasp import assess_grasp
+from gripsight.grasp.monitor import at_frame_size
 from gripsight.sinks.calibration import calibration_toml, write_calibration
 from gripsight.sources.calibration import calibrate_folder, load_calibration_folder
 from gripsight.synthetic.head import HeadScene, render_calibration_images, render_head_view
@@ -59,7 +60,8 @@ def test_calibrated_toml_reads_back_through_load_config(tmp_path: Path) -> None:
     v = render_head_view(HeadScene(width=320, height=240, grasp_frame=0), 0)
     status = assess_grasp(v.frame.colour, v.frame.depth, params=config.grasp)
     assert status.held and status.gripper is not None
-    assert (status.gripper == v.gripper_mask).mean() > 0.999
+    gripper = at_frame_size(status.gripper, status.pixel_step, v.frame.colour.shape)
+    assert (gripper == v.gripper_mask).mean() > 0.995  # every second pixel: its borders
 
 
 def test_calibration_toml_without_a_report_is_the_table_alone() -> None:

@@ -9,6 +9,7 @@ import numpy as np
 from gripsight.config import GraspParams
 from gripsight.grasp import assess_grasp, draw_grasp
 from gripsight.grasp.draw import _PINK, _YELLOW
+from gripsight.grasp.monitor import at_frame_size
 
 from .conftest import view
 
@@ -28,9 +29,12 @@ def test_held_frame_shows_contact_points_and_arm_contour() -> None:
     assert np.array_equal(colour, before)  # the frame is not painted on
     assert picture.shape == colour.shape and picture.dtype == np.uint8
     assert status.contacts is not None and status.arm is not None
+    # The masks are at the monitor's resolution (every pixel_step-th pixel).
+    contacts = at_frame_size(status.contacts, status.pixel_step, colour.shape)
+    arm = at_frame_size(status.arm, status.pixel_step, colour.shape)
     pink = _has(picture, _PINK)
-    assert pink[status.contacts].all()
-    assert _has(picture, _YELLOW)[status.arm & ~pink].all()
+    assert contacts.any() and pink[contacts].all()
+    assert _has(picture, _YELLOW)[arm & ~pink].all()
     # The distractor is tinted (in the Lab mask) but not green like the gripper.
     assert not np.array_equal(picture[v.distractor_mask], colour[v.distractor_mask])
 
@@ -54,7 +58,8 @@ def test_panels_put_the_lab_mask_and_the_contact_map_beside_the_frame() -> None:
     below_bar[40:] = True
     # The distractor is white in the Lab panel; counted contacts pink in the last.
     assert (lab_panel[v.distractor_mask & below_bar] > 200).all()
-    assert _has(touch_panel, _PINK)[status.contacts].all()
+    contacts = at_frame_size(status.contacts, status.pixel_step, v.frame.colour.shape)
+    assert contacts.any() and _has(touch_panel, _PINK)[contacts].all()
 
 
 def test_a_frame_that_cannot_be_judged_still_draws() -> None:

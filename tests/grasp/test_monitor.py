@@ -17,12 +17,14 @@ from gripsight.synthetic.head import HeadScene, SyntheticHeadSource, render_head
 
 from .conftest import view
 
-PARAMS = GraspParams()
+#: S2's mechanics on every pixel; tests/grasp/test_pixel_step.py runs the monitor on
+#: every second pixel, as by default.
+PARAMS = GraspParams(pixel_step=1)
 
 
 def test_an_object_between_the_fingers_is_held() -> None:
     v = view(grasp_frame=0)
-    status = assess_grasp(v.frame.colour, v.frame.depth)
+    status = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
     assert status.valid and status.reason is None
     assert status.held
     assert status.contact_points >= 10 * PARAMS.min_contact_points
@@ -37,7 +39,7 @@ def test_an_object_between_the_fingers_is_held() -> None:
 
 def test_the_isolated_gripper_is_the_gripper() -> None:
     v = view(grasp_frame=0)
-    status = assess_grasp(v.frame.colour, v.frame.depth)
+    status = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
     assert status.gripper is not None
     assert np.array_equal(status.gripper, v.gripper_mask)
     assert status.gripper_pixels == int(v.gripper_mask.sum())
@@ -52,7 +54,7 @@ def test_the_isolated_gripper_is_the_gripper() -> None:
 )
 def test_an_empty_gripper_is_not_held(scene: dict[str, object], frame: int) -> None:
     v = view(frame, **scene)
-    status = assess_grasp(v.frame.colour, v.frame.depth)
+    status = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
     assert status.valid and not status.held
     assert status.contact_points == 0
     assert status.gripper_pixels == int(v.gripper_mask.sum())
@@ -101,8 +103,8 @@ def test_zero_and_nan_depth_give_the_same_verdict() -> None:
     zero = view(grasp_frame=0, missing_as_zero=True)
     assert nan.frame.depth is not None and zero.frame.depth is not None
     assert np.isnan(nan.frame.depth).any() and (zero.frame.depth == 0).any()
-    a = assess_grasp(nan.frame.colour, nan.frame.depth)
-    b = assess_grasp(zero.frame.colour, zero.frame.depth)
+    a = assess_grasp(nan.frame.colour, nan.frame.depth, params=PARAMS)
+    b = assess_grasp(zero.frame.colour, zero.frame.depth, params=PARAMS)
     assert a.held and (a.contact_points, a.gripper_pixels) == (b.contact_points, b.gripper_pixels)
     assert a.contacts is not None and b.contacts is not None
     assert np.array_equal(a.contacts, b.contacts)
@@ -115,18 +117,18 @@ def test_missing_depth_regions_do_not_break_the_grasp() -> None:
     # The arm's nearest rows, wall patches, the tray and half the box outline: no depth.
     assert np.isnan(depth[-5:][v.frame.colour[-5:, :, 0] < 90]).all()
     assert np.isnan(depth).mean() > 0.03
-    status = assess_grasp(v.frame.colour, depth)
+    status = assess_grasp(v.frame.colour, depth, params=PARAMS)
     assert status.valid and status.held
     # A large hole right across the fingers and the box leaves the gripper judged.
     holed = depth.copy()
     holed[250:270, :] = np.nan
-    status = assess_grasp(v.frame.colour, holed)
+    status = assess_grasp(v.frame.colour, holed, params=PARAMS)
     assert status.valid and status.held
 
 
 def test_holes_in_the_box_outline_are_bridged_by_the_contact_radius() -> None:
     v = view(grasp_frame=0, edge_holes=1.0, seed=3)
-    wide = assess_grasp(v.frame.colour, v.frame.depth)
+    wide = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
     narrow = assess_grasp(
         v.frame.colour, v.frame.depth, params=replace(PARAMS, contact_radius_px=1)
     )
@@ -144,7 +146,7 @@ def test_the_default_minimum_separates_held_from_empty_with_margin() -> None:
             )
             for index in (0, 15, 25):
                 v = render_head_view(scene, index)
-                status = assess_grasp(v.frame.colour, v.frame.depth)
+                status = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
                 (held if v.held else empty).append(status.contact_points)
     assert max(empty) < PARAMS.min_contact_points
     assert min(held) > 10 * PARAMS.min_contact_points
@@ -153,7 +155,7 @@ def test_the_default_minimum_separates_held_from_empty_with_margin() -> None:
 def test_full_frame_masks_change_the_pictures_not_the_verdict() -> None:
     for scene in ({"grasp_frame": 0}, {"grasp_frame": None}, {"grasp_frame": 0, "drop_frame": 1}):
         v = view(1 if "drop_frame" in scene else 0, **scene)
-        fast = assess_grasp(v.frame.colour, v.frame.depth)
+        fast = assess_grasp(v.frame.colour, v.frame.depth, params=PARAMS)
         full = assess_grasp(
             v.frame.colour, v.frame.depth, params=replace(PARAMS, full_frame_masks=True)
         )
@@ -168,7 +170,7 @@ def test_frames_that_cannot_be_judged_say_why() -> None:
     v = view(grasp_frame=0)
     colour, depth = v.frame.colour, v.frame.depth
     assert depth is not None
-    status = assess_grasp(colour, None)
+    status = assess_grasp(colour, None, params=PARAMS)
     assert (status.valid, status.held, status.reason) == (False, False, "no depth")
     status = assess_grasp(colour, np.full_like(depth, np.nan))
     assert (status.valid, status.reason) == (False, "no depth readings")
@@ -192,11 +194,11 @@ def test_inputs_are_checked_and_not_changed() -> None:
     colour, depth = v.frame.colour, v.frame.depth
     assert depth is not None
     before = colour.copy(), depth.copy()
-    assess_grasp(colour, depth)
+    assess_grasp(colour, depth, params=PARAMS)
     assert np.array_equal(colour, before[0])
     np.testing.assert_array_equal(depth, before[1])
     with pytest.raises(InputError, match=r"depth: expected shape \(480, 640\) like colour"):
-        assess_grasp(colour, depth[:100])
+        assess_grasp(colour, depth[:100], params=PARAMS)
     with pytest.raises(InputError, match="depth: expected a float array"):
         assess_grasp(colour, np.nan_to_num(depth * 1000).astype(np.uint16))
     with pytest.raises(InputError, match="colour: expected uint8"):
@@ -228,7 +230,7 @@ def test_event_record_has_exactly_the_documented_fields() -> None:
     assert record["held"] is True and record["valid"] is True and record["reason"] is None
     assert record["contact_points"] == analysis.status.contact_points
     no_depth = Frame(colour=v.frame.colour, depth=None, stamp_s=1.5, index=7)
-    assert GraspMonitor().update(no_depth).to_dict() == {
+    assert GraspMonitor(PARAMS).update(no_depth).to_dict() == {
         "frame": 7, "stamp_s": 1.5, "held": False, "contact_points": 0,
         "gripper_pixels": 0, "valid": False, "reason": "no depth",
     }
@@ -339,7 +341,7 @@ def test_both_falls_back_to_colour_only_where_the_arm_contour_holds_no_gripper()
     colour[-12:] = (90, 90, 90)
     arm = assess_grasp(colour, depth, params=replace(PARAMS, gripper_isolation="arm"))
     assert not arm.valid and arm.reason in ("no arm contour", "no gripper pixels")
-    both = assess_grasp(colour, depth)
+    both = assess_grasp(colour, depth, params=PARAMS)
     by_colour = assess_grasp(colour, depth, params=replace(PARAMS, gripper_isolation="colour"))
     assert both.valid and both.held
     assert (both.held, both.contact_length_m, both.gripper_pixels) == (
@@ -350,7 +352,7 @@ def test_both_falls_back_to_colour_only_where_the_arm_contour_holds_no_gripper()
     s2 = assess_grasp(
         normal.frame.colour, normal.frame.depth, params=replace(PARAMS, gripper_isolation="arm")
     )
-    default = assess_grasp(normal.frame.colour, normal.frame.depth)
+    default = assess_grasp(normal.frame.colour, normal.frame.depth, params=PARAMS)
     assert default.arm is not None and np.array_equal(default.arm, s2.arm)
 
 
@@ -358,7 +360,7 @@ def test_both_falls_back_to_colour_only_where_the_arm_contour_holds_no_gripper()
 def test_the_l_shift_is_the_median_lightness_of_the_gripper(isolation: str) -> None:
     """The colour check's shift: the gripper's median Lab L against the range's middle,
     in half widths (whatever way the median is found)."""
-    params = replace(GraspParams(), gripper_isolation=isolation)
+    params = replace(PARAMS, gripper_isolation=isolation)
     lab_range = params.gripper_lab
     for scene, index in ((HeadScene(seed=1, grasp_frame=0), 5), (HeadScene(seed=4), 2)):
         frame = render_head_view(scene, index).frame

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gripsight.grasp.monitor import GraspStatus
+from gripsight.grasp.monitor import GraspStatus, at_frame_size
 from gripsight.grasp.segment import check_colour
 
 __all__ = ["draw_grasp"]
@@ -83,14 +83,19 @@ def draw_grasp(
         RGB.
     """
     colour = check_colour(colour)
+
+    def full(mask: BoolImage | None) -> BoolImage | None:
+        return None if mask is None else at_frame_size(mask, status.pixel_step, colour.shape)
+
+    lab_mask, arm, contacts = full(status.lab_mask), full(status.arm), full(status.contacts)
     out = colour.copy()
-    _tint(out, status.lab_mask, _CYAN)
-    _tint(out, status.gripper, _GREEN)
-    _tint(out, status.objects, _BLUE)
-    if status.arm is not None:
-        out[status.arm] = _YELLOW
-    if status.contacts is not None and status.contacts.any():
-        out[_thicken(status.contacts)] = _PINK
+    _tint(out, lab_mask, _CYAN)
+    _tint(out, full(status.gripper), _GREEN)
+    _tint(out, full(status.objects), _BLUE)
+    if arm is not None:
+        out[arm] = _YELLOW
+    if contacts is not None and contacts.any():
+        out[_thicken(contacts)] = _PINK
     text = _title(status) if title is None else f"{title}  {_title(status)}"
     _bar(out, text, _GREEN if status.held else (_WHITE if status.valid else _RED))
     if not panels:
@@ -98,15 +103,16 @@ def draw_grasp(
 
     shape = colour.shape
     lab = np.zeros(shape, dtype=np.uint8)
-    if status.lab_mask is not None:
-        lab[status.lab_mask] = _WHITE
-    if status.arm is not None:
-        lab[status.arm] = _YELLOW
+    if lab_mask is not None:
+        lab[lab_mask] = _WHITE
+    if arm is not None:
+        lab[arm] = _YELLOW
     _bar(lab, "Lab segmentation + arm contour", _WHITE)
     touch = np.zeros(shape, dtype=np.uint8)
-    if status.contact_map is not None:
-        touch[status.contact_map] = _MAGENTA_DIM
-    if status.contacts is not None and status.contacts.any():
-        touch[_thicken(status.contacts)] = _PINK
+    contact_map = full(status.contact_map)
+    if contact_map is not None:
+        touch[contact_map] = _MAGENTA_DIM
+    if contacts is not None and contacts.any():
+        touch[_thicken(contacts)] = _PINK
     _bar(touch, "contact points: all (dim), between the fingers (pink)", _WHITE)
     return np.hstack((out, lab, touch))

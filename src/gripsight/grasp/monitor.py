@@ -61,7 +61,7 @@ from gripsight.grasp.segment import (
     segment_gripper_colour,
 )
 
-__all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "GraspMonitor"]
+__all__ = ["GraspStatus", "GraspAnalysis", "assess_grasp", "at_frame_size", "GraspMonitor"]
 
 BoolImage = NDArray[np.bool_]
 
@@ -72,8 +72,11 @@ _DEFAULT = GraspParams()
 class GraspStatus:
     """S2's verdict on one RGB-D frame, with the images that led to it.
 
-    Every mask is ``(H, W)`` bool; a mask is None when the frame stopped before it was
-    computed (``valid`` is then False and ``reason`` says why).
+    Every mask is bool, at the resolution the monitor worked on: every
+    ``pixel_step``-th pixel of every ``pixel_step``-th row of the frame
+    (:func:`at_frame_size` scales one to the frame's size); a mask is None when the
+    frame stopped before it was computed (``valid`` is then False and ``reason`` says
+    why).
 
     Parameters
     ----------
@@ -82,9 +85,9 @@ class GraspStatus:
         :class:`GraspMonitor`, after hysteresis. False when not valid.
     contact_points : int
         Contact points between the gripper and the objects contained between its
-        fingers (pixels).
+        fingers (pixels at the monitor's resolution).
     gripper_pixels : int
-        Pixels of the isolated gripper.
+        Pixels of the isolated gripper (at the monitor's resolution).
     valid : bool
     reason : str or None
         ``"no depth"``, ``"no depth readings"``, ``"no arm contour"`` or
@@ -130,6 +133,9 @@ class GraspStatus:
         The counted contact points.
     contact_boundary : ndarray or None
         The measured gripper boundary (:func:`~gripsight.grasp.contacts.measure_contact`).
+    pixel_step : int
+        ``grasp.pixel_step``: the masks' pixel ``(i, j)`` is the frame's
+        ``(i * pixel_step, j * pixel_step)``.
 
     References
     ----------
@@ -156,6 +162,7 @@ class GraspStatus:
     objects: BoolImage | None = None
     contacts: BoolImage | None = None
     contact_boundary: BoolImage | None = None
+    pixel_step: int = 1
 
     def event(self, frame: int, stamp_s: float) -> GraspEvent:
         """This status as the per-frame record of frame number ``frame``."""
@@ -241,7 +248,9 @@ def assess_grasp(
     -------
     GraspStatus
         With ``params.full_frame_masks`` false, ``lab_mask`` and ``contact_map`` hold
-        only the parts inside the arm contour's and the gripper's bounding boxes.
+        only the parts inside the arm contour's and the gripper's bounding boxes. With
+        ``params.pixel_step`` above 1, the frame's every ``pixel_step``-th pixel of every
+        ``pixel_step``-th row was judged, and the masks are at that resolution.
 
     Raises
     ------
@@ -266,6 +275,87 @@ def assess_grasp(
             held=False, contact_points=0, gripper_pixels=0, valid=False, reason="no depth"
         )
     depth32 = _check_depth(depth, colour.shape[:2])
+    step = params.pixel_step
+    if step == 1:
+        return _assess(colour, depth32, params, intrinsics)
+    status = _assess(
+        np.ascontiguousarray(colour[::step, ::step]),
+        np.ascontiguousarray(depth32[::step, ::step]),
+        _at_step(params),
+        intrinsics,
+    )
+    return replace(status, pixel_step=step)
+
+
+def _at_step(params: GraspParams) -> GraspParams:
+    """``params`` for the frame's every ``pixel_step``-th pixel: its pixel lengths
+    divided by the step, its pixel counts by the step squared."""
+    step = params.pixel_step
+    area = step * step
+    return replace(
+        params,
+        pixel_step=1,
+        contact_radius_px=max(1, round(params.contact_radius_px / step)),
+        bottom_margin_px=params.bottom_margin_px // step,
+        min_object_pixels=max(1, math.ceil(params.min_object_pixels / area)),
+        min_gripper_pixels=max(1, math.ceil(params.min_gripper_pixels / area)),
+        search_step_px=max(1, params.search_step_px // step),
+    )
+
+
+def at_frame_size(mask: BoolImage, pixel_step: int, shape: tuple[int, ...]) -> BoolImage:
+    """A mask of :class:`GraspStatus` (every ``pixel_step``-th pixel) at the frame's size.
+
+    Each pixel stands for the ``pixel_step`` x ``pixel_step`` square it was sampled
+    from.
+
+    Parameters
+    ----------
+    mask : ndarray, shape (ceil(H / pixel_step), ceil(W / pixel_step)), bool
+    pixel_step : int
+        ``GraspStatus.pixel_step``.
+    shape : tuple
+        The frame's shape; its first two entries are ``(H, W)``.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+
+    Examples
+    --------
+    >>> m = np.array([[True, False], [False, False]])
+    >>> at_frame_size(m, 2, (3, 4)).astype(int).tolist()
+    [[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 0, 0]]
+    """
+    height, width = shape[:2]
+    if pixel_step == 1:
+        if mask.shape != (height, width):
+            raise InputError(f"mask: expected shape {(height, width)}, got {mask.shape}")
+        return mask
+    expected = (-(-height // pixel_step), -(-width // pixel_step))
+    if mask.shape != expected:
+        raise InputError(
+            f"mask: expected shape {expected} (every {pixel_step}th pixel of {(height, width)}), "
+            f"got {mask.shape}"
+        )
+    big = cv2.resize(
+        mask.view(np.uint8),
+        (expected[1] * pixel_step, expected[0] * pixel_step),
+        interpolation=cv2.INTER_NEAREST,
+    )
+    out: BoolImage = np.ascontiguousarray(np.asarray(big, dtype=np.uint8)[:height, :width]).view(
+        np.bool_
+    )
+    return out
+
+
+def _assess(
+    colour: NDArray[np.uint8],
+    depth32: NDArray[np.float32],
+    params: GraspParams,
+    intrinsics: Intrinsics | None,
+) -> GraspStatus:
+    """:func:`assess_grasp` on every pixel of checked images."""
     if params.gripper_isolation == "colour":
         return _assess_by_colour(colour, depth32, params, intrinsics)
     full = params.full_frame_masks

@@ -463,6 +463,9 @@ class RerunSink(Sink):
             labels = np.zeros(present[0][1].shape, dtype=np.uint8)
             for i, m in present:
                 labels[m] = i
+            step = status.pixel_step  # masks at the monitor's resolution: to the image's
+            if step > 1:
+                labels = labels.repeat(step, axis=0).repeat(step, axis=1)
             self._annotate(f"{base}/masks", tuple((i, n, c) for i, n, c, _ in _GRASP_CLASSES))
         self._put(
             f"{base}/masks", None if labels is None else rr.SegmentationImage(labels, opacity=0.5)
@@ -470,7 +473,8 @@ class RerunSink(Sink):
         contacts = None
         if status.contacts is not None and status.contacts.any():
             ys, xs = np.nonzero(status.contacts)
-            contacts = rr.Points2D(np.column_stack((xs, ys)), colors=[_RED], radii=1.5)
+            step = status.pixel_step  # the frame's pixel of each (i, j)
+            contacts = rr.Points2D(np.column_stack((xs, ys)) * step, colors=[_RED], radii=1.5)
         self._put(f"{base}/contacts", contacts)
 
     def _log_tactile(self, base: str, analysis: TactileAnalysis) -> None:
