@@ -616,7 +616,9 @@ class GraspParams:
     min_gripper_pixels: Annotated[int, Range(ge=1)] = 50
     #: ``held`` when at least this many contact points lie between the fingers. S2
     #: Algorithm 1 reports their presence (1); 20 is *gripsight*'s default, calibrated
-    #: on the synthetic head-camera scenes at 640 x 480 (see the grasp tests).
+    #: on the synthetic head-camera scenes at 640 x 480 on every pixel (see the grasp
+    #: tests). Counted on the pixels judged and not scaled by ``pixel_step``: with the
+    #: ``"points"`` rule, set ``pixel_step = 1`` (as the ``paper`` preset does).
     min_contact_points: Annotated[int, Range(ge=1)] = 20
     #: How ``held`` is decided: ``"length"`` = contact length in metres along the
     #: gripper-object boundary (each boundary pixel counts depth / fx), at least
@@ -683,7 +685,8 @@ class GraspParams:
     #: The monitor works on every this-many-th pixel of every this-many-th row. The
     #: pixel parameters above (``contact_radius_px``, ``bottom_margin_px``,
     #: ``min_object_pixels``, ``min_gripper_pixels``, ``search_step_px``) are for the
-    #: whole frame and are scaled to it; the held rule is in metres. The masks, pixel
+    #: whole frame and are scaled to it; the held rule is in metres (the ``"points"``
+    #: rule's ``min_contact_points`` is not scaled). The masks, pixel
     #: counts and contact points of a ``GraspStatus`` are at that resolution
     #: (``GraspStatus.pixel_step``; ``grasp.monitor.at_frame_size`` scales a mask back).
     #: *gripsight*, chosen on ``gripsight simulate --world A --camera head``, seed 21,
