@@ -19,12 +19,13 @@ import numpy as np
 import pytest
 
 from gripsight.cli.main import main
-from gripsight.config import SlipParams
+from gripsight.config import GraspParams, SlipParams
 from gripsight.errors import InputError
 from gripsight.events import SlipEvent, TactileEvent
 from gripsight.frames import Frame
+from gripsight.grasp.monitor import GraspMonitor, at_frame_size
 from gripsight.runner import run_slip
-from gripsight.sinks.rerun import RerunSink, RerunUnavailable
+from gripsight.sinks.rerun import _GRASP_CLASSES, RerunSink, RerunUnavailable
 from gripsight.sinks.sequence import SequenceWriter, write_calibration_images
 from gripsight.synthetic.grasp import SyntheticGraspSource, demo_scene
 from gripsight.synthetic.head import (
@@ -375,3 +376,35 @@ def test_watch_command_writes_a_recording(rerun_sdk: Any, tmp_path: Path) -> Non
     # until the hysteresis lets go), and the mask is cleared once.
     assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" in r] == [3, 4, 5]
     assert [r["frame"] for r in object_rows if "SegmentationImage:buffer" not in r] == [6]
+
+
+@pytest.mark.parametrize(("width", "height"), [(320, 240), (321, 241)])
+def test_grasp_masks_are_logged_at_the_frames_size(
+    rerun_sdk: Any, tmp_path: Path, width: int, height: int
+) -> None:
+    # The monitor judges every second pixel; the sink draws each judged pixel as its
+    # 2 x 2 square, cut to the frame where its size is odd.
+    scene = HeadScene(width=width, height=height, frames=2, seed=3, grasp_frame=0)
+    source = SyntheticHeadSource(scene)
+    monitor = GraspMonitor(GraspParams(pixel_step=2), intrinsics=source.info.intrinsics)
+    rrd = tmp_path / "grasp.rrd"
+    sink = RerunSink(rrd)
+    gripper_masks = []
+    for frame in source:
+        sink.log_frame(frame)
+        analysis = monitor.analyse(frame)
+        assert analysis.status.gripper is not None
+        gripper_masks.append(at_frame_size(analysis.status.gripper, 2, frame.colour.shape))
+        sink.log_analysis("grasp", analysis)
+    sink.close()
+    rows = Recording(rrd).rows["/camera/grasp/masks"]
+    assert [r["frame"] for r in rows] == [0, 1]
+    for row, gripper in zip(rows, gripper_masks, strict=True):
+        size = row["SegmentationImage:format"][0]
+        assert (size["width"], size["height"]) == (width, height)
+        labels = np.asarray(row["SegmentationImage:buffer"][0], dtype=np.uint8)
+        labels = labels.reshape(height, width)
+        # The gripper's class where the gripper is, at the frame's size.
+        gripper_class = next(i for i, _, _, n in _GRASP_CLASSES if n == "gripper")
+        assert gripper.any()
+        assert np.array_equal(labels == gripper_class, gripper)

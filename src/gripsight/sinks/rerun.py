@@ -466,6 +466,9 @@ class RerunSink(Sink):
             step = status.pixel_step  # masks at the monitor's resolution: to the image's
             if step > 1:
                 labels = labels.repeat(step, axis=0).repeat(step, axis=1)
+                if self._frame_shape is not None:  # an odd size: the last pixels' square
+                    height, width = self._frame_shape[:2]
+                    labels = np.ascontiguousarray(labels[:height, :width])
             self._annotate(f"{base}/masks", tuple((i, n, c) for i, n, c, _ in _GRASP_CLASSES))
         self._put(
             f"{base}/masks", None if labels is None else rr.SegmentationImage(labels, opacity=0.5)
