@@ -190,6 +190,44 @@ def _fails_on_b(path: Path, name: str, params: SlipParams, *,
     return run_sequence(path, name, params, single_thread=single_thread)
 
 
+
+#: A script that runs two sequences in two worker processes, with or without the
+#: ``__main__`` guard that multiprocessing's "spawn" start needs.
+SCRIPT = """
+import sys
+from pathlib import Path
+from gripsight.config import SlipParams
+from gripsight.evaluation.execute import find_sequences, run_dataset
+
+def run():
+    results = run_dataset(find_sequences(Path(sys.argv[1])), SlipParams(), workers=2)
+    for skipped in results.skipped:
+        print("SKIPPED", skipped.sequence, skipped.reason)
+    print("RUNS", [r.sequence for r in results.runs])
+"""
+
+
+@pytest.mark.parametrize("guarded", [True, False])
+def test_a_script_without_the_main_guard_is_told_so(
+    small: Path, tmp_path: Path, guarded: bool
+) -> None:
+    script = tmp_path / "run.py"
+    call = 'if __name__ == "__main__":\n    run()\n' if guarded else "run()\n"
+    script.write_text(SCRIPT + call)
+    result = subprocess.run(
+        [sys.executable, str(script), str(small)], capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 0, result.stderr
+    if guarded:
+        assert "RUNS ['a', 'b']" in result.stdout
+        assert "SKIPPED" not in result.stdout
+    else:  # every worker stops as it starts: each sequence says why it may be
+        skipped = [line for line in result.stdout.splitlines() if line.startswith("SKIPPED")]
+        assert [line.split()[1] for line in skipped] == ["a", "b"]
+        assert all('`if __name__ == "__main__":`' in line for line in skipped)
+        assert "RUNS []" in result.stdout
+
+
 # ------------------------------------------------------------------ options
 
 

@@ -32,6 +32,15 @@ WORKER_DIED = (
     "not evaluated: a worker process died while it held this sequence (killed by the "
     "system, perhaps for memory)"
 )
+#: When the workers died before any sequence came back: most often a script that
+#: starts the run without an ``if __name__ == "__main__":`` guard (each worker runs the
+#: script again as it starts, and multiprocessing stops it: its error is printed above).
+WORKER_DIED_AT_START = (
+    "not evaluated: the worker processes died before any sequence came back (killed by "
+    "the system, perhaps for memory, or a script that calls run_dataset with workers > 1 "
+    'outside `if __name__ == "__main__":`: each worker imports the script as it starts, '
+    "and multiprocessing's error is printed above)"
+)
 
 
 def find_sequences(dataset: str | Path) -> list[tuple[Path, str]]:
@@ -242,13 +251,18 @@ def _in_processes(
                 job = pool.submit(run_guarded, runner, path, name, params, single_thread=True)
                 futures[job] = name
         pending = set(futures)
+        came_back = False  # whether a worker has returned a sequence yet
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in sorted(done, key=lambda f: futures[f]):
                 try:
-                    yield future.result()
+                    result = future.result()
                 except BrokenProcessPool:
-                    yield Skipped(futures[future], WORKER_DIED)
+                    died = WORKER_DIED if came_back else WORKER_DIED_AT_START
+                    yield Skipped(futures[future], died)
+                else:
+                    came_back = True
+                    yield result
         finished = True
     finally:
         if pool is not None:
