@@ -276,6 +276,25 @@ class ReferenceParams:
     #: at ``hole_depth_m`` (which scales its motion to millimetres).
     holes_as_near: bool = True
     hole_depth_m: Annotated[float, Range(gt=0)] = 0.15
+    #: The holes are closed by a disc this wide (pixels at 640 wide, scaled to the
+    #: frame) before they are judged: a transparent object leaves blobs of missing depth
+    #: with readings of what lies behind it between them, which then count as one hole
+    #: (only the missing pixels are filled). 0: not closed (the earlier behaviour).
+    hole_close_px: Annotated[int, Range(ge=0)] = 10
+    #: A large hole that does not reach the image bottom is near too when it touches a
+    #: surface nearer than ``hole_palm_depth_m`` that does (the palm or the fingers, a
+    #: transparent object above them) and at least ``hole_in_gap_fraction`` of it lies
+    #: in the gap band (not the line of missing readings along a far edge).
+    hole_beside_gripper: bool = True
+    hole_palm_depth_m: Annotated[float, Range(gt=0)] = 0.25
+    hole_in_gap_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
+    #: When at least this fraction of the object's hole on the reference frame reads a
+    #: depth beyond the hole (``hole_depth_m`` + 5 cm: what lies behind a transparent
+    #: object), its texture is the background's: the hole's pixels do not vote on the
+    #: flow (outline and depth cues still count). 1: they always vote. These four
+    #: were built on world B seed 13 and checked on world A (docs/slip.md,
+    #: *Transparent objects*).
+    see_through_fraction: Annotated[float, Range(gt=0, le=1)] = 0.05
     #: Nothing farther from the camera than this can be between the fingers.
     max_range_m: Annotated[float, Range(gt=0)] = 0.6
     #: The object is sought in a band of this fraction of the image width centred on

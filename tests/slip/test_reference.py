@@ -25,6 +25,7 @@ from gripsight.slip.reference import (
     measure_displacement,
     normalise_brightness,
     run_shift_px,
+    see_through_hole,
     slip_detector_for,
     top_edge_column_shifts,
     top_edge_rows,
@@ -506,6 +507,88 @@ def test_a_surface_too_near_to_measure_is_the_object() -> None:
     assert found.mask[:, :100].sum() < 200  # not the table beside it
     plain = ReferenceParams(holes_as_near=False)
     assert not fill_near_holes(depth, params=plain)[1].any()
+
+
+
+def blobby_hole(
+    depth: np.ndarray, rows: slice, cols: slice, *, missing: float, behind_m: float, seed: int
+) -> np.ndarray:
+    """A transparent object's look to a stereo camera: inside ``rows, cols``, blobs (4 px
+    at 320 wide, as ``gripsight simulate`` draws them at 8 px on 640) of missing depth
+    over ``missing`` of the pixels, and between them what lies behind it, at
+    ``behind_m``."""
+    rng = np.random.default_rng(seed)
+    h, w = depth[rows, cols].shape
+    coarse = rng.random((max(2, h // 4), max(2, w // 4))).astype(np.float32)
+    blobs = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
+    out = depth.copy()
+    out[rows, cols] = np.where(blobs < np.quantile(blobs, missing), 0.0, behind_m)
+    return out
+
+
+def test_a_transparent_objects_blobs_are_one_hole() -> None:
+    # Down to the image bottom between the fingers, 70 % of the pixels missing in blobs,
+    # the table read through the rest: closed, the blobs are one hole; only the missing
+    # pixels are filled, the readings between them are kept.
+    rows, cols = slice(90, 240), slice(120, 200)
+    depth = blobby_hole(table_and_box(height_m=0.3), rows, cols, missing=0.7, behind_m=0.5,
+                        seed=4)  # fmt: skip
+    missing = ~(depth > 0)
+    filled, near = fill_near_holes(depth)
+    assert near[rows, cols].sum() > 0.5 * missing[rows, cols].sum()
+    assert not near[:80, :].any()  # not the far wall's holes
+    assert not (near & (depth > 0)).any()
+    assert np.array_equal(filled[~near], depth[~near])
+    # Without the closing only the few blobs joined to the bottom row count.
+    _, open_only = fill_near_holes(depth, params=ReferenceParams(hole_close_px=0))
+    assert open_only[rows, cols].sum() < 0.2 * missing[rows, cols].sum()
+
+
+def test_a_hole_above_the_palm_is_near_and_a_far_edge_beside_it_is_not() -> None:
+    # A palm across the image bottom (0.08 m) and a transparent object's hole above it in
+    # the gap, not reaching the bottom: near.
+    band = slice(112, 209)
+    depth = table_and_box(height_m=0.3)
+    depth[200:, :] = 0.08  # the palm
+    depth[110:200, 130:190] = 0.0  # the hole, on the palm
+    filled, near = fill_near_holes(depth, band=band)
+    assert near[112:200, 132:188].all()
+    assert filled[150, 160] == pytest.approx(ReferenceParams().hole_depth_m)
+    apart = ReferenceParams(hole_beside_gripper=False)
+    assert not fill_near_holes(depth, params=apart, band=band)[1].any()
+    # Above a far surface (nothing near reaches the bottom) it is not.
+    far = depth.copy()
+    far[200:, :] = 0.4
+    assert not fill_near_holes(far, band=band)[1].any()
+    # An opaque object on the palm, and the line of missing readings along a far edge
+    # (10 px thick) that touches its top and runs across the whole width: not near.
+    edge = table_and_box(height_m=0.3)
+    edge[200:, :] = 0.08
+    edge[110:200, 130:190] = 0.12  # the object, measured
+    edge[100:110, :] = 0.0
+    assert not fill_near_holes(edge, band=band)[1].any()
+
+
+def test_a_hole_read_through_is_seen_through_and_a_solid_one_is_not() -> None:
+    rows, cols = slice(90, 240), slice(120, 200)
+    clear = blobby_hole(table_and_box(height_m=0.3), rows, cols, missing=0.7, behind_m=0.5,
+                        seed=5)  # fmt: skip
+    _, hole = fill_near_holes(clear)
+    through = see_through_hole(hole, clear)
+    # The closed hole: the hole and readings between its blobs, nothing outside.
+    assert (through >= hole).all() and (through & (clear > 0)).sum() > 0.05 * through.sum()
+    outside = np.ones_like(through)
+    outside[rows.start - 3 :, cols.start - 3 : cols.stop + 3] = False
+    assert not through[outside].any()
+    solid = table_and_box(height_m=0.3)
+    solid[90:240, 120:200] = 0.0  # too near to measure: no readings inside
+    _, solid_hole = fill_near_holes(solid)
+    assert solid_hole[100:240, 125:195].all()
+    assert not see_through_hole(solid_hole, solid).any()
+    # Readings nearer than the hole's depth + 5 cm are not "behind" it.
+    near_readings = clear.copy()
+    near_readings[rows, cols] = np.where(clear[rows, cols] > 0, 0.17, 0.0)
+    assert not see_through_hole(hole, near_readings).any()
 
 
 def test_bad_frames_are_not_judged_and_never_raise(small: GraspScene) -> None:

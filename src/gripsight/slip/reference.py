@@ -92,6 +92,8 @@ _PATCH_MAX_CHROMA = 0.03
 _CELL_CLOSING = np.ones((3, 3), np.uint8)
 #: DIS refuses images smaller than this.
 _DIS_MIN_SIDE_PX = 12
+#: A reading this far beyond ``hole_depth_m`` inside a hole is what lies behind it.
+_SEE_THROUGH_BEYOND_M = 0.05
 
 
 def intrinsics_or_assumed(
@@ -191,7 +193,10 @@ def fit_support_plane(
 
 
 def fill_near_holes(
-    depth_m: NDArray[np.float32], *, params: ReferenceParams = _DEFAULTS
+    depth_m: NDArray[np.float32],
+    *,
+    params: ReferenceParams = _DEFAULTS,
+    band: slice | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
     """Depth with the holes that are a surface too near to measure set to
     ``hole_depth_m``, and where that was done.
@@ -201,7 +206,27 @@ def fill_near_holes(
     (S0 §2.2 relies on it). A hole counts as near when it is large (at least
     ``min_object_fraction`` of the image) and reaches the image bottom, where the
     gripper is; the holes of a far background (beyond range, at the top) and the small
-    holes along depth edges do not.
+    holes along depth edges do not. With ``hole_beside_gripper``, a large hole that
+    touches a surface nearer than ``hole_palm_depth_m`` reaching the image bottom (the
+    palm, the fingers), and lies mostly in the gap band, counts too: a transparent
+    object above a palm that fills the image bottom. The holes are first closed by a
+    disc ``hole_close_px`` wide, so that the blobs of missing depth a transparent object
+    leaves count as one hole; only pixels without depth are filled.
+
+    Parameters
+    ----------
+    depth_m : ndarray, shape (H, W), float32
+        Metres; 0 or NaN where there is no reading.
+    params : ReferenceParams
+    band : slice or None
+        The gap band's columns (:func:`find_object_geometry`'s); None: the middle
+        ``gap_width_fraction`` of the width.
+
+    Returns
+    -------
+    filled : ndarray, shape (H, W), float32
+    near : ndarray, shape (H, W), bool
+        The pixels set to ``hole_depth_m``.
     """
     holes = ~(depth_m > 0)  # NaN too
     if not params.holes_as_near or not holes.any():
@@ -209,17 +234,29 @@ def fill_near_holes(
     # Found on every mask_step_px-th pixel, like the object.
     step = params.mask_step_px
     small = np.ascontiguousarray(holes[::step, ::step]).view(np.uint8)
+    h, w = small.shape
+    close_px = int(round(params.hole_close_px * depth_m.shape[1] / 640.0 / step))
+    if close_px >= 2:
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px | 1, close_px | 1))
+        small = np.asarray(cv2.morphologyEx(small, cv2.MORPH_CLOSE, disc), dtype=np.uint8)
     # The thin lines of missing readings along depth edges would join far holes to the
     # near one: an opening removes them and keeps the large holes' shape.
     size = max(3, 2 * (4 // step) + 1)
     opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((size, size), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
-    h, w = small.shape
-    bottom = np.unique(labels[-1, :])
-    big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
     keep = np.zeros(count, dtype=bool)
-    keep[bottom] = True
-    keep &= big
+    keep[np.unique(labels[-1, :])] = True
+    if params.hole_beside_gripper and count > 1:
+        keep |= _holes_beside_gripper(
+            depth_m[::step, ::step],
+            np.asarray(opened, dtype=np.uint8),
+            np.asarray(labels, dtype=np.int32),
+            np.asarray(stats, dtype=np.int32),
+            params,
+            band,
+            step,
+        )
+    keep &= stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
     keep[0] = False
     near_small = keep[labels].view(np.uint8)
     if not near_small.any():
@@ -228,6 +265,38 @@ def fill_near_holes(
     near = cv2.resize(near_small, full, interpolation=cv2.INTER_NEAREST).view(bool) & holes
     filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32)
     return filled, near
+
+
+def _holes_beside_gripper(
+    depth_small: NDArray[np.float32],
+    opened: NDArray[np.uint8],
+    labels: NDArray[np.int32],
+    stats: NDArray[np.int32],
+    params: ReferenceParams,
+    band: slice | None,
+    step: int,
+) -> NDArray[np.bool_]:
+    """Which hole components touch a near surface that reaches the image bottom and lie
+    mostly in the gap band (arrays on every ``step``-th pixel)."""
+    count = stats.shape[0]
+    near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
+    # Holes and near surfaces together: a hole in one piece with the bottom row.
+    _, joined = cv2.connectedComponents(cv2.bitwise_or(opened, near_surface), connectivity=8)
+    joined = np.asarray(joined)
+    bottom = np.unique(joined[-1, :])
+    bottom = bottom[bottom > 0]
+    touching = np.zeros(count, dtype=bool)
+    touching[np.asarray(labels)[np.isin(joined, bottom) & (opened > 0)]] = True
+    width = opened.shape[1]
+    if band is None:
+        half = params.gap_width_fraction * width / 2.0
+        columns = slice(max(0, int(round(width / 2 - half))), int(round(width / 2 + half)) + 1)
+    else:
+        columns = slice(band.start // step, -(-band.stop // step))
+    in_band = np.bincount(np.asarray(labels)[:, columns].ravel(), minlength=count)
+    area = stats[:, cv2.CC_STAT_AREA]
+    out: NDArray[np.bool_] = touching & (in_band >= params.hole_in_gap_fraction * area)
+    return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -1020,6 +1089,41 @@ def _same_look_at(
     return np.asarray(ok, dtype=bool)
 
 
+def see_through_hole(
+    hole: NDArray[np.bool_], raw_depth_m: NDArray[np.float32], params: ReferenceParams = _DEFAULTS
+) -> NDArray[np.bool_]:
+    """The object's hole, closed, where depth is read through it; else nothing.
+
+    A surface too near to measure is a hole with next to no readings inside; a
+    transparent object is a hole with readings of what lies behind it between its
+    blobs. When at least ``see_through_fraction`` of the closed hole reads beyond
+    ``hole_depth_m`` + 5 cm, its colour is the background's too: its texture moves with
+    the background, not with the object.
+
+    Parameters
+    ----------
+    hole : ndarray, shape (H, W), bool
+        The object's filled-in pixels (:func:`fill_near_holes`).
+    raw_depth_m : ndarray, shape (H, W), float32
+        The depth as read (0 or NaN: no reading).
+    params : ReferenceParams
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+        The closed hole when it is seen through; all False otherwise.
+    """
+    if not hole.any():
+        return np.zeros(hole.shape, dtype=bool)
+    size = max(3, int(round(params.hole_close_px * hole.shape[1] / 640.0))) | 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    closed = np.asarray(cv2.morphologyEx(hole.view(np.uint8), cv2.MORPH_CLOSE, disc)).view(bool)
+    beyond = closed & (raw_depth_m > params.hole_depth_m + _SEE_THROUGH_BEYOND_M)
+    if np.count_nonzero(beyond) >= params.see_through_fraction * np.count_nonzero(closed):
+        return closed
+    return np.zeros(hole.shape, dtype=bool)
+
+
 def _measured(filled: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """Pixels whose 5x5 smoothed depth holds no filled-in (unmeasured) depth."""
     if not filled.any():
@@ -1126,6 +1230,9 @@ class ReferenceSlipDetector:
         self._still_frames = 0
         #: Pixels of this frame whose depth was measured, not filled in (the depth patch).
         self._measured: NDArray[np.bool_] = np.ones((0, 0), dtype=bool)
+        # This frame's filled-in pixels and its depth as read (for the reference).
+        self._filled: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
+        self._raw_depth: NDArray[np.float32] = np.zeros((0, 0), dtype=np.float32)
         self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
             None
         )
@@ -1162,8 +1269,10 @@ class ReferenceSlipDetector:
         raw_depth = frame.depth
         if not (raw_depth > 0).any():
             return self._invalid(frame, "no depth readings", None)
-        depth, filled = fill_near_holes(raw_depth, params=p)
+        band = _gap_band(frame.width, k, p.gap_width_fraction)
+        depth, filled = fill_near_holes(raw_depth, params=p, band=band)
         self._measured = _measured(filled)
+        self._filled, self._raw_depth = filled, raw_depth
         found = _find_object_at_step(
             depth,
             k,
@@ -1333,7 +1442,9 @@ class ReferenceSlipDetector:
             mask.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
         ).view(bool)
         gap = self._in_gap(mask)
-        textured = textured_pixels(grey, gap, min_grey_per_px=p.texture_min_grey_per_px)
+        # Behind a transparent object's hole lies what the flow would follow instead.
+        voting = gap & ~see_through_hole(mask & self._filled, self._raw_depth, p)
+        textured = textured_pixels(grey, voting, min_grey_per_px=p.texture_min_grey_per_px)
         index = _sample_index(textured, p.sample_pixels, p.erode_px)
         if textured.sum() < p.min_textured_fraction * gap.sum():
             index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
