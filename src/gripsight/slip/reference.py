@@ -246,18 +246,20 @@ def fill_near_holes(
     count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
     keep = np.zeros(count, dtype=bool)
     keep[np.unique(labels[-1, :])] = True
-    if params.hole_beside_gripper and count > 1:
+    big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
+    big[0] = False
+    if params.hole_beside_gripper and (big & ~keep).any():
         keep |= _holes_beside_gripper(
             depth_m[::step, ::step],
             np.asarray(opened, dtype=np.uint8),
             np.asarray(labels, dtype=np.int32),
             np.asarray(stats, dtype=np.int32),
+            big & ~keep,
             params,
             band,
             step,
         )
-    keep &= stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
-    keep[0] = False
+    keep &= big
     near_small = keep[labels].view(np.uint8)
     if not near_small.any():
         return depth_m, np.zeros(depth_m.shape, dtype=bool)
@@ -272,30 +274,33 @@ def _holes_beside_gripper(
     opened: NDArray[np.uint8],
     labels: NDArray[np.int32],
     stats: NDArray[np.int32],
+    candidates: NDArray[np.bool_],
     params: ReferenceParams,
     band: slice | None,
     step: int,
 ) -> NDArray[np.bool_]:
-    """Which hole components touch a near surface that reaches the image bottom and lie
-    mostly in the gap band (arrays on every ``step``-th pixel)."""
+    """Which of the ``candidates`` hole components lie mostly in the gap band and touch
+    a near surface that reaches the image bottom (arrays on every ``step``-th pixel)."""
     count = stats.shape[0]
-    near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
-    # Holes and near surfaces together: a hole in one piece with the bottom row.
-    _, joined = cv2.connectedComponents(cv2.bitwise_or(opened, near_surface), connectivity=8)
-    joined = np.asarray(joined)
-    bottom = np.unique(joined[-1, :])
-    bottom = bottom[bottom > 0]
-    touching = np.zeros(count, dtype=bool)
-    touching[np.asarray(labels)[np.isin(joined, bottom) & (opened > 0)]] = True
     width = opened.shape[1]
     if band is None:
         half = params.gap_width_fraction * width / 2.0
         columns = slice(max(0, int(round(width / 2 - half))), int(round(width / 2 + half)) + 1)
     else:
         columns = slice(band.start // step, -(-band.stop // step))
-    in_band = np.bincount(np.asarray(labels)[:, columns].ravel(), minlength=count)
-    area = stats[:, cv2.CC_STAT_AREA]
-    out: NDArray[np.bool_] = touching & (in_band >= params.hole_in_gap_fraction * area)
+    in_band = np.bincount(labels[:, columns].ravel(), minlength=count)
+    chosen = candidates & (in_band >= params.hole_in_gap_fraction * stats[:, cv2.CC_STAT_AREA])
+    if not chosen.any():  # most frames: no labelling of the near surfaces
+        return chosen
+    near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
+    # Holes and near surfaces together: a hole in one piece with the bottom row.
+    _, joined_img = cv2.connectedComponents(cv2.bitwise_or(opened, near_surface), connectivity=8)
+    joined = np.asarray(joined_img)
+    bottom = np.unique(joined[-1, :])
+    bottom = bottom[bottom > 0]
+    touching = np.zeros(count, dtype=bool)
+    touching[labels[np.isin(joined, bottom) & (opened > 0)]] = True
+    out: NDArray[np.bool_] = chosen & touching
     return out
 
 
