@@ -291,7 +291,7 @@ class ReferenceParams:
     #: When at least this fraction of the object's hole on the reference frame reads a
     #: depth beyond the hole (``hole_depth_m`` + 5 cm: what lies behind a transparent
     #: object), its texture is the background's: the hole's pixels do not vote on the
-    #: flow (outline and depth cues still count). 1: they always vote. These four
+    #: flow (outline and depth cues still count). 1: they always vote. These five
     #: were built on world B seed 13 and checked on world A (docs/slip.md,
     #: *Transparent objects*).
     see_through_fraction: Annotated[float, Range(gt=0, le=1)] = 0.05

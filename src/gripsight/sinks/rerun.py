@@ -456,19 +456,20 @@ class RerunSink(Sink):
     def _log_grasp(self, base: str, status: GraspStatus) -> None:
         import rerun as rr
 
+        from gripsight.grasp.monitor import at_frame_size
+
         masks = [(i, getattr(status, name)) for i, _, _, name in _GRASP_CLASSES]
         present = [(i, m) for i, m in masks if m is not None]
         labels = None
         if present:
-            labels = np.zeros(present[0][1].shape, dtype=np.uint8)
+            # The masks are at the monitor's resolution (every pixel_step-th pixel): drawn
+            # at the image's, or at the step's multiple when no image was logged.
+            step = status.pixel_step
+            rows, cols = present[0][1].shape
+            shape = self._frame_shape or (rows * step, cols * step)
+            labels = np.zeros(shape[:2], dtype=np.uint8)
             for i, m in present:
-                labels[m] = i
-            step = status.pixel_step  # masks at the monitor's resolution: to the image's
-            if step > 1:
-                labels = labels.repeat(step, axis=0).repeat(step, axis=1)
-                if self._frame_shape is not None:  # an odd size: the last pixels' square
-                    height, width = self._frame_shape[:2]
-                    labels = np.ascontiguousarray(labels[:height, :width])
+                labels[at_frame_size(m, step, shape)] = i
             self._annotate(f"{base}/masks", tuple((i, n, c) for i, n, c, _ in _GRASP_CLASSES))
         self._put(
             f"{base}/masks", None if labels is None else rr.SegmentationImage(labels, opacity=0.5)
