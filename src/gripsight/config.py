@@ -290,8 +290,10 @@ class ReferenceParams:
     hole_in_gap_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
     #: When at least this fraction of the object's hole on the reference frame reads a
     #: depth beyond the hole (``hole_depth_m`` + 5 cm: what lies behind a transparent
-    #: object), its texture is the background's: the hole's pixels do not vote on the
-    #: flow (outline and depth cues still count). 1: they always vote. These five
+    #: object), its texture and depth are the background's: the hole's pixels do not
+    #: vote on the flow, nor, with 2 px around them, on the depth cue (the outline still
+    #: counts; less than ``min_textured_fraction`` of the gap left: no depth cue).
+    #: 1: they always vote. These five
     #: were built on world B seed 13 and checked on world A (docs/slip.md,
     #: *Transparent objects*).
     see_through_fraction: Annotated[float, Range(gt=0, le=1)] = 0.05

@@ -17,6 +17,7 @@ from gripsight.slip.reference import (
     ReferenceSlipDetector,
     Settling,
     chromaticity,
+    depth_cue_pixels,
     depth_patch_shift_mm,
     depth_shift_mm,
     fill_near_holes,
@@ -589,6 +590,30 @@ def test_a_hole_read_through_is_seen_through_and_a_solid_one_is_not() -> None:
     near_readings = clear.copy()
     near_readings[rows, cols] = np.where(clear[rows, cols] > 0, 0.17, 0.0)
     assert not see_through_hole(hole, near_readings).any()
+
+
+def test_the_depth_cue_keeps_clear_of_a_hole_read_through() -> None:
+    # A transparent object down to the image bottom, and a measured rim (0.14 m) on each
+    # side of it in the gap: the depth cue reads the rim only, 2 px clear of the hole.
+    rows, cols = slice(90, 240), slice(130, 190)
+    depth = table_and_box(box_rows=slice(0, 0), height_m=0.3)
+    depth[90:240, 120:130] = 0.14
+    depth[90:240, 190:200] = 0.14
+    depth = blobby_hole(depth, rows, cols, missing=0.7, behind_m=0.5, seed=5)
+    _, hole = fill_near_holes(depth)
+    through = see_through_hole(hole, depth)
+    assert through.any()
+    gap = np.zeros_like(hole)
+    gap[90:240, 120:200] = True
+    kept = depth_cue_pixels(gap, through, min_fraction=0.1)
+    assert kept.sum() > 0.1 * gap.sum()
+    near = cv2.dilate(through.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+    assert not (kept & near).any() and (kept <= gap).all()
+    # A rim narrower than a tenth of the gap: no depth cue at all.
+    assert not depth_cue_pixels(gap, through, min_fraction=0.5).any()
+    # A solid hole is the object's own surface: every gap pixel is kept.
+    solid = see_through_hole(hole, np.where(hole, 0.0, 0.14).astype(np.float32))
+    assert np.array_equal(depth_cue_pixels(gap, solid, min_fraction=0.1), gap)
 
 
 def test_bad_frames_are_not_judged_and_never_raise(small: GraspScene) -> None:

@@ -1129,6 +1129,51 @@ def see_through_hole(
     return np.zeros(hole.shape, dtype=bool)
 
 
+def depth_cue_pixels(
+    gap: NDArray[np.bool_], through: NDArray[np.bool_], *, min_fraction: float
+) -> NDArray[np.bool_]:
+    """The object's pixels the depth cue reads: ``gap`` clear of a seen-through hole.
+
+    Where a transparent object is read through (:func:`see_through_hole`), the depth
+    is the background's between its blobs and the filled-in constant on them; as the
+    lift moves the background, the blobs change and the 5x5 smoothed depth there
+    changes with them, with the object at rest. The cue keeps 2 px (its smoothing)
+    clear of the hole; when less than ``min_fraction`` of ``gap`` is left (a rim), the
+    object has no depth cue and the outline judges it.
+
+    Parameters
+    ----------
+    gap : ndarray, shape (H, W), bool
+        The object's pixels in the gap band.
+    through : ndarray, shape (H, W), bool
+        The seen-through hole, or all False.
+    min_fraction : float
+        The least fraction of ``gap`` kept.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+
+    Examples
+    --------
+    >>> gap = np.zeros((10, 10), bool); gap[2:8, 2:8] = True
+    >>> int(depth_cue_pixels(gap, np.zeros_like(gap), min_fraction=0.1).sum())
+    36
+    >>> through = np.zeros_like(gap); through[2:8, 5:8] = True
+    >>> int(depth_cue_pixels(gap, through, min_fraction=0.1).sum())
+    6
+    >>> int(depth_cue_pixels(gap, through, min_fraction=0.2).sum())
+    0
+    """
+    if not through.any():
+        return gap
+    near_hole = cv2.dilate(through.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+    surface: NDArray[np.bool_] = np.asarray(gap & ~near_hole, dtype=bool)
+    if surface.sum() < min_fraction * gap.sum():
+        return np.zeros(gap.shape, dtype=bool)
+    return surface
+
+
 def _measured(filled: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """Pixels whose 5x5 smoothed depth holds no filled-in (unmeasured) depth."""
     if not filled.any():
@@ -1447,13 +1492,17 @@ class ReferenceSlipDetector:
             mask.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
         ).view(bool)
         gap = self._in_gap(mask)
-        # Behind a transparent object's hole lies what the flow would follow instead.
-        voting = gap & ~see_through_hole(mask & self._filled, self._raw_depth, p)
+        # Behind a transparent object's hole lies what the flow would follow instead,
+        # and its depth is the background's or the filled-in constant: neither the flow
+        # nor the depth cue reads it (the outline still does).
+        through = see_through_hole(mask & self._filled, self._raw_depth, p)
+        voting = gap & ~through
         textured = textured_pixels(grey, voting, min_grey_per_px=p.texture_min_grey_per_px)
         index = _sample_index(textured, p.sample_pixels, p.erode_px)
         if textured.sum() < p.min_textured_fraction * gap.sum():
             index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
-        all_index = _sample_index(gap, p.sample_pixels, p.erode_px)
+        surface = depth_cue_pixels(gap, through, min_fraction=p.min_textured_fraction)
+        all_index = _sample_index(surface, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
         top_rows = top_edge_rows(
             mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p)
