@@ -284,8 +284,7 @@ def _holes_beside_gripper(
     count = stats.shape[0]
     width = opened.shape[1]
     if band is None:
-        half = params.gap_width_fraction * width / 2.0
-        columns = slice(max(0, int(round(width / 2 - half))), int(round(width / 2 + half)) + 1)
+        columns = _band_about(width, width / 2.0, params.gap_width_fraction)
     else:
         columns = slice(band.start // step, -(-band.stop // step))
     in_band = np.bincount(labels[:, columns].ravel(), minlength=count)
@@ -314,9 +313,14 @@ class GeometryMask:
     reason: str | None = None
 
 
-def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
+def _band_about(width: int, centre_px: float, fraction: float) -> slice:
+    """The columns of a band ``fraction`` of ``width`` wide centred on ``centre_px``."""
     half = fraction * width / 2.0
-    return slice(max(0, int(round(k.cx - half))), min(width, int(round(k.cx + half)) + 1))
+    return slice(max(0, int(round(centre_px - half))), min(width, int(round(centre_px + half)) + 1))
+
+
+def _gap_band(width: int, k: Intrinsics, fraction: float) -> slice:
+    return _band_about(width, k.cx, fraction)
 
 
 def _outline_refine_px(p: ReferenceParams) -> int:
