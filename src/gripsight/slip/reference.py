@@ -235,7 +235,7 @@ def fill_near_holes(
     step = params.mask_step_px
     small = np.ascontiguousarray(holes[::step, ::step]).view(np.uint8)
     h, w = small.shape
-    close_px = int(round(params.hole_close_px * depth_m.shape[1] / 640.0 / step))
+    close_px = _hole_close_px(params, depth_m.shape[1], step)
     if close_px >= 2:
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px | 1, close_px | 1))
         small = np.asarray(cv2.morphologyEx(small, cv2.MORPH_CLOSE, disc), dtype=np.uint8)
@@ -267,6 +267,12 @@ def fill_near_holes(
     near = cv2.resize(near_small, full, interpolation=cv2.INTER_NEAREST).view(bool) & holes
     filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32)
     return filled, near
+
+
+def _hole_close_px(params: ReferenceParams, width_px: int, step: int) -> int:
+    """``hole_close_px`` (at 640 wide) for a frame ``width_px`` wide, on the grid of
+    every ``step``-th pixel."""
+    return int(round(params.hole_close_px * width_px / 640.0 / step))
 
 
 def _holes_beside_gripper(
@@ -1124,7 +1130,7 @@ def see_through_hole(
     """
     if not hole.any():
         return np.zeros(hole.shape, dtype=bool)
-    size = max(3, int(round(params.hole_close_px * hole.shape[1] / 640.0))) | 1
+    size = max(3, _hole_close_px(params, hole.shape[1], 1)) | 1
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     closed = np.asarray(cv2.morphologyEx(hole.view(np.uint8), cv2.MORPH_CLOSE, disc)).view(bool)
     beyond = closed & (raw_depth_m > params.hole_depth_m + _SEE_THROUGH_BEYOND_M)
@@ -1284,9 +1290,8 @@ class ReferenceSlipDetector:
         self._still_frames = 0
         #: Pixels of this frame whose depth was measured, not filled in (the depth patch).
         self._measured: NDArray[np.bool_] = np.ones((0, 0), dtype=bool)
-        # This frame's filled-in pixels and its depth as read (for the reference).
+        # This frame's filled-in pixels (for the reference).
         self._filled: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
-        self._raw_depth: NDArray[np.float32] = np.zeros((0, 0), dtype=np.float32)
         self._previous: tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.bool_]] | None = (
             None
         )
@@ -1326,7 +1331,7 @@ class ReferenceSlipDetector:
         band = _gap_band(frame.width, k, p.gap_width_fraction)
         depth, filled = fill_near_holes(raw_depth, params=p, band=band)
         self._measured = _measured(filled)
-        self._filled, self._raw_depth = filled, raw_depth
+        self._filled = filled
         found = _find_object_at_step(
             depth,
             k,
@@ -1411,7 +1416,6 @@ class ReferenceSlipDetector:
                 return self._invalid(frame, "object occluded", found)
             score = max(score, displacement.majority_mm)
         if p.silhouette:
-            band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
             mean_f = 0.5 * (k.fx + k.fy)
             edge_z = ref.edge_depth_m if p.outline_edge_depth else ref.object_depth_m
             mm_per_px = edge_z * 1000.0 / mean_f
@@ -1499,7 +1503,8 @@ class ReferenceSlipDetector:
         # Behind a transparent object's hole lies what the flow would follow instead,
         # and its depth is the background's or the filled-in constant: neither the flow
         # nor the depth cue reads it (the outline still does).
-        through = see_through_hole(mask & self._filled, self._raw_depth, p)
+        assert frame.depth is not None  # a frame without depth is never a reference
+        through = see_through_hole(mask & self._filled, frame.depth, p)
         voting = gap & ~through
         textured = textured_pixels(grey, voting, min_grey_per_px=p.texture_min_grey_per_px)
         index = _sample_index(textured, p.sample_pixels, p.erode_px)
