@@ -570,6 +570,45 @@ def test_a_hole_above_the_palm_is_near_and_a_far_edge_beside_it_is_not() -> None
     assert not fill_near_holes(edge, band=band)[1].any()
 
 
+def test_a_filled_hole_above_a_palm_is_the_object_whatever_its_stand_in_depth() -> None:
+    # A gripper of one surface at 0.18 m (a palm along the bottom, narrower than the
+    # image, and two fingers rising from it) and a transparent object's hole between
+    # the fingers above it. Filled, the hole reads 0.15 m, nearer than the palm: it is
+    # not compared with the palm's depth, it is the object.
+    band = slice(112, 209)
+    depth = table_and_box(box_rows=slice(0, 0), height_m=0.3)
+    depth[160:, 60:260] = 0.18  # the palm
+    depth[80:160, 60:100] = 0.18  # the fingers
+    depth[80:160, 220:260] = 0.18
+    depth[110:160, 130:190] = 0.0  # the hole
+    filled, near = fill_near_holes(depth, band=band)
+    assert near[112:160, 132:188].all()
+    found = find_object_geometry(filled, K, not_support=near, filled=near)
+    assert found.mask is not None
+    assert found.mask[112:158, 132:188].mean() > 0.95
+    assert not found.mask[165:, :].any()  # not the palm
+    # Told nothing of the filling, the stand-in depth is compared: the palm is taken.
+    palm = find_object_geometry(filled, K, not_support=near)
+    assert palm.mask is not None and palm.mask[165:, 70:250].mean() > 0.9
+
+
+def test_the_pieces_a_depth_step_splits_the_object_into_stay_the_object() -> None:
+    # A box face at 0.2 m, followed from its mask: a column read through it (what lies
+    # behind, 0.5 m) splits it in two; both halves are the object, the table is not.
+    params = ReferenceParams(mask_step_px=1)
+    depth = table_and_box()
+    box = find_object_geometry(depth, K, params=params).mask
+    assert box is not None
+    depth[40:133, 158:162] = 0.5
+    found = find_object_geometry(depth, K, params=params, follow=box)
+    assert found.mask is not None
+    left, right = box.copy(), box.copy()
+    left[:, 156:] = False
+    right[:, :164] = False
+    assert found.mask[left].all() and found.mask[right].all()
+    assert not found.mask[:, :100].any()
+
+
 def test_a_hole_read_through_is_seen_through_and_a_solid_one_is_not() -> None:
     rows, cols = slice(90, 240), slice(120, 200)
     clear = blobby_hole(table_and_box(height_m=0.3), rows, cols, missing=0.7, behind_m=0.5,

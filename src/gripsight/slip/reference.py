@@ -344,6 +344,7 @@ def find_object_geometry(
     depth_window_m: tuple[float, float] | None = None,
     fingers_x_px: tuple[float | None, float | None] = (None, None),
     not_support: NDArray[np.bool_] | None = None,
+    filled: NDArray[np.bool_] | None = None,
 ) -> GeometryMask:
     """The grasped object from depth: within reach, off the support plane, one surface.
 
@@ -368,6 +369,10 @@ def find_object_geometry(
         Pixels that are not used to fit the support plane: depth filled in
         (:func:`fill_near_holes`), and the object and fingers as they were on the
         reference frame (the fingers' flat faces are no support).
+    filled : ndarray, shape (H, W), bool, or None
+        Pixels whose depth is a stand-in (:func:`fill_near_holes`): a surface made of
+        them above the palm is not compared with the palm's depth (a hole too near to
+        measure, or a transparent object seen through, has no depth of its own).
 
     Returns
     -------
@@ -445,13 +450,21 @@ def find_object_geometry(
     best = int(np.argmax(votes))
     if follow is None:
         best = _above_the_palm(
-            np.asarray(labels), votes, best, band, depth_m, params.min_object_fraction
+            np.asarray(labels), votes, best, band, depth_m, params.min_object_fraction, filled
         )
     if votes[best] < max(1.0, params.min_object_fraction * h * w):
         return GeometryMask(
             mask=None, plane=plane, depth_m=None, reason="no object between the fingers"
         )
-    mask = labels == best
+    if follow is not None:
+        # Depth steps can split the object (a transparent object's hole around the
+        # readings seen through it): the surfaces lying mostly where it was join it.
+        keep = 2 * votes >= np.bincount(labels.ravel(), minlength=count)
+        keep[0] = False
+        keep[best] = True
+        mask = keep[labels]
+    else:
+        mask = labels == best
     # Give back the step pixels that border the object (its outline).
     grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     mask = grown & valid
@@ -466,13 +479,15 @@ def _above_the_palm(
     band: slice,
     depth_m: NDArray[np.float32],
     min_fraction: float,
+    filled: NDArray[np.bool_] | None = None,
 ) -> int:
     """The surface filling most of the gap band, unless it is the gripper's palm.
 
     The palm is the surface along the image bottom that spans the gap band (all of it
     but depth holes) and half as much again, with another surface standing above it in
     the band, farther from the camera: the fingers and the object between them. Then
-    that surface is the object.
+    that surface is the object. A surface mostly of ``filled`` pixels (a hole filled
+    with a stand-in depth) stands above the palm whatever that depth.
     """
     h, w = labels.shape
     if np.mean(labels[h - 1, band] == best) < _PALM_MIN_COVER:
@@ -495,6 +510,8 @@ def _above_the_palm(
     rows_theirs = np.nonzero(theirs[:, band])[0]
     if rows_theirs.size == 0 or np.median(rows_theirs) >= np.percentile(rows_mine, 10):
         return best
+    if filled is not None and np.count_nonzero(filled[theirs]) * 2 > np.count_nonzero(theirs):
+        return other
     if float(np.median(depth_m[theirs])) <= float(np.median(depth_m[mine])):
         return best
     return other
@@ -509,6 +526,7 @@ def _find_object_at_step(
     depth_window_m: tuple[float, float] | None,
     fingers_x_px: tuple[float | None, float | None],
     not_support: NDArray[np.bool_],
+    filled: NDArray[np.bool_] | None = None,
 ) -> GeometryMask:
     """:func:`find_object_geometry` on every ``mask_step_px``-th pixel, the mask brought
     back to full size (nearest neighbour)."""
@@ -522,6 +540,7 @@ def _find_object_at_step(
             depth_window_m=depth_window_m,
             fingers_x_px=fingers_x_px,
             not_support=not_support,
+            filled=filled,
         )
     small = np.ascontiguousarray(depth_m[::step, ::step])
     h, w = small.shape
@@ -542,6 +561,7 @@ def _find_object_at_step(
         depth_window_m=depth_window_m,
         fingers_x_px=(fingers[0], fingers[1]),
         not_support=np.ascontiguousarray(not_support[::step, ::step]),
+        filled=None if filled is None else np.ascontiguousarray(filled[::step, ::step]),
     )
     if found.mask is None:
         return found
@@ -1340,6 +1360,7 @@ class ReferenceSlipDetector:
             follow=None if ref is None else ref.mask,
             depth_window_m=None if ref is None else ref.depth_window_m,
             fingers_x_px=fingers,
+            filled=filled,
         )
         closure = None
         if frame.gripper is not None:
