@@ -16,6 +16,7 @@ from gripsight.slip.detector import SlipDetector
 from gripsight.slip.reference import (
     ReferenceSlipDetector,
     Settling,
+    _sample_index,
     chromaticity,
     depth_cue_pixels,
     depth_patch_shift_mm,
@@ -607,6 +608,25 @@ def test_the_pieces_a_depth_step_splits_the_object_into_stay_the_object() -> Non
     right[:, :164] = False
     assert found.mask[left].all() and found.mask[right].all()
     assert not found.mask[:, :100].any()
+
+
+def test_a_speckled_objects_textured_pixels_vote_inside_the_object() -> None:
+    # A speckle: a third of the object's pixels textured, scattered, and a small patch
+    # textured throughout. The voters are the textured pixels 3 px inside the object,
+    # not only those whose whole 7x7 square is textured (the patch's 16).
+    rng = np.random.default_rng(2)
+    box = np.zeros((K.height, K.width), dtype=bool)
+    box[40:140, 100:220] = True
+    textured = box & (rng.random(box.shape) < 1 / 3)
+    textured[80:90, 150:160] = True  # and one small patch textured throughout
+    index = _sample_index(textured, 10_000, 3, within=box)
+    rows, cols = np.unravel_index(index, box.shape)
+    inner = textured[43:137, 103:217].sum()
+    assert index.size == inner
+    assert rows.min() >= 43 and rows.max() < 137 and cols.min() >= 103 and cols.max() < 217
+    assert _sample_index(textured, 10_000, 3).size == 16
+    # At most the limit, on a regular stride.
+    assert _sample_index(textured, 500, 3, within=box).size <= 500
 
 
 def test_a_hole_read_through_is_seen_through_and_a_solid_one_is_not() -> None:

@@ -618,15 +618,26 @@ class Displacement:
     samples: int
 
 
-def _sample_index(mask: NDArray[np.bool_], limit: int, erode_px: int) -> NDArray[np.intp]:
-    """Flat indices of at most ``limit`` mask pixels, on a regular stride, inside by
-    ``erode_px`` where the eroded mask keeps any."""
+def _sample_index(
+    mask: NDArray[np.bool_],
+    limit: int,
+    erode_px: int,
+    *,
+    within: NDArray[np.bool_] | None = None,
+) -> NDArray[np.intp]:
+    """Flat indices of at most ``limit`` mask pixels, on a regular stride, ``erode_px``
+    inside ``within`` (the region they lie in; default the mask itself) where that
+    keeps any.
+
+    A textured object's textured pixels are scattered (a speckle): they are kept where
+    they lie inside the object, not only where a whole square of them is textured."""
     inner = mask
     if erode_px > 0:
         size = 2 * erode_px + 1
-        eroded = cv2.erode(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool)
-        if eroded.any():
-            inner = eroded
+        region = mask if within is None else within
+        eroded = cv2.erode(region.view(np.uint8), np.ones((size, size), np.uint8)).view(bool)
+        if (eroded & mask).any():
+            inner = eroded & mask
     index = np.flatnonzero(inner)
     if index.size > limit:
         index = index[:: int(math.ceil(index.size / limit))]
@@ -1528,7 +1539,7 @@ class ReferenceSlipDetector:
         through = see_through_hole(mask & self._filled, frame.depth, p)
         voting = gap & ~through
         textured = textured_pixels(grey, voting, min_grey_per_px=p.texture_min_grey_per_px)
-        index = _sample_index(textured, p.sample_pixels, p.erode_px)
+        index = _sample_index(textured, p.sample_pixels, p.erode_px, within=voting)
         if textured.sum() < p.min_textured_fraction * gap.sum():
             index = np.zeros(0, dtype=np.intp)  # too plain for flow: outline and depth only
         surface = depth_cue_pixels(gap, through, min_fraction=p.min_textured_fraction)
