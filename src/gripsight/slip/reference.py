@@ -357,8 +357,9 @@ def find_object_geometry(
     params : ReferenceParams
     follow : ndarray, shape (H, W), bool, or None
         The object's mask on the reference frame: the surface that overlaps it most is
-        the object (the mask follows the object). None: the surface that fills most of
-        the gap band between the fingers.
+        the object (the mask follows the object), with the surfaces lying mostly within
+        it (pieces depth steps split off it). None: the surface that fills most of the
+        gap band between the fingers.
     depth_window_m : (float, float) or None
         Only depths in this window can be the object (the reference object's depth
         range, widened): an arm or bar passing in front, or the far table, is not.
@@ -372,7 +373,8 @@ def find_object_geometry(
     filled : ndarray, shape (H, W), bool, or None
         Pixels whose depth is a stand-in (:func:`fill_near_holes`): a surface made of
         them above the palm is not compared with the palm's depth (a hole too near to
-        measure, or a transparent object seen through, has no depth of its own).
+        measure, or a transparent object seen through, has no depth of its own). Used
+        without ``follow`` only.
 
     Returns
     -------
@@ -1371,7 +1373,7 @@ class ReferenceSlipDetector:
             follow=None if ref is None else ref.mask,
             depth_window_m=None if ref is None else ref.depth_window_m,
             fingers_x_px=fingers,
-            filled=filled,
+            filled=filled if ref is None else None,  # for the palm rule: no follow
         )
         closure = None
         if frame.gripper is not None:
