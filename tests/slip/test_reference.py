@@ -29,6 +29,7 @@ from gripsight.slip.reference import (
     run_shift_px,
     see_through_hole,
     slip_detector_for,
+    smooth_depth,
     top_edge_column_shifts,
     top_edge_rows,
     top_edge_shift_px,
@@ -354,6 +355,21 @@ def test_a_part_of_one_surface_that_moves_is_found_by_its_depth_patch() -> None:
     both = now.copy()
     both[85:115, 10:150] += 0.003
     assert depth_patch_shift_mm(ref, both, mask, **kw) == pytest.approx(4.0, abs=1e-3)
+
+
+def test_the_depth_smoothed_in_a_box_is_the_whole_frames_there() -> None:
+    # Readings with holes (no reading: 0), boxes inside, on and across the frame's edges.
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.15, 0.6, (60, 80)).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.2] = 0.0
+    whole = smooth_depth(depth)
+    assert not np.allclose(whole, depth)  # it smooths
+    for x, y, w, h in ((10, 12, 30, 20), (0, 0, 5, 7), (61, 40, 19, 20), (0, 30, 80, 1)):
+        boxed = smooth_depth(depth, box=(x, y, w, h))
+        np.testing.assert_array_equal(boxed[y : y + h, x : x + w], whole[y : y + h, x : x + w])
+        outside = np.ones(depth.shape, bool)
+        outside[y : y + h, x : x + w] = False
+        assert not boxed[outside].any()
 
 
 def test_the_depth_majority_counts_only_pixels_that_look_as_before() -> None:

@@ -243,7 +243,11 @@ def fill_near_holes(
     # near one: an opening removes them and keeps the large holes' shape.
     size = max(3, 2 * (4 // step) + 1)
     opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((size, size), np.uint8))
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    # Grana's algorithm: the same labels as OpenCV's default, with its statistics in a
+    # fifth of the time.
+    count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        opened, 8, cv2.CV_32S, cv2.CCL_GRANA
+    )
     keep = np.zeros(count, dtype=bool)
     keep[np.unique(labels[-1, :])] = True
     big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
@@ -260,12 +264,12 @@ def fill_near_holes(
             step,
         )
     keep &= big
-    near_small = keep[labels].view(np.uint8)
+    near_small = np.take(keep, labels).view(np.uint8)
     if not near_small.any():
         return depth_m, np.zeros(depth_m.shape, dtype=bool)
     full = (depth_m.shape[1], depth_m.shape[0])
     near = cv2.resize(near_small, full, interpolation=cv2.INTER_NEAREST).view(bool) & holes
-    filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32)
+    filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32, copy=False)
     return filled, near
 
 
@@ -304,7 +308,9 @@ def _holes_beside_gripper(
     bottom = np.unique(joined[-1, :])
     bottom = bottom[bottom > 0]
     touching = np.zeros(count, dtype=bool)
-    touching[labels[np.isin(joined, bottom) & (opened > 0)]] = True
+    at_bottom = np.zeros(int(joined.max()) + 1, dtype=bool)
+    at_bottom[bottom] = True
+    touching[labels[np.take(at_bottom, joined) & (opened > 0)]] = True
     out: NDArray[np.bool_] = chosen & touching
     return out
 
@@ -464,7 +470,7 @@ def find_object_geometry(
         keep = 2 * votes >= np.bincount(labels.ravel(), minlength=count)
         keep[0] = False
         keep[best] = True
-        mask = keep[labels]
+        mask = np.take(keep, labels)
     else:
         mask = labels == best
     # Give back the step pixels that border the object (its outline).
@@ -1034,6 +1040,9 @@ class _Reference:
     top_rows: NDArray[np.float32]
     #: Depth averaged over 5x5 pixels (the depth cue).
     smooth_depth_m: NDArray[np.float32]
+    #: The mask's bounding box, ``(x, y, width, height)``: the depth cues read each
+    #: frame's smoothed depth only inside it.
+    mask_box: tuple[int, int, int, int]
     #: The mask eroded past its edges, where the smoothed depth mixes in what lies
     #: behind (the depth patch cue).
     patch_mask: NDArray[np.bool_]
@@ -1055,10 +1064,33 @@ def textured_pixels(
     return np.asarray(mask & (magnitude >= np.float32(min_grey_per_px)), dtype=bool)
 
 
-def smooth_depth(depth_m: NDArray[np.float32], size_px: int = 5) -> NDArray[np.float32]:
+def smooth_depth(
+    depth_m: NDArray[np.float32],
+    size_px: int = 5,
+    *,
+    box: tuple[int, int, int, int] | None = None,
+) -> NDArray[np.float32]:
     """Depth averaged over ``size_px`` square neighbourhoods of readings (pixels without a
     reading neither count nor get one): per-pixel noise shrinks by the neighbourhood's
-    size, a surface's displacement does not."""
+    size, a surface's displacement does not.
+
+    With ``box`` (``x, y, width, height``), only the pixels inside it are smoothed (the
+    same values as on the whole frame); the rest are 0.
+    """
+    if box is None:
+        return _smooth_depth(depth_m, size_px)
+    x, y, bw, bh = box
+    h, w = depth_m.shape
+    r = size_px // 2
+    x0, y0 = max(0, x - r), max(0, y - r)
+    x1, y1 = min(w, x + bw + r), min(h, y + bh + r)
+    out = np.zeros(depth_m.shape, dtype=np.float32)
+    crop = _smooth_depth(depth_m[y0:y1, x0:x1], size_px)
+    out[y : y + bh, x : x + bw] = crop[y - y0 : y - y0 + bh, x - x0 : x - x0 + bw]
+    return out
+
+
+def _smooth_depth(depth_m: NDArray[np.float32], size_px: int) -> NDArray[np.float32]:
     valid = (depth_m > 0).astype(np.float32)
     values = np.where(depth_m > 0, depth_m, 0.0).astype(np.float32)
     total = cv2.boxFilter(values, -1, (size_px, size_px), normalize=False)
@@ -1393,7 +1425,8 @@ class ReferenceSlipDetector:
         box = _box((ref.mask, mask), _CROP_MARGIN_PX)
         displacement: Displacement | None = None
         flow: NDArray[np.float32] | None = None
-        smoothed = smooth_depth(depth)
+        # Both depth cues read it at the reference mask's pixels only.
+        smoothed = smooth_depth(depth, box=ref.mask_box)
 
         def depth_majority(look: NDArray[np.bool_] | None) -> float:
             return depth_shift_mm(
@@ -1547,9 +1580,7 @@ class ReferenceSlipDetector:
         surface = depth_cue_pixels(gap, through, min_fraction=p.min_textured_fraction)
         all_index = _sample_index(surface, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
-        top_rows = top_edge_rows(
-            mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p)
-        )
+        top_rows = top_edge_rows(mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p))
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
@@ -1558,6 +1589,7 @@ class ReferenceSlipDetector:
             index=index,
             all_index=all_index,
             smooth_depth_m=smooth_depth(depth_m),
+            mask_box=_box((mask,), 0),
             patch_mask=_patch_mask(mask) & self._measured,
             chroma=chromaticity(
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
