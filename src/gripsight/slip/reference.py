@@ -164,7 +164,13 @@ def fit_support_plane(
     rng = np.random.default_rng(seed)
     triples = rng.integers(0, n, size=(_PLANE_ITERATIONS, 3))
     a, b, c = points_m[triples[:, 0]], points_m[triples[:, 1]], points_m[triples[:, 2]]
-    normals = np.cross(b - a, c - a)
+    # The cross product (b - a) x (c - a), written out: np.cross's own checks cost more
+    # than the arithmetic on 40 vectors, and these are its operations.
+    u, v = b - a, c - a
+    normals = np.empty_like(u)
+    normals[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    normals[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    normals[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     norms = np.linalg.norm(normals, axis=1)
     good = norms > 1e-9
     if not good.any():
@@ -245,9 +251,10 @@ def fill_near_holes(
     opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((size, size), np.uint8))
     # Grana's algorithm: the same labels as OpenCV's default, with its statistics in a
     # fifth of the time.
-    count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+    count, labels_img, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
         opened, 8, cv2.CV_32S, cv2.CCL_GRANA
     )
+    labels: NDArray[np.int32] = np.asarray(labels_img, dtype=np.int32)
     keep = np.zeros(count, dtype=bool)
     keep[np.unique(labels[-1, :])] = True
     big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
@@ -269,7 +276,8 @@ def fill_near_holes(
         return depth_m, np.zeros(depth_m.shape, dtype=bool)
     full = (depth_m.shape[1], depth_m.shape[0])
     near = cv2.resize(near_small, full, interpolation=cv2.INTER_NEAREST).view(bool) & holes
-    filled = np.where(near, np.float32(params.hole_depth_m), depth_m).astype(np.float32, copy=False)
+    filled = depth_m.astype(np.float32)  # a copy
+    np.copyto(filled, np.float32(params.hole_depth_m), where=near)
     return filled, near
 
 
@@ -304,7 +312,7 @@ def _holes_beside_gripper(
     near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
     # Holes and near surfaces together: a hole in one piece with the bottom row.
     _, joined_img = cv2.connectedComponents(cv2.bitwise_or(opened, near_surface), connectivity=8)
-    joined = np.asarray(joined_img)
+    joined: NDArray[np.int32] = np.asarray(joined_img, dtype=np.int32)
     bottom = np.unique(joined[-1, :])
     bottom = bottom[bottom > 0]
     touching = np.zeros(count, dtype=bool)
@@ -447,7 +455,8 @@ def find_object_geometry(
     surfaces[palm_rows(surfaces) :] = False
     if fingers_x_px != (None, None):
         surfaces = mask_outside_fingers(surfaces, *fingers_x_px)
-    count, labels = cv2.connectedComponents(surfaces.view(np.uint8), connectivity=4)
+    count, labels_img = cv2.connectedComponents(surfaces.view(np.uint8), connectivity=4)
+    labels: NDArray[np.int32] = np.asarray(labels_img, dtype=np.int32)
     if count <= 1:
         return GeometryMask(mask=None, plane=plane, depth_m=None, reason="no object pixels")
     if follow is not None:
@@ -1132,7 +1141,8 @@ def _patch_mask(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """``mask`` with its speckle holes closed, then eroded by ``_PATCH_ERODE_PX``."""
     closed = cv2.morphologyEx(mask.view(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     size = 2 * _PATCH_ERODE_PX + 1
-    return cv2.erode(closed, np.ones((size, size), np.uint8)).view(bool) & mask
+    eroded = cv2.erode(closed, np.ones((size, size), np.uint8)).view(bool)
+    return np.asarray(eroded & mask, dtype=bool)
 
 
 def chromaticity(colour: NDArray[np.uint8]) -> NDArray[np.float32]:
