@@ -191,6 +191,28 @@ def test_the_top_edge_shift_is_measured_in_pixels() -> None:
     assert top_edge_shift_px(rows, passing, columns) == pytest.approx(0.0)
 
 
+def test_a_piece_apart_above_the_object_is_not_its_top_edge() -> None:
+    ref = np.zeros((120, 160), bool)
+    ref[30:120, 50:110] = True
+    columns = slice(40, 120)
+    rows = top_edge_rows(ref, columns)
+    line = np.zeros_like(ref)
+    line[10:14, :] = True  # a line of missing readings, joined to the mask elsewhere
+    for top, expected in ((30, 30), (36, 36), (24, 24)):  # still, slid down, slid up
+        now = line.copy()
+        now[top:120, 50:110] = True
+        edge = top_edge_rows(now, columns, from_rows=rows)
+        assert np.all(edge[10:70] == expected)
+        assert np.all(top_edge_rows(now, columns)[10:70] == 10)  # the first row
+    # Columns the reference had no edge in take the first row; a run from the image
+    # top is a cut.
+    now = line.copy()
+    now[30:120, 50:110] = True
+    now[0:60, 100:110] = True
+    edge = top_edge_rows(now, columns, from_rows=rows)
+    assert np.all(edge[0:10] == 10) and np.all(np.isnan(edge[60:70]))
+
+
 def test_the_top_edge_is_found_at_full_resolution_from_a_coarse_mask() -> None:
     # The object's face at 0.25 m from row 33 (odd), the background at 0.6 m above; the
     # mask, found on every second pixel, starts at row 34.

@@ -805,9 +805,18 @@ def top_edge_rows(
     depth_m: NDArray[np.float32] | None = None,
     refine_px: int = 0,
     depth_step_m: float = _DEFAULTS.depth_step_m,
+    from_rows: NDArray[np.float32] | None = None,
 ) -> NDArray[np.float32]:
     """The first row of ``mask`` in each of ``columns`` (NaN where the column is empty
     or the mask reaches the image top, where the edge is a cut).
+
+    With ``from_rows`` (an earlier edge, one row per column: the reference's), each
+    column's edge is that of the object which made the earlier one: the top of the
+    mask's run of rows holding the earlier edge's row, or, where the mask no longer
+    holds it (the object went down), its first row below. A piece of the mask above
+    that, apart from it in the column (a line of missing readings along a far depth
+    edge that joined the object elsewhere), is not the object's edge. Columns without
+    an earlier edge take the first row.
 
     With ``depth_m`` and ``refine_px`` > 0, each column's edge is sought again at full
     resolution within ``refine_px`` rows of the mask's (a mask found on every n-th
@@ -817,10 +826,37 @@ def top_edge_rows(
     part = mask[:, columns]
     has = part.any(axis=0)
     first = np.argmax(part, axis=0).astype(np.float32)
+    if from_rows is not None:
+        first = _edge_from_rows(part, first, from_rows)
     first[~has | (first == 0)] = np.nan
     if depth_m is not None and refine_px > 0:
         first = _refined_rows(first, depth_m, columns, refine_px, depth_step_m)
     return np.asarray(first, dtype=np.float32)
+
+
+def _edge_from_rows(
+    part: NDArray[np.bool_], first: NDArray[np.float32], from_rows: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """:func:`top_edge_rows`' edge in each column of ``part`` from the earlier edge
+    ``from_rows`` (``first``: each column's first row, kept where it has none)."""
+    h = part.shape[0]
+    have = np.flatnonzero(np.isfinite(from_rows) & part.any(axis=0))
+    if not have.size:
+        return first
+    sub = part[:, have]
+    at = np.clip(from_rows[have].astype(np.intp), 0, h - 1)
+    rows = np.arange(h)[:, None]
+    # Each row's start of the mask's run through it (-1: not in the mask).
+    starts = sub & ~np.vstack([np.zeros((1, have.size), dtype=bool), sub[:-1]])
+    run_start = np.maximum.accumulate(np.where(starts, rows, -1), axis=0)
+    inside = sub[at, np.arange(have.size)]
+    below = sub & (rows > at[None, :])
+    out = first.copy()
+    held = have[inside]
+    out[held] = run_start[at[inside], np.flatnonzero(inside)]
+    gone = ~inside & below.any(axis=0)
+    out[have[gone]] = np.argmax(below[:, gone], axis=0)
+    return out
 
 
 def _depth_below(
@@ -1502,6 +1538,7 @@ class ReferenceSlipDetector:
                 band,
                 depth_m=depth,
                 refine_px=_outline_refine_px(p),
+                from_rows=ref.top_rows,
             )
             shift_px = _edge_shift_px(ref.top_rows, now_rows, self.params.majority)
             score = max(score, p.outline_gain * shift_px * mm_per_px)
