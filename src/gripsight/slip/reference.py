@@ -827,7 +827,7 @@ def top_edge_rows(
     has = part.any(axis=0)
     first = np.argmax(part, axis=0).astype(np.float32)
     if from_rows is not None:
-        first = _edge_from_rows(part, first, from_rows)
+        first = _edge_from_rows(part, has, first, from_rows)
     first[~has | (first == 0)] = np.nan
     if depth_m is not None and refine_px > 0:
         first = _refined_rows(first, depth_m, columns, refine_px, depth_step_m)
@@ -835,27 +835,42 @@ def top_edge_rows(
 
 
 def _edge_from_rows(
-    part: NDArray[np.bool_], first: NDArray[np.float32], from_rows: NDArray[np.float32]
+    part: NDArray[np.bool_],
+    has: NDArray[np.bool_],
+    first: NDArray[np.float32],
+    from_rows: NDArray[np.float32],
 ) -> NDArray[np.float32]:
     """:func:`top_edge_rows`' edge in each column of ``part`` from the earlier edge
-    ``from_rows`` (``first``: each column's first row, kept where it has none)."""
+    ``from_rows`` (``has``: the columns holding the mask; ``first``: each column's
+    first row, kept where it has none)."""
     h = part.shape[0]
-    have = np.flatnonzero(np.isfinite(from_rows) & part.any(axis=0))
+    have = np.flatnonzero(np.isfinite(from_rows) & has)
     if not have.size:
         return first
-    sub = part[:, have]
     at = np.clip(from_rows[have].astype(np.intp), 0, h - 1)
-    rows = np.arange(h)[:, None]
-    # Each row's start of the mask's run through it (-1: not in the mask).
-    starts = sub & ~np.vstack([np.zeros((1, have.size), dtype=bool), sub[:-1]])
-    run_start = np.maximum.accumulate(np.where(starts, rows, -1), axis=0)
-    inside = sub[at, np.arange(have.size)]
-    below = sub & (rows > at[None, :])
+    top = first[have].astype(np.intp)
     out = first.copy()
-    held = have[inside]
-    out[held] = run_start[at[inside], np.flatnonzero(inside)]
-    gone = ~inside & below.any(axis=0)
-    out[have[gone]] = np.argmax(below[:, gone], axis=0)
+    inside = part[at, have]
+    if inside.any():
+        # The run through the earlier edge's row starts below the last row without the
+        # mask above it; only the rows from the highest first row down to the lowest
+        # earlier edge are read (most frames: a few).
+        cols, rows_at = have[inside], at[inside]
+        r0, r1 = int(top[inside].min()), int(rows_at.max())
+        window = part[r0 : r1 + 1, cols]
+        rows = np.arange(r0, r1 + 1)[:, None]
+        gap = ~window & (rows <= rows_at[None, :])
+        last = r1 - np.argmax(gap[::-1], axis=0)
+        out[cols] = np.where(gap.any(axis=0), last + 1, top[inside])
+    gone = ~inside
+    if gone.any():
+        # The object went down: its first row below the earlier edge, sought from the
+        # highest of those rows down.
+        cols, rows_at = have[gone], at[gone]
+        r0 = int(rows_at.min()) + 1
+        below = part[r0:, cols] & (np.arange(r0, h)[:, None] > rows_at[None, :])
+        found = below.any(axis=0)
+        out[cols[found]] = r0 + np.argmax(below[:, found], axis=0)
     return out
 
 
