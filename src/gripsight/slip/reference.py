@@ -824,7 +824,7 @@ def top_edge_rows(
     ``depth_step_m`` of the object's just inside the edge.
     """
     part = mask[:, columns]
-    has = part.any(axis=0)
+    has: NDArray[np.bool_] = np.asarray(part.any(axis=0), dtype=bool)
     first = np.argmax(part, axis=0).astype(np.float32)
     if from_rows is not None:
         first = _edge_from_rows(part, has, first, from_rows)
