@@ -332,6 +332,13 @@ class ReferenceParams:
     #: this fraction of the reference's area; a lost object counts as ``lost_mm`` moved.
     lost_fraction: Annotated[float, Range(gt=0, le=1)] = 0.35
     lost_mm: Annotated[float, Range(gt=0)] = 100.0
+    #: With gripper readings: the object is lost too when, after the grasp settled, the
+    #: fingers have closed past the settled closure by more than this (closure units, 0
+    #: open and 1 closed; 0 turns it off). A force-limited grasp stops where the object
+    #: blocks the fingers and runs on when it leaves them. On world A (seed 1), after the
+    #: settle, stable grasps closed by at most 0.0001, shakes and regrasps by up to
+    #: 0.013, drops by 0.42 to 0.45 (docs/slip.md).
+    closure_lost_change: Annotated[float, Range(ge=0, le=1)] = 0.1
     #: After a slip, the reference is taken again once the object has moved less than
     #: ``rest_mm`` from one frame to the next on ``rest_frames`` frames in a row (it came
     #: to rest).
@@ -769,9 +776,7 @@ class GraspParams:
             "in [1, 16]",
             self.search_step_px,
         )
-        _check(
-            0 < self.join_fraction <= 1, "grasp.join_fraction", "in (0, 1]", self.join_fraction
-        )
+        _check(0 < self.join_fraction <= 1, "grasp.join_fraction", "in (0, 1]", self.join_fraction)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import pytest
 
 from gripsight.config import ReferenceParams, SlipParams, preset_config
 from gripsight.events import SlipEvent
-from gripsight.frames import Frame, Intrinsics
+from gripsight.frames import Frame, GripperState, Intrinsics
 from gripsight.slip.detector import SlipDetector
 from gripsight.slip.reference import (
     ReferenceSlipDetector,
@@ -530,6 +530,38 @@ def test_an_object_that_leaves_the_gap_is_lost_and_reported(small: GraspScene) -
     assert not any(e.slip for e in out[:60])
     # Reported from the second frame without it on (persist_frames = 2).
     assert all(e.valid and e.slip and e.reason == "object lost" for e in out[61:])
+
+
+@pytest.mark.parametrize("change", [0.1, 0.0])
+def test_fingers_closing_past_the_object_lose_it_whatever_the_camera_sees(
+    small: GraspScene, change: float
+) -> None:
+    # A stable grasp whose fingers run on towards closed from frame 60, as a
+    # force-limited gripper does when the object leaves them; the camera still sees it.
+    source = SyntheticGraspSource(dataclasses.replace(small, slip_onset_frame=None))
+    params = dataclasses.replace(
+        SlipParams(),
+        reference=dataclasses.replace(ReferenceParams(), closure_lost_change=change),
+    )
+    detector = ReferenceSlipDetector(params, intrinsics=source.info.intrinsics)
+    out, settled = [], None
+    for frame in source:
+        assert frame.gripper is not None
+        if frame.index >= 60:
+            closure = min(1.0, frame.gripper.closure + 0.05 * (frame.index - 59))
+            frame = dataclasses.replace(frame, gripper=GripperState(closure, closure))
+        event = detector.update(frame)
+        if settled is None and event.valid:
+            settled = frame.index
+        out.append(event)
+    assert settled is not None and settled < 60
+    assert not any(e.slip for e in out[:60])
+    lost = [e.frame for e in out if e.reason == "fingers closed past the object"]
+    if change > 0:
+        # 0.05 a frame: past 0.1 on frame 62, reported from the next (persist_frames 2).
+        assert lost[0] == 62 and all(e.slip for e in out[63:])
+    else:
+        assert not lost and not any(e.slip for e in out)
 
 
 def test_a_surface_too_near_to_measure_is_the_object() -> None:

@@ -1408,6 +1408,8 @@ class ReferenceSlipDetector:
         self._intrinsics: Intrinsics | None = None
         self._settling = Settling(self.params.reference)
         self._reference: _Reference | None = None
+        #: The closure on the reference frame (None without gripper readings).
+        self._reference_closure: float | None = None
         self._recent: deque[float] = deque(maxlen=self.params.reference.persist_frames)
         self._edge_shifts: deque[NDArray[np.float32]] = deque(
             maxlen=self.params.reference.persist_frames
@@ -1478,6 +1480,23 @@ class ReferenceSlipDetector:
             assert found.mask is not None
             self._take_reference(frame, grey, depth, found.mask)
             return self._judged(frame, found, 0.0, None, None, depth=depth, grey=grey)
+        if (
+            p.closure_lost_change > 0
+            and closure is not None
+            and self._reference_closure is not None
+            and closure - self._reference_closure > p.closure_lost_change
+        ):
+            # The fingers ran on past the object: it left them, whatever the camera
+            # finds between them.
+            return self._judged(
+                frame,
+                found,
+                p.lost_mm,
+                None,
+                None,
+                lost=True,
+                reason="fingers closed past the object",
+            )
         if found.mask is None:
             return self._judged(frame, found, p.lost_mm, None, None, lost=True)
         mask = found.mask & ref.region
@@ -1643,6 +1662,7 @@ class ReferenceSlipDetector:
         all_index = _sample_index(surface, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
         top_rows = top_edge_rows(mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p))
+        self._reference_closure = None if frame.gripper is None else frame.gripper.closure
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
@@ -1682,6 +1702,7 @@ class ReferenceSlipDetector:
         depth: NDArray[np.float32] | None = None,
         grey: NDArray[np.uint8] | None = None,
         lost: bool = False,
+        reason: str = "object lost",
     ) -> SlipAnalysis:
         p = self.params.reference
         # A slip is motion that lasts: the score is the displacement kept over the last
@@ -1712,7 +1733,7 @@ class ReferenceSlipDetector:
             direction_deg=None if displacement is None else displacement.direction_deg,
             layer=None,
             valid=True,
-            reason="object lost" if lost else None,
+            reason=reason if lost else None,
             displacement_mm=score_mm,
         )
         obj = ObjectMask(ellipse=None, mask=found.mask, finger_x_px=(None, None))
