@@ -1103,6 +1103,8 @@ class _Reference:
     #: The mask's bounding box, ``(x, y, width, height)``: the depth cues read each
     #: frame's smoothed depth only inside it.
     mask_box: tuple[int, int, int, int]
+    #: The gripper's closure on the reference frame (None without readings).
+    closure: float | None
     #: The mask eroded past its edges, where the smoothed depth mixes in what lies
     #: behind (the depth patch cue).
     patch_mask: NDArray[np.bool_]
@@ -1408,8 +1410,6 @@ class ReferenceSlipDetector:
         self._intrinsics: Intrinsics | None = None
         self._settling = Settling(self.params.reference)
         self._reference: _Reference | None = None
-        #: The closure on the reference frame (None without gripper readings).
-        self._reference_closure: float | None = None
         self._recent: deque[float] = deque(maxlen=self.params.reference.persist_frames)
         self._edge_shifts: deque[NDArray[np.float32]] = deque(
             maxlen=self.params.reference.persist_frames
@@ -1483,8 +1483,8 @@ class ReferenceSlipDetector:
         if (
             p.closure_lost_change > 0
             and closure is not None
-            and self._reference_closure is not None
-            and closure - self._reference_closure > p.closure_lost_change
+            and ref.closure is not None
+            and closure - ref.closure > p.closure_lost_change
         ):
             # The fingers ran on past the object: it left them, whatever the camera
             # finds between them.
@@ -1662,7 +1662,6 @@ class ReferenceSlipDetector:
         all_index = _sample_index(surface, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
         top_rows = top_edge_rows(mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p))
-        self._reference_closure = None if frame.gripper is None else frame.gripper.closure
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
@@ -1672,6 +1671,7 @@ class ReferenceSlipDetector:
             all_index=all_index,
             smooth_depth_m=smooth_depth(depth_m),
             mask_box=_box((mask,), 0),
+            closure=None if frame.gripper is None else frame.gripper.closure,
             patch_mask=_patch_mask(mask) & self._measured,
             chroma=chromaticity(
                 np.ascontiguousarray(frame.colour[:: 2 * p.mask_step_px, :: 2 * p.mask_step_px])
