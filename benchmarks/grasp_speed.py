@@ -45,7 +45,7 @@ SCENES = {
 #: Functions the monitor calls, timed as stages.
 STAGES = ("gripper_colour_by_table", "depth_edges", "arm_contour", "isolate_gripper",
           "find_gripper_by_colour", "objects_between_fingers", "contact_points",
-          "count_contacts", "measure_contact", "_l_shift")
+          "count_contacts", "measure_contact", "measure_hole_contact", "_l_shift")
 
 
 @contextmanager
@@ -86,15 +86,18 @@ def time_frame(frame: Frame, params: GraspParams, repeat: int) -> tuple[float, f
 def time_sequences(folders: list[str], every: int, repeat: int) -> None:
     """Median, 90th percentile and largest ms per frame over recorded sequences, for each
     gripper isolation: the default ``both``, ``colour`` and S2's ``arm`` (each on every
-    second pixel, ``grasp.pixel_step``), and the default on every pixel, the baseline."""
+    second pixel, ``grasp.pixel_step``), the default on every pixel, the baseline, and
+    the default without the missing-depth contact (``grasp.hole_min_width_m = 0``)."""
     from gripsight.evaluation.grasp import sequence_lab_range
     from gripsight.sources.sequence import SequenceSource
 
     cv2.setNumThreads(1)
     print(f"\nrecorded sequences, every {every}th frame, fastest of {repeat} calls, one thread")
-    print(f"{'sequence':<28}{'isolation':<11}{'frames':>7}{'median ms':>11}{'p90 ms':>8}"
+    print(f"{'sequence':<28}{'isolation':<14}{'frames':>7}{'median ms':>11}{'p90 ms':>8}"
           f"{'max ms':>8}")
-    everything: dict[str, list[float]] = {"both": [], "both/1px": [], "colour": [], "arm": []}
+    everything: dict[str, list[float]] = {
+        "both": [], "both/1px": [], "both/no-holes": [], "colour": [], "arm": []
+    }
     for folder in folders:
         params = GraspParams()
         lab = sequence_lab_range(folder, params)
@@ -104,10 +107,12 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
         intrinsics: Intrinsics | None = source.info.intrinsics
         frames = [frame for frame in source if frame.index % every == 0]
         for isolation in everything:
-            name, _, every_pixel = isolation.partition("/")
+            name, _, variant = isolation.partition("/")
             chosen = dataclasses.replace(params, gripper_isolation=name)
-            if every_pixel:
+            if variant == "1px":
                 chosen = dataclasses.replace(chosen, pixel_step=1)
+            elif variant == "no-holes":
+                chosen = dataclasses.replace(chosen, hole_min_width_m=0.0)
             times = []
             for frame in frames:
                 calls = []
@@ -117,15 +122,16 @@ def time_sequences(folders: list[str], every: int, repeat: int) -> None:
                     calls.append(time.perf_counter() - t0)
                 times.append(1000 * min(calls))
             everything[isolation] += times
-            print(f"{str(folder)[-27:]:<27} {isolation:<11}{len(times):>7}"
+            print(f"{str(folder)[-27:]:<27} {isolation:<14}{len(times):>7}"
                   f"{np.median(times):>11.2f}{np.percentile(times, 90):>8.2f}{max(times):>8.2f}")
     if everything["arm"]:
         base = float(np.median(everything["both/1px"]))
         for isolation, times in everything.items():
-            print(f"{'all':<28}{isolation:<11}{len(times):>7}{np.median(times):>11.2f}"
+            print(f"{'all':<28}{isolation:<14}{len(times):>7}{np.median(times):>11.2f}"
                   f"{np.percentile(times, 90):>8.2f}{max(times):>8.2f}"
                   f"   median {np.median(times) / base:.2f} x both/1px")
-        print("both/1px: the default isolation on every pixel (grasp.pixel_step = 1)")
+        print("both/1px: the default isolation on every pixel (grasp.pixel_step = 1); "
+              "both/no-holes: without the missing-depth contact (grasp.hole_min_width_m = 0)")
 
 
 def main() -> None:

@@ -660,6 +660,15 @@ class GraspParams:
     #: largest of that plateau, to keep the frames before the pads touch). In metres,
     #: it holds across distances and resolutions, where a pixel count does not.
     min_contact_length_m: Annotated[float, Range(gt=0)] = 0.02
+    #: Rule ``"length"``: where no object with depth touches the gripper, a region
+    #: without depth readings between the fingers at least this wide (metres at the
+    #: gripper's depth) counts as an object at the gripper's depth, so its contact is
+    #: measured as any object's: a transparent object, which the depth camera sees
+    #: through or reads nothing on (*gripsight*; 0 turns it off, as the ``paper``
+    #: preset). Chosen on ``gripsight simulate --world A --camera head``, seed 21,
+    #: camera alone: off 79.7 %, 0.01 m 89.1 %, 0.015 m 91.5 %, 0.02 m 90.3 %,
+    #: 0.025 m 87.0 %, 0.03 m 85.6 % (see docs/grasp.md).
+    hole_min_width_m: Annotated[float, Range(ge=0)] = 0.015
     #: Rule ``"length"``: a gripper boundary pixel touches the object when an object
     #: pixel next to it is no more than this many metres nearer or farther (object and
     #: gripper at one depth; *gripsight*, chosen on simulate head views, seed 11, where
@@ -761,6 +770,9 @@ class GraspParams:
             "grasp.contact_rule",
             "one of length, points",
             self.contact_rule,
+        )
+        _check(
+            self.hole_min_width_m >= 0, "grasp.hole_min_width_m", ">= 0", self.hole_min_width_m
         )
         _check(self.enter_frames >= 1, "grasp.enter_frames", ">= 1", self.enter_frames)
         _check(self.leave_frames >= 1, "grasp.leave_frames", ">= 1", self.leave_frames)
@@ -1326,6 +1338,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 gripper_lab=PLAIN_LAB_RANGE,
                 calibration=LabCalibrationParams(mad_k=0.0, chroma_normalised=False),
                 contact_rule="points",
+                hole_min_width_m=0.0,
                 gripper_isolation="arm",
                 enter_frames=1,
                 leave_frames=1,

@@ -8,7 +8,7 @@ import numpy as np
 
 from gripsight.config import GraspParams
 from gripsight.grasp import assess_grasp, draw_grasp
-from gripsight.grasp.draw import _PINK, _YELLOW
+from gripsight.grasp.draw import _BAR_PX, _PINK, _YELLOW
 from gripsight.grasp.monitor import at_frame_size
 
 from .conftest import view
@@ -69,3 +69,23 @@ def test_a_frame_that_cannot_be_judged_still_draws() -> None:
     w = v.frame.colour.shape[1]
     assert np.array_equal(picture[40:, :w], v.frame.colour[40:])
     assert not picture[40:, w:].any()
+
+
+def test_a_hold_on_missing_depth_shows_the_hole_and_says_so() -> None:
+    v = view(grasp_frame=0)
+    assert v.frame.depth is not None
+    depth = v.frame.depth.copy()
+    depth[v.object_mask] = np.nan  # a transparent object: no reading on it
+    status = assess_grasp(v.frame.colour, depth, params=FULL)
+    assert status.held and status.holes is not None
+    picture = draw_grasp(v.frame.colour, status)
+    holes = at_frame_size(status.holes, status.pixel_step, v.frame.colour.shape)
+    pink = _has(picture, _PINK)
+    # The hole is tinted orange (its red channel raised, its blue lowered) ...
+    inside = holes & ~pink
+    inside[:_BAR_PX] = False
+    assert inside.any()
+    raised = picture[inside].astype(int) - v.frame.colour[inside].astype(int)
+    assert np.mean(raised[:, 0] - raised[:, 2]) > 30
+    # ... and its contact with the gripper is pink, beside the gripper.
+    assert pink[_BAR_PX:].any()

@@ -16,7 +16,9 @@ objects contained between the robot fingers". Here:
 - a contact point is a raw contact point on the arm contour within reach of both the
   gripper and a contained object (:func:`count_contacts`);
 - the contact is measured in metres along the gripper's boundary, only where the object
-  is at the gripper's depth (:func:`measure_contact`).
+  is at the gripper's depth (:func:`measure_contact`);
+- where no object with depth touches the gripper, a wide region without depth readings
+  between the fingers may: a transparent object, seen through (:func:`measure_hole_contact`).
 
 Each step works inside the bounding box of the previous one, and on the whole image only
 when that box cannot decide, so the cost follows the size of the arm in the image rather
@@ -54,6 +56,8 @@ __all__ = [
     "part_reaches_cut",
     "ContactLength",
     "measure_contact",
+    "HoleContact",
+    "measure_hole_contact",
 ]
 
 BoolImage = NDArray[np.bool_]
@@ -759,3 +763,138 @@ def measure_contact(
         )
     boundary[roi] = found
     return ContactLength(boundary, float(d[found].sum()) / fx_px, near)
+
+
+@dataclass(frozen=True, eq=False)
+class HoleContact:
+    """The contact between the gripper and a region of missing depth between its fingers.
+
+    Parameters
+    ----------
+    holes : ndarray, shape (H, W), bool
+        The regions without depth readings taken as an object.
+    contact : ContactLength
+        Its contact with the gripper, the holes taken at the gripper's depth.
+    """
+
+    holes: BoolImage
+    contact: ContactLength
+
+
+def measure_hole_contact(
+    depth: NDArray[np.float32],
+    gripper: BoolImage,
+    box: Box,
+    *,
+    fx_px: float,
+    min_width_m: float,
+    min_inside_fraction: float = _DEFAULT.min_inside_fraction,
+    min_object_pixels: int = _DEFAULT.min_object_pixels,
+    contact_radius_px: int = _DEFAULT.contact_radius_px,
+    max_contact_gap_m: float = _DEFAULT.max_contact_gap_m,
+    gripper_depth_band_m: float = _DEFAULT.gripper_depth_band_m,
+) -> HoleContact:
+    """Contact between the gripper and a hole in the depth between its fingers.
+
+    A depth camera sees through a transparent object or reads nothing on it, so between
+    fingers that hold one there is no surface at the gripper's depth, only missing
+    readings. Here such a region is an object at the gripper's depth when
+
+    - it is at least ``min_width_m`` wide: the missing readings are opened by a square
+      that wide at the gripper's median depth, which removes the thin lines of missing
+      readings along depth edges and keeps a held object's hole;
+    - it is contained between the fingers as any object is
+      (:func:`objects_between_fingers`: ``min_inside_fraction`` of its pixels in the
+      gripper's convex hull, at least ``min_object_pixels``);
+
+    and its contact is :func:`measure_contact`'s with the holes, and the gripper's own
+    pixels without a reading, set to the gripper's median depth. The holes are sought
+    in the gripper's bounding box grown by half its larger side; a hole running on
+    beyond it is judged on its part inside.
+
+    Parameters
+    ----------
+    depth : ndarray, shape (H, W), float32
+        Metres, NaN or 0 where there is no reading.
+    gripper : ndarray, shape (H, W), bool
+    box : (x, y, width, height)
+        Bounding box of ``gripper``.
+    fx_px : float
+        Horizontal focal length, pixels.
+    min_width_m : float
+        Narrowest hole that counts, metres at the gripper's depth.
+    min_inside_fraction, min_object_pixels, contact_radius_px : see
+        :func:`objects_between_fingers` and :func:`measure_contact`.
+    max_contact_gap_m, gripper_depth_band_m : float
+        See :func:`measure_contact`.
+
+    Returns
+    -------
+    HoleContact
+        Length 0 and no holes where none qualifies or the gripper has no depth reading.
+
+    Examples
+    --------
+    >>> d = np.full((40, 40), 0.5, np.float32); g = np.zeros((40, 40), bool)
+    >>> g[30:, 5:35] = True; g[10:30, 5:10] = True; g[10:30, 30:35] = True  # a U
+    >>> d[12:30, 10:30] = np.nan     # a transparent object between the fingers
+    >>> m = measure_hole_contact(d, g, (5, 10, 30, 30), fx_px=500.0, min_width_m=0.01)
+    >>> round(m.contact.length_m, 3), int(m.holes.sum())
+    (0.066, 360)
+    >>> d[12:30, 10:30] = 0.5; d[12:30, 18:20] = np.nan  # a line along a depth edge
+    >>> measure_hole_contact(d, g, (5, 10, 30, 30), fx_px=500.0, min_width_m=0.01).contact.length_m
+    0.0
+    """
+    shape = gripper.shape
+    none = HoleContact(
+        np.zeros(shape, dtype=bool), ContactLength(np.zeros(shape, dtype=bool), 0.0, math.nan)
+    )
+    region = grow_box(box, max(box[2], box[3]) // 2, shape)
+    roi = _slices(region)
+    d = depth[roi]
+    g = np.ascontiguousarray(gripper[roi])
+    with np.errstate(invalid="ignore"):
+        has = (d > 0) & (d < np.inf)
+    readings = d[g & has]
+    if readings.size == 0:
+        return none
+    gripper_m = np.float32(np.median(readings))
+    side = max(3, int(round(min_width_m * fx_px / float(gripper_m))))
+    holes = np.asarray(
+        cv2.morphologyEx(
+            (~has & ~g).view(np.uint8), cv2.MORPH_OPEN, np.ones((side, side), np.uint8)
+        ),
+        dtype=np.uint8,
+    ).view(np.bool_)
+    if not holes.any():
+        return none
+    x, y = region[0], region[1]
+    local_box = (box[0] - x, box[1] - y, box[2], box[3])
+    found = objects_between_fingers(
+        holes,
+        g,
+        local_box,
+        min_inside_fraction=min_inside_fraction,
+        min_object_pixels=min_object_pixels,
+    )
+    if not found.objects.any():
+        return none
+    filled = d.astype(np.float32)  # a copy
+    np.copyto(filled, gripper_m, where=found.objects | (g & ~has))
+    measured = measure_contact(
+        filled,
+        g,
+        found.objects,
+        local_box,
+        fx_px=fx_px,
+        contact_radius_px=contact_radius_px,
+        max_contact_gap_m=max_contact_gap_m,
+        gripper_depth_band_m=gripper_depth_band_m,
+    )
+    holes_out = np.zeros(shape, dtype=bool)
+    holes_out[roi] = found.objects
+    boundary = np.zeros(shape, dtype=bool)
+    boundary[roi] = measured.boundary
+    return HoleContact(
+        holes_out, ContactLength(boundary, measured.length_m, measured.gripper_near_m)
+    )

@@ -21,6 +21,7 @@ _GREEN = (40, 220, 90)
 _RED = (230, 40, 40)
 _BLUE = (60, 120, 255)
 _WHITE = (235, 235, 235)
+_ORANGE = (255, 150, 40)
 _ALPHA = 0.45  # opacity of the mask tints
 _BAR_PX = 28  # height of the title bar
 
@@ -42,6 +43,11 @@ def _title(status: GraspStatus) -> str:
     if not status.valid:
         return f"not valid: {status.reason}"
     verdict = "HELD" if status.held else "not held"
+    if status.holes is not None:
+        return (
+            f"{verdict}  on missing depth (transparent?)  "
+            f"{100 * status.contact_length_m:.0f} cm contact"
+        )
     return f"{verdict}  {status.contact_points} contact points  {status.gripper_pixels} gripper px"
 
 
@@ -61,7 +67,9 @@ def draw_grasp(
 
     On the frame: gripper-coloured pixels tinted cyan, the isolated gripper green, the
     objects contained between the fingers blue, the arm contour (contours from the image
-    bottom) yellow, and the counted contact points pink (S2 Fig. 11); a bar on top gives
+    bottom) yellow, and the counted contact points pink (S2 Fig. 11); where the verdict
+    rests on missing depth between the fingers (``status.holes``, a transparent object),
+    those regions orange and their contact with the gripper pink. A bar on top gives
     the verdict.
 
     Parameters
@@ -96,6 +104,12 @@ def draw_grasp(
         out[arm] = _YELLOW
     if contacts is not None and contacts.any():
         out[_thicken(contacts)] = _PINK
+    holes = full(status.holes)
+    if holes is not None:
+        _tint(out, holes, _ORANGE)
+        boundary = full(status.contact_boundary)
+        if boundary is not None and boundary.any():
+            out[_thicken(boundary)] = _PINK
     text = _title(status) if title is None else f"{title}  {_title(status)}"
     _bar(out, text, _GREEN if status.held else (_WHITE if status.valid else _RED))
     if not panels:

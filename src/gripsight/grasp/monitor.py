@@ -17,7 +17,10 @@ Pipeline (S2 §3, Fig. 8):
    the gripper's depth (:func:`~gripsight.grasp.contacts.measure_contact`);
    ``held`` when it is at least ``min_contact_length_m`` (``contact_rule = "length"``)
    or, as S2, when at least ``min_contact_points`` contact pixels were found
-   (``"points"``);
+   (``"points"``); with rule ``"length"``, where nothing with depth touches the
+   gripper, a region of missing depth at least ``hole_min_width_m`` wide between the
+   fingers is measured as an object at the gripper's depth (a transparent object,
+   :func:`~gripsight.grasp.contacts.measure_hole_contact`);
 5. a colour check: how far the gripper's median L lies from the middle of the
    calibrated L range;
 6. :class:`GraspMonitor` only: the gripper's finger readings, where the frames have
@@ -50,6 +53,7 @@ from gripsight.grasp.contacts import (
     grow_to_follow,
     isolate_gripper,
     measure_contact,
+    measure_hole_contact,
     objects_between_fingers,
     part_reaches_cut,
     reaches_cut,
@@ -133,6 +137,10 @@ class GraspStatus:
         The counted contact points.
     contact_boundary : ndarray or None
         The measured gripper boundary (:func:`~gripsight.grasp.contacts.measure_contact`).
+    holes : ndarray or None
+        Where the verdict rests on missing depth between the fingers (a transparent
+        object, :func:`~gripsight.grasp.contacts.measure_hole_contact`): those regions;
+        None otherwise. ``objects`` and ``contact_points`` hold only what has depth.
     pixel_step : int
         ``grasp.pixel_step``: the masks' pixel ``(i, j)`` is the frame's
         ``(i * pixel_step, j * pixel_step)``.
@@ -162,6 +170,7 @@ class GraspStatus:
     objects: BoolImage | None = None
     contacts: BoolImage | None = None
     contact_boundary: BoolImage | None = None
+    holes: BoolImage | None = None
     pixel_step: int = 1
 
     def event(self, frame: int, stamp_s: float) -> GraspEvent:
@@ -485,6 +494,25 @@ def _judged(
         held = count >= params.min_contact_points
     else:
         held = measured.length_m >= params.min_contact_length_m
+    holes: BoolImage | None = None
+    if not held and params.contact_rule == "length" and params.hole_min_width_m > 0:
+        # Nothing with depth touches the gripper: perhaps a transparent object does.
+        seen_through = measure_hole_contact(
+            depth,
+            gripper,
+            box,
+            fx_px=fx_px,
+            min_width_m=params.hole_min_width_m,
+            min_inside_fraction=params.min_inside_fraction,
+            min_object_pixels=params.min_object_pixels,
+            contact_radius_px=params.contact_radius_px,
+            max_contact_gap_m=params.max_contact_gap_m,
+            gripper_depth_band_m=params.gripper_depth_band_m,
+        )
+        if seen_through.contact.length_m >= params.min_contact_length_m:
+            held = True
+            measured = seen_through.contact
+            holes = seen_through.holes
     shift = _l_shift(lightness, gripper, box, params)
     colour_ok = not abs(shift) > params.max_l_shift_fraction
     return GraspStatus(
@@ -507,6 +535,7 @@ def _judged(
         objects=found.objects,
         contacts=points,
         contact_boundary=measured.boundary,
+        holes=holes,
     )
 
 
@@ -631,6 +660,7 @@ def _assess_by_colour(
         objects=whole(local.objects),
         contacts=whole(local.contacts),
         contact_boundary=whole(local.contact_boundary),
+        holes=None if local.holes is None else whole(local.holes),
     )
 
 
