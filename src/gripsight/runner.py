@@ -296,6 +296,10 @@ class GraspSummary:
     #: own verdict agreed with theirs.
     readings_frames: int = 0
     camera_agreed_frames: int = 0
+    #: Frames where the camera's own verdict was held on missing depth between the
+    #: fingers (``GraspStatus.holes``: a transparent object, or one the depth camera
+    #: reads nothing on).
+    hole_frames: int = 0
 
     @property
     def ms_per_frame(self) -> float:
@@ -337,16 +341,17 @@ def run_grasp(
     GraspSummary
     """
     monitor = GraspMonitor(params, intrinsics=source.info.intrinsics)
-    held = readings = agreed = 0
+    held = readings = agreed = holes = 0
     changes: list[tuple[int, bool]] = []
     last: bool | None = None
     deciding = params.closure.mode == "decide"
 
     def tally(step: Step[GraspAnalysis, GraspEvent]) -> None:
-        nonlocal held, last, readings, agreed
+        nonlocal held, last, readings, agreed, holes
         event = step.event
         held += event.held
         status = step.analysis.status
+        holes += status.holes is not None
         if deciding and status.closure_held is not None:
             readings += 1
             agreed += status.vision_held == status.closure_held
@@ -380,6 +385,7 @@ def run_grasp(
         invalid_reasons=summary.invalid_reasons,
         readings_frames=readings,
         camera_agreed_frames=agreed,
+        hole_frames=holes,
     )
 
 

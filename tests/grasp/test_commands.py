@@ -3,6 +3,7 @@ runs them, on sequences written with our own writer."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -21,6 +22,7 @@ from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,
+    render_head_view,
 )
 
 SCENES = {
@@ -218,3 +220,29 @@ def test_slip_detector_judges_a_given_object_mask() -> None:
     with pytest.raises(InputError, match="object_mask"):
         detector.update(Frame(texture[:240, :320].copy(), None, 1.0, 9),
                         object_mask=np.ones((10, 10), bool))
+
+
+def test_a_transparent_object_is_held_on_missing_depth_and_the_summary_says_so(
+    tmp_path: Path,
+) -> None:
+    scene = SCENES["held"]
+    source = SyntheticHeadSource(scene)
+    info = source.info
+    folder = tmp_path / "transparent"
+    with SequenceWriter(folder, fps=info.fps, intrinsics=info.intrinsics, camera=info.camera,
+                        label=info.label, object=info.object) as w:
+        for frame in source:
+            assert frame.depth is not None
+            depth = frame.depth.copy()
+            depth[render_head_view(scene, frame.index).object_mask] = 0.0  # no reading
+            w.write(dataclasses.replace(frame, depth=depth))
+    write_calibration_images(folder, render_calibration_images(seed=scene.seed))
+    out = gripsight("grasp", folder, "--quiet")
+    assert out.returncode == 0, out.stderr
+    held = int(out.stdout.split("held frames")[1].split()[0])
+    on_holes = int(out.stdout.split("on missing depth")[1].split()[0])
+    assert held >= 16 - 5 - 1 and on_holes >= held  # held from the grasp on, on the holes
+    off = gripsight("grasp", folder, "--quiet", "--set", "grasp.hole_min_width_m=0")
+    assert off.returncode == 0, off.stderr
+    assert "on missing depth" not in off.stdout
+    assert int(off.stdout.split("held frames")[1].split()[0]) == 0

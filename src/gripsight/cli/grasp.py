@@ -221,6 +221,11 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
             f"decided by        finger readings on {summary.readings_frames} frames "
             f"(the camera agreed on {summary.camera_agreed_frames})"
         )
+    if summary.hole_frames:
+        lines.append(
+            f"on missing depth  {summary.hole_frames} frames held by the camera on a region "
+            "without depth between the fingers (a transparent object?)"
+        )
     lines += [
         f"held frames       {summary.held_frames}",
         f"changes           {changes}",
