@@ -32,6 +32,7 @@ from gripsight.synthetic.head import (
     HeadScene,
     SyntheticHeadSource,
     render_calibration_images,
+    render_head_view,
 )
 from gripsight.synthetic.tactile import SyntheticTactileSource, TactileScene
 from tests.optional import require
@@ -408,3 +409,27 @@ def test_grasp_masks_are_logged_at_the_frames_size(
         gripper_class = next(i for i, _, _, n in _GRASP_CLASSES if n == "gripper")
         assert gripper.any()
         assert np.array_equal(labels == gripper_class, gripper)
+
+
+def test_an_object_held_on_missing_depth_is_logged_as_its_own_class(
+    rerun_sdk: Any, tmp_path: Path
+) -> None:
+    scene = HeadScene(width=320, height=240, frames=1, seed=3, grasp_frame=0)
+    source = SyntheticHeadSource(scene)
+    frame = next(iter(source))
+    assert frame.depth is not None
+    depth = frame.depth.copy()
+    depth[render_head_view(scene, 0).object_mask] = np.nan  # a transparent object
+    frame = dataclasses.replace(frame, depth=depth)
+    analysis = GraspMonitor(intrinsics=source.info.intrinsics).analyse(frame)
+    assert analysis.status.holes is not None
+    holes = at_frame_size(analysis.status.holes, analysis.status.pixel_step, depth.shape)
+    rrd = tmp_path / "holes.rrd"
+    sink = RerunSink(rrd)
+    sink.log_frame(frame)
+    sink.log_analysis("grasp", analysis)
+    sink.close()
+    row = Recording(rrd).rows["/camera/grasp/masks"][0]
+    labels = np.asarray(row["SegmentationImage:buffer"][0], dtype=np.uint8).reshape(240, 320)
+    hole_class = next(i for i, _, _, n in _GRASP_CLASSES if n == "holes")
+    assert holes.any() and np.array_equal(labels == hole_class, holes)

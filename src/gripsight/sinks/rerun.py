@@ -69,6 +69,7 @@ _GRASP_CLASSES: tuple[tuple[int, str, tuple[int, int, int], str], ...] = (
     (3, "between the fingers", (240, 210, 40), "between"),
     (4, "gripper", (40, 200, 60), "gripper"),
     (5, "object", (230, 120, 40), "objects"),
+    (6, "object without depth", (255, 150, 40), "holes"),
 )
 _RED = (230, 40, 40)
 _GREEN = (40, 200, 60)
@@ -249,7 +250,8 @@ class RerunSink(Sink):
               ``direction`` (an arrow from the object's centre while slipping), and
               ``<kind>/flow_colour`` (hue = direction, brightness = magnitude);
             - grasp: ``masks`` (segmentation: gripper colour, arm contour, between the
-              fingers, gripper, object) and ``contacts`` (points);
+              fingers, gripper, object, object without depth) and ``contacts``
+              (points);
             - watch: the grasp part under ``grasp/``, the slip part under ``slip/``
               (cleared, with ``<kind>/flow_colour``, while the object is not held);
             - tactile: ``image`` (what the trackers saw), ``lk/points``,
