@@ -5,8 +5,9 @@ head trial runs through the monitor as ``gripsight evaluate DIR/head --task gras
 (gripper colour from each trial's ``calibration/``, its intrinsics, the monitor's
 hysteresis), once per setting: the default (the finger readings of ``gripper.csv``
 decide, ``grasp.closure.mode = "decide"``), the readings and the camera both needed
-(``"confirm"``), the camera alone (``"ignore"``: the previous default), and the camera
-alone with the colour isolation. Name the roles in NAME (which set chose the settings,
+(``"confirm"``), the camera alone (``"ignore"``: the previous default), the camera alone
+without the missing-depth contact (``grasp.hole_min_width_m = 0``, its baseline), and the
+camera alone with the colour isolation. Name the roles in NAME (which set chose the settings,
 which are held out):
 
     python benchmarks/grasp_worlds.py "A21 (tune)=simA" "B25 (held out)=simB"
@@ -35,6 +36,7 @@ SETTINGS = {
         GraspParams(), closure=dataclasses.replace(ClosureParams(), mode="confirm")
     ),
     "camera only": _CAMERA,
+    "camera, no holes": dataclasses.replace(_CAMERA, hole_min_width_m=0.0),
     "camera, colour": dataclasses.replace(_CAMERA, gripper_isolation="colour"),
 }
 
