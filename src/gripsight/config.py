@@ -297,6 +297,17 @@ class ReferenceParams:
     #: were built on world B seed 13 and checked on world A (docs/slip.md,
     #: *Transparent objects*).
     see_through_fraction: Annotated[float, Range(gt=0, le=1)] = 0.05
+    #: An object whose reference mask is at least ``hole_object_fraction`` filled-in
+    #: hole (no depth on it: too near to measure, or transparent) may show, as texture,
+    #: what lies behind it, which moves with the arm. With ``flow_within_outline``, its
+    #: flow counts only up to ``hole_flow_outline_ratio`` times as far as its outline
+    #: moved (the outline's shift, or its run, in millimetres): a held object moves
+    #: across the image only as its outline does (the fingers block it sideways); the
+    #: ratio leaves room for motion along the view, which moves the outline less.
+    #: Chosen on world A (docs/slip.md).
+    flow_within_outline: bool = True
+    hole_object_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
+    hole_flow_outline_ratio: Annotated[float, Range(ge=1)] = 1.0
     #: Nothing farther from the camera than this can be between the fingers.
     max_range_m: Annotated[float, Range(gt=0)] = 0.6
     #: The object is sought in a band of this fraction of the image width centred on

@@ -767,3 +767,59 @@ def test_the_method_chooses_the_detector() -> None:
     assert isinstance(slip_detector_for(params, camera="external"), SlipDetector)
     assert isinstance(slip_detector_for(params, has_depth=False), SlipDetector)
     assert isinstance(slip_detector_for(preset_config("paper").slip), SlipDetector)
+
+
+def seen_through_lift(
+    *, frames: int = 60, object_slides: bool = False, params: ReferenceParams | None = None
+) -> list[SlipEvent]:
+    """A held object with no depth (one hole down to the image bottom) on a wrist
+    camera that lifts from frame 20: the textured background moves down 1.5 px a frame.
+    Transparent (``object_slides`` False): the object shows the background through it
+    (shifted 3 px, a faint tint) and only its rim is its own; it stays. Opaque
+    (``object_slides``): its own texture, and from frame 30 it slides down 0.5 px a
+    frame, hole and all."""
+    h, w = K.height, K.width
+    rng = np.random.default_rng(7)
+    back = cv2.GaussianBlur(rng.random((h + 120, w)).astype(np.float32), (0, 0), 2.0)
+    back = cv2.normalize(back, None, 20, 235, cv2.NORM_MINMAX)
+    own = cv2.GaussianBlur(rng.random((h + 40, w)).astype(np.float32), (0, 0), 2.0)
+    own = cv2.normalize(own, None, 20, 235, cv2.NORM_MINMAX)
+    table = table_and_box(height_m=0.3)
+    detector = ReferenceSlipDetector(
+        SlipParams(reference=params or ReferenceParams()), intrinsics=K
+    )
+    out = []
+    for i in range(frames):
+        lift = int(round(1.5 * max(0, i - 20)))
+        slide = int(round(0.5 * max(0, i - 30))) if object_slides else 0
+        scene = back[120 - lift : 120 - lift + h].copy()
+        inside = np.zeros((h, w), dtype=bool)
+        inside[60 + slide :, 120:200] = True
+        if object_slides:
+            scene[inside] = own[20 - slide : 20 - slide + h][inside]
+        else:
+            through = np.roll(scene, 3, axis=1)
+            scene[inside] = 0.85 * through[inside] + 0.15 * 240.0
+            rim = inside & ~cv2.erode(inside.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
+            scene[rim] = 0.5 * scene[rim] + 0.5 * 240.0
+        depth = table.copy()
+        depth[inside] = 0.0
+        colour = np.repeat(np.clip(scene, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+        frame = Frame(colour, depth, i / 30.0, i, gripper=GripperState(0.5, 0.5))
+        out.append(detector.update(frame))
+    return out
+
+
+def test_the_flow_on_a_hole_counts_only_as_far_as_its_outline_moved() -> None:
+    # Seen through, the background's motion at lift-off is no slip; counted in full
+    # (flow_within_outline off), it is.
+    stays = seen_through_lift()
+    assert sum(e.valid for e in stays) > 40
+    assert not any(e.slip for e in stays)
+    counted = seen_through_lift(params=ReferenceParams(flow_within_outline=False))
+    assert any(e.slip for e in counted[20:])
+    # An object with no depth that slides, outline and texture together, is found.
+    slides = seen_through_lift(object_slides=True)
+    fired = [e.frame for e in slides if e.slip]
+    assert not any(e.slip for e in slides[:30])
+    assert fired and fired[0] <= 40

@@ -1112,6 +1112,8 @@ class _Reference:
     chroma: NDArray[np.float32]
     #: Chromaticity at ``all_index``, ``(N, 2)`` (:func:`_same_look_at`).
     all_chroma: NDArray[np.float32]
+    #: At least ``hole_object_fraction`` of the mask is filled-in hole.
+    hole_object: bool
 
 
 def textured_pixels(
@@ -1561,7 +1563,8 @@ class ReferenceSlipDetector:
             )
             if displacement.voters < p.min_voters_fraction * max(1, displacement.samples):
                 return self._invalid(frame, "object occluded", found)
-            score = max(score, displacement.majority_mm)
+        flow_mm = 0.0 if displacement is None else displacement.majority_mm
+        outline_mm: float | None = None
         if p.silhouette:
             mean_f = 0.5 * (k.fx + k.fy)
             edge_z = ref.edge_depth_m if p.outline_edge_depth else ref.object_depth_m
@@ -1576,6 +1579,8 @@ class ReferenceSlipDetector:
             )
             shift_px = _edge_shift_px(ref.top_rows, now_rows, self.params.majority)
             score = max(score, p.outline_gain * shift_px * mm_per_px)
+            if np.count_nonzero(np.isfinite(now_rows) & np.isfinite(ref.top_rows)) >= 3:
+                outline_mm = shift_px * mm_per_px  # else no top edge in view to go by
             if p.outline_min_width_mm > 0:
                 run_px = max(3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / edge_z)))
                 self._edge_shifts.append(
@@ -1585,6 +1590,13 @@ class ReferenceSlipDetector:
                 )
                 run_mm = run_shift_px(list(self._edge_shifts), run_px) * mm_per_px
                 score = max(score, p.outline_run_gain * run_mm)
+                if outline_mm is not None:
+                    outline_mm = max(outline_mm, run_mm)
+        if p.flow_within_outline and outline_mm is not None and ref.hole_object:
+            # What moves on a hole may be what lies behind it: only as far as the
+            # outline moved.
+            flow_mm = min(flow_mm, p.hole_flow_outline_ratio * outline_mm)
+        score = max(score, flow_mm)
         if self._slipping:
             self._follow_motion(grey, depth, mask)
         flow_in_box = None if flow is None else (flow, box)
@@ -1684,6 +1696,10 @@ class ReferenceSlipDetector:
             object_depth_m=depth,
             edge_depth_m=_edge_depth_m(top_rows, depth_m, band, p.mask_step_px, depth),
             region=region,
+            hole_object=bool(
+                np.count_nonzero(mask & self._filled)
+                >= p.hole_object_fraction * np.count_nonzero(mask)
+            ),
         )
         self._slipping = False
         self._still_frames = 0
