@@ -121,6 +121,38 @@ def test_the_palm_is_found_through_depth_holes_and_only_under_the_object() -> No
     assert found.depth_m == pytest.approx(0.08)
 
 
+def test_a_palm_that_stops_short_of_the_image_bottom_is_found() -> None:
+    # A camera tilted down sees the table below the palm: the palm block's lowest row
+    # is 12 rows (5 %) above the image bottom. The object standing on it (a row of
+    # missing readings along the depth edge between them, as a stereo camera leaves) is
+    # taken; a surface above that does not touch the palm is not.
+    params = ReferenceParams(mask_step_px=1)
+    depth = np.zeros((K.height, K.width), np.float32)
+    depth[228:, :] = 0.35  # the table below the palm, beyond a depth step
+    depth[140:228, 60:260] = 0.08
+    depth[40:139, 140:180] = 0.2
+    depth[139, 140:180] = np.nan
+    found = find_object_geometry(depth, K, params=params)
+    assert found.mask is not None and found.depth_m == pytest.approx(0.2)
+    assert found.mask[40:138, 142:178].all() and not found.mask[150:, :].any()
+    # On the image bottom's palm, the object is taken as before.
+    down = depth.copy()
+    down[228:, 60:260] = 0.08
+    assert find_object_geometry(down, K, params=params).depth_m == pytest.approx(0.2)
+    apart = depth.copy()
+    apart[134:140, 140:180] = np.nan  # 6 rows between the object and the palm
+    found = find_object_geometry(apart, K, params=params)
+    assert found.depth_m == pytest.approx(0.08)
+    # Higher than a tenth of the image above the bottom, the block is not a palm.
+    high = np.zeros_like(depth)
+    high[200:, :] = 0.35
+    high[112:200, 60:260] = 0.08
+    high[12:111, 140:180] = 0.2
+    high[111, 140:180] = np.nan
+    found = find_object_geometry(high, K, params=params)
+    assert found.depth_m == pytest.approx(0.08)
+
+
 def test_a_face_filling_the_gap_is_not_taken_for_the_support() -> None:
     # No table: the object's flat face is the largest plane; it must stay the object.
     depth = np.zeros((K.height, K.width), np.float32)

@@ -80,6 +80,11 @@ _PALM_MIN_BANDS = 1.5
 #: ... and covers this fraction of the gap band on the bottom row (the rest: depth holes
 #: and speckle, which short-range stereo cameras leave in any surface).
 _PALM_MIN_COVER = 0.9
+#: ... or its lowest row across the gap band within this fraction of the image's height
+#: above the bottom (the table below it); then the surface above it must touch it
+#: within this many pixels (on the mask's grid).
+_PALM_LOW_FRACTION = 0.1
+_PALM_TOUCH_PX = 2
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: The depth patch cue keeps this far inside the reference mask: the 5x5 smoothing
@@ -507,12 +512,19 @@ def _above_the_palm(
     with a stand-in depth) stands above the palm whatever that depth.
     """
     h, w = labels.shape
-    if np.mean(labels[h - 1, band] == best) < _PALM_MIN_COVER:
+    # The palm's lowest row across the band: the image bottom, or a little above it
+    # where a camera tilted down sees the table below the palm.
+    bottom = None
+    for row in range(h - 1, min(h - 1, int(h * (1.0 - _PALM_LOW_FRACTION))) - 1, -1):
+        if np.mean(labels[row, band] == best) >= _PALM_MIN_COVER:
+            bottom = row
+            break
+    if bottom is None:
         return best
-    # Wider than the gap by half on the bottom row: the palm spans the gripper, an
-    # object held in front of the fingers about the gap.
+    # Wider than the gap by half on that row: the palm spans the gripper, an object
+    # held in front of the fingers about the gap.
     band_px = band.stop - band.start
-    if np.count_nonzero(labels[h - 1] == best) < _PALM_MIN_BANDS * band_px:
+    if np.count_nonzero(labels[bottom] == best) < _PALM_MIN_BANDS * band_px:
         return best
     order = np.argsort(votes)[::-1]
     if order.size < 2:
@@ -521,6 +533,13 @@ def _above_the_palm(
     if other == 0 or votes[other] < max(1.0, min_fraction * h * w):
         return best
     mine, theirs = labels == best, labels == other
+    if bottom < h - 1:
+        # Above a palm that stops short of the image bottom only what stands on it:
+        # the far table or a far edge's holes beside it are not the object.
+        size = 2 * _PALM_TOUCH_PX + 1
+        near_palm = cv2.dilate(mine.view(np.uint8), np.ones((size, size), np.uint8)).view(bool)
+        if not (near_palm & theirs).any():
+            return best
     # Above the palm, not beside it: the other surface's pixels in the band lie, for the
     # most part, above nearly all of the palm's there.
     rows_mine = np.nonzero(mine[:, band])[0]
