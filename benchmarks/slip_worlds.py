@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -42,6 +43,18 @@ from gripsight.evaluation.slip import SequenceRun, confusions, predict
 from gripsight.slip.detector import SlipDetector
 from gripsight.slip.reference import ReferenceSlipDetector
 from gripsight.sources.sequence import SequenceSource
+
+
+def world_of(root: Path, otherwise: str) -> str:
+    """The world a ``gripsight simulate`` dataset was drawn from (its first trial's
+    ``simulation.json``), or ``otherwise`` where it does not say."""
+    for found in sorted((root / "wrist").glob("*/simulation.json"))[:1]:
+        try:
+            world = json.loads(found.read_text())["simulation"]["world"]
+        except (OSError, ValueError, KeyError, TypeError):
+            break
+        return str(world)
+    return otherwise
 
 
 def methods() -> dict[str, tuple[SlipParams, float]]:
@@ -167,12 +180,13 @@ def main() -> None:
     )
     parser.add_argument("--skip-accuracy", action="store_true")
     args = parser.parse_args()
-    worlds = {f"A {args.tune.name} (tuned)": args.tune / "wrist"}
+    worlds = {f"{world_of(args.tune, 'A')} {args.tune.name} (tuned)": args.tune / "wrist"}
     for root in args.looked_at:
-        worlds[f"B {root.name} (looked at)"] = root / "wrist"
+        worlds[f"{world_of(root, 'B')} {root.name} (looked at)"] = root / "wrist"
     for root in args.report:
-        worlds[f"B {root.name} (held out)"] = root / "wrist"
-    worlds[f"preset {args.preset.name} (held out)"] = args.preset / "wrist"
+        worlds[f"{world_of(root, 'B')} {root.name} (held out)"] = root / "wrist"
+    preset = world_of(args.preset, "preset")
+    worlds[f"{preset} {args.preset.name} (held out)"] = args.preset / "wrist"
     for root in worlds.values():
         if not root.is_dir():
             parser.exit(
