@@ -48,13 +48,11 @@ from gripsight.sources.sequence import SequenceSource
 def world_of(root: Path, otherwise: str) -> str:
     """The world a ``gripsight simulate`` dataset was drawn from (its first trial's
     ``simulation.json``), or ``otherwise`` where it does not say."""
-    for found in sorted((root / "wrist").glob("*/simulation.json"))[:1]:
-        try:
-            world = json.loads(found.read_text())["simulation"]["world"]
-        except (OSError, ValueError, KeyError, TypeError):
-            break
-        return str(world)
-    return otherwise
+    found = sorted((root / "wrist").glob("*/simulation.json"))
+    try:
+        return str(json.loads(found[0].read_text())["simulation"]["world"])
+    except (IndexError, OSError, ValueError, KeyError, TypeError):
+        return otherwise
 
 
 def methods() -> dict[str, tuple[SlipParams, float]]:

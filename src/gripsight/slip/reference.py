@@ -17,7 +17,9 @@ motion. This detector uses what a wrist RGB-D camera knows instead:
    reference to the current frame, on brightness-normalised images (a light change is
    not motion), read at a fixed number of object pixels, scaled by their depth; plus the
    object's mean change of depth. The majority displacement (S0's vote, on millimetres)
-   is the score.
+   is the score. On an object that is mostly a depth hole (too near to measure, or
+   transparent: its texture may be what lies behind it), the flow counts only as far
+   as its outline (step 4) moved.
 4. **Texture-free cues** (:func:`top_edge_shift_px`, :func:`top_edge_column_shifts`,
    :func:`depth_shift_mm`, :func:`depth_patch_shift_mm`): how far the object's top edge
    has moved, and how far its depth has changed (over the majority of the object, or a
@@ -85,6 +87,8 @@ _PALM_MIN_COVER = 0.9
 #: within this many pixels (on the mask's grid).
 _PALM_LOW_FRACTION = 0.1
 _PALM_TOUCH_PX = 2
+#: The outline's shift is read on at least this many columns with an edge on both frames.
+_MIN_EDGE_COLUMNS = 3
 #: A support plane's normal is at least 30 degrees off the optical axis (cos 30°).
 _SUPPORT_MAX_FACING = math.cos(math.radians(30.0))
 #: The depth patch cue keeps this far inside the reference mask: the 5x5 smoothing
@@ -508,19 +512,19 @@ def _above_the_palm(
     The palm is the surface along the image bottom that spans the gap band (all of it
     but depth holes) and half as much again, with another surface standing above it in
     the band, farther from the camera: the fingers and the object between them. Then
-    that surface is the object. A surface mostly of ``filled`` pixels (a hole filled
-    with a stand-in depth) stands above the palm whatever that depth.
+    that surface is the object. The palm's lowest row across the band may lie within
+    ``_PALM_LOW_FRACTION`` of the height above the image bottom (a camera tilted down
+    sees the table below it); then the other surface must touch it within
+    ``_PALM_TOUCH_PX``. A surface mostly of ``filled`` pixels (a hole filled with a
+    stand-in depth) stands above the palm whatever that depth.
     """
     h, w = labels.shape
-    # The palm's lowest row across the band: the image bottom, or a little above it
-    # where a camera tilted down sees the table below the palm.
-    bottom = None
-    for row in range(h - 1, min(h - 1, int(h * (1.0 - _PALM_LOW_FRACTION))) - 1, -1):
-        if np.mean(labels[row, band] == best) >= _PALM_MIN_COVER:
-            bottom = row
-            break
-    if bottom is None:
+    # The palm's lowest row across the band: the image bottom, or a little above it.
+    low = min(h - 1, int(h * (1.0 - _PALM_LOW_FRACTION)))
+    across = np.flatnonzero(np.mean(labels[low:, band] == best, axis=1) >= _PALM_MIN_COVER)
+    if not across.size:
         return best
+    bottom = low + int(across[-1])
     # Wider than the gap by half on that row: the palm spans the gripper, an object
     # held in front of the fingers about the gap.
     band_px = band.stop - band.start
@@ -961,7 +965,7 @@ def _edge_shift_px(
 ) -> float:
     """:func:`top_edge_shift_px` from the current edge's rows."""
     both = np.isfinite(now) & np.isfinite(reference_rows)
-    if both.sum() < 3:
+    if both.sum() < _MIN_EDGE_COLUMNS:
         return 0.0
     return majority_value(np.abs(now[both] - reference_rows[both]), majority)
 
@@ -1598,7 +1602,8 @@ class ReferenceSlipDetector:
             )
             shift_px = _edge_shift_px(ref.top_rows, now_rows, self.params.majority)
             score = max(score, p.outline_gain * shift_px * mm_per_px)
-            if np.count_nonzero(np.isfinite(now_rows) & np.isfinite(ref.top_rows)) >= 3:
+            both = np.isfinite(now_rows) & np.isfinite(ref.top_rows)
+            if np.count_nonzero(both) >= _MIN_EDGE_COLUMNS:
                 outline_mm = shift_px * mm_per_px  # else no top edge in view to go by
             if p.outline_min_width_mm > 0:
                 run_px = max(3, int(round(p.outline_min_width_mm / 1000.0 * mean_f / edge_z)))
