@@ -288,6 +288,12 @@ class ReferenceParams:
     hole_beside_gripper: bool = True
     hole_palm_depth_m: Annotated[float, Range(gt=0)] = 0.25
     hole_in_gap_fraction: Annotated[float, Range(gt=0, le=1)] = 0.5
+    #: Once the reference is a hole, a large hole in the gap band that holds at least
+    #: ``lost_fraction`` of the reference's hole, and is at most 1 / ``lost_fraction``
+    #: times its size, is the object too, whatever it touches: the table that the
+    #: object stood on, or a palm out of view, is no longer beside it after the lift.
+    #: False: the hole must touch the gripper on every frame.
+    hole_follow: bool = True
     #: When at least this fraction of the object's hole on the reference frame reads a
     #: depth beyond the hole (``hole_depth_m`` + 5 cm: what lies behind a transparent
     #: object), its texture and depth are the background's: the hole's pixels do not

@@ -855,3 +855,61 @@ def test_the_flow_on_a_hole_counts_only_as_far_as_its_outline_moved() -> None:
     fired = [e.frame for e in slides if e.slip]
     assert not any(e.slip for e in slides[:30])
     assert fired and fired[0] <= 40
+
+
+def test_the_reference_hole_is_followed_once_nothing_near_touches_it() -> None:
+    # A transparent object's hole above a near surface (the table it stood on) is near;
+    # above a far one it is not, unless it is the reference's hole again.
+    band = slice(112, 209)
+    depth = table_and_box(height_m=0.3)
+    depth[200:, :] = 0.4  # the table, after the lift
+    depth[110:200, 130:190] = 0.0
+    hole = ~(depth > 0)
+    reference = np.zeros_like(hole)
+    reference[110:200, 130:190] = True
+    assert not fill_near_holes(depth, band=band)[1].any()
+    _, near = fill_near_holes(depth, band=band, follow=reference)
+    assert near[112:200, 132:188].all()
+    assert not near[:100].any()  # not the far wall's holes
+    off = ReferenceParams(hole_follow=False)
+    assert not fill_near_holes(depth, params=off, band=band, follow=reference)[1].any()
+    # Not a hole elsewhere, nor one that holds the reference's but is far larger.
+    elsewhere = np.zeros_like(hole)
+    elsewhere[20:60, 130:190] = True
+    assert not fill_near_holes(depth, band=band, follow=elsewhere)[1].any()
+    small = np.zeros_like(hole)
+    small[150:180, 150:170] = True
+    assert not fill_near_holes(depth, band=band, follow=small)[1].any()
+
+
+def test_a_held_hole_is_not_lost_when_the_table_below_it_falls_away() -> None:
+    # A wrist camera sees the table the object stood on across the image bottom, and
+    # the fingers above it; the object reads no depth. From frame 30 the arm lifts and
+    # the table falls away (0.4 m); from frame 50 the object is gone (its hole reads
+    # what lies behind it).
+    h, w = K.height, K.width
+    rng = np.random.default_rng(3)
+    grey = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), 2.0)
+    grey8 = cv2.normalize(grey, None, 20, 235, cv2.NORM_MINMAX).astype(np.uint8)
+    colour = np.repeat(grey8[:, :, None], 3, axis=2)
+
+    def run(params: ReferenceParams) -> list[SlipEvent]:
+        detector = ReferenceSlipDetector(SlipParams(reference=params), intrinsics=K)
+        out = []
+        for i in range(60):
+            depth = table_and_box(box_rows=slice(0, 0), height_m=0.3)
+            depth[200:, :] = 0.2 if i < 30 else 0.4  # the table
+            depth[80:190, 60:100] = 0.18  # the fingers, short of the image bottom
+            depth[80:190, 220:260] = 0.18
+            depth[110:200, 130:190] = 0.0 if i < 50 else 0.5
+            frame = Frame(colour, depth, i / 30.0, i, gripper=GripperState(0.5, 0.5))
+            out.append(detector.update(frame))
+        return out
+
+    events = run(ReferenceParams())
+    assert sum(e.valid for e in events[:50]) > 40
+    assert not any(e.slip for e in events[:50])
+    assert events[50].reason == "object lost" and all(e.slip for e in events[51:])
+    # Without following, the table's fall reads as the object lost.
+    unfollowed = run(ReferenceParams(hole_follow=False))
+    assert unfollowed[35].slip and unfollowed[35].reason == "object lost"

@@ -8,7 +8,9 @@ motion. This detector uses what a wrist RGB-D camera knows instead:
 1. **The object from geometry** (:func:`find_object_geometry`): pixels within the
    gripper's reach, with the support plane (the table) fitted and removed, split at depth
    steps, and the connected surface that fills the gap between the fingers (or, once the
-   grasp settled, that overlaps the object as it was). The mask follows the object.
+   grasp settled, that overlaps the object as it was). The mask follows the object; a
+   depth hole is the object where it is too near to measure (:func:`fill_near_holes`),
+   and once the reference is such a hole, wherever that hole is found again.
 2. **A reference at the settled grasp** (:class:`Settling`): no decision until the
    finger closure has stopped changing (``gripper.csv``; without gripper readings, until
    the object mask stops changing). The camera is fixed to the palm, so the reference
@@ -212,6 +214,7 @@ def fill_near_holes(
     *,
     params: ReferenceParams = _DEFAULTS,
     band: slice | None = None,
+    follow: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
     """Depth with the holes that are a surface too near to measure set to
     ``hole_depth_m``, and where that was done.
@@ -226,7 +229,10 @@ def fill_near_holes(
     palm, the fingers), and lies mostly in the gap band, counts too: a transparent
     object above a palm that fills the image bottom. The holes are first closed by a
     disc ``hole_close_px`` wide, so that the blobs of missing depth a transparent object
-    leaves count as one hole; only pixels without depth are filled.
+    leaves count as one hole; only pixels without depth are filled. With ``follow``
+    (the reference's hole, ``hole_follow``), a large hole mostly in the gap band that
+    holds at least ``lost_fraction`` of it, and is at most 1 / ``lost_fraction`` times
+    its size, counts too, whatever it touches.
 
     Parameters
     ----------
@@ -236,6 +242,8 @@ def fill_near_holes(
     band : slice or None
         The gap band's columns (:func:`find_object_geometry`'s); None: the middle
         ``gap_width_fraction`` of the width.
+    follow : ndarray, shape (H, W), bool, optional
+        The pixels filled on the reference frame within the object's mask.
 
     Returns
     -------
@@ -279,6 +287,16 @@ def fill_near_holes(
             band,
             step,
         )
+    if params.hole_follow and follow is not None and (big & ~keep).any():
+        keep |= _holes_following(
+            labels,
+            np.asarray(stats, dtype=np.int32),
+            big & ~keep,
+            follow[::step, ::step],
+            params,
+            band,
+            step,
+        )
     keep &= big
     near_small = np.take(keep, labels).view(np.uint8)
     if not near_small.any():
@@ -296,6 +314,53 @@ def _hole_close_px(params: ReferenceParams, width_px: int, step: int) -> int:
     return int(round(params.hole_close_px * width_px / 640.0 / step))
 
 
+def _in_gap_band(
+    labels: NDArray[np.int32],
+    stats: NDArray[np.int32],
+    params: ReferenceParams,
+    band: slice | None,
+    step: int,
+) -> NDArray[np.bool_]:
+    """Which hole components hold at least ``hole_in_gap_fraction`` of their pixels in
+    the gap band (arrays on every ``step``-th pixel)."""
+    count = stats.shape[0]
+    if band is None:
+        columns = _band_about(labels.shape[1], labels.shape[1] / 2.0, params.gap_width_fraction)
+    else:
+        columns = slice(band.start // step, -(-band.stop // step))
+    in_band = np.bincount(labels[:, columns].ravel(), minlength=count)
+    out: NDArray[np.bool_] = in_band >= params.hole_in_gap_fraction * stats[:, cv2.CC_STAT_AREA]
+    return out
+
+
+def _holes_following(
+    labels: NDArray[np.int32],
+    stats: NDArray[np.int32],
+    candidates: NDArray[np.bool_],
+    follow: NDArray[np.bool_],
+    params: ReferenceParams,
+    band: slice | None,
+    step: int,
+) -> NDArray[np.bool_]:
+    """Which of the ``candidates`` hole components are the reference's hole
+    ``follow`` again: mostly in the gap band, holding at least ``lost_fraction`` of it
+    and at most 1 / ``lost_fraction`` times its size (arrays on every ``step``-th
+    pixel)."""
+    ref_area = int(np.count_nonzero(follow))
+    if ref_area == 0:
+        return np.zeros(candidates.shape, dtype=bool)
+    held = np.bincount(labels[follow], minlength=stats.shape[0])
+    area = stats[:, cv2.CC_STAT_AREA]
+    fraction = params.lost_fraction
+    out: NDArray[np.bool_] = (
+        candidates
+        & (held >= fraction * ref_area)
+        & (area * fraction <= ref_area)
+        & _in_gap_band(labels, stats, params, band, step)
+    )
+    return out
+
+
 def _holes_beside_gripper(
     depth_small: NDArray[np.float32],
     opened: NDArray[np.uint8],
@@ -309,13 +374,7 @@ def _holes_beside_gripper(
     """Which of the ``candidates`` hole components lie mostly in the gap band and touch
     a near surface that reaches the image bottom (arrays on every ``step``-th pixel)."""
     count = stats.shape[0]
-    width = opened.shape[1]
-    if band is None:
-        columns = _band_about(width, width / 2.0, params.gap_width_fraction)
-    else:
-        columns = slice(band.start // step, -(-band.stop // step))
-    in_band = np.bincount(labels[:, columns].ravel(), minlength=count)
-    chosen = candidates & (in_band >= params.hole_in_gap_fraction * stats[:, cv2.CC_STAT_AREA])
+    chosen = candidates & _in_gap_band(labels, stats, params, band, step)
     if not chosen.any():  # most frames: no labelling of the near surfaces
         return chosen
     near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
@@ -1137,6 +1196,9 @@ class _Reference:
     all_chroma: NDArray[np.float32]
     #: At least ``hole_object_fraction`` of the mask is filled-in hole.
     hole_object: bool
+    #: The mask's filled-in pixels, where it is a hole object (else None): the hole
+    #: followed on later frames (``hole_follow``).
+    hole: NDArray[np.bool_] | None
 
 
 def textured_pixels(
@@ -1482,7 +1544,9 @@ class ReferenceSlipDetector:
         if not (raw_depth > 0).any():
             return self._invalid(frame, "no depth readings", None)
         band = _gap_band(frame.width, k, p.gap_width_fraction)
-        depth, filled = fill_near_holes(raw_depth, params=p, band=band)
+        depth, filled = fill_near_holes(
+            raw_depth, params=p, band=band, follow=None if ref is None else ref.hole
+        )
         self._measured = _measured(filled)
         self._filled = filled
         found = _find_object_at_step(
@@ -1698,6 +1762,10 @@ class ReferenceSlipDetector:
         all_index = _sample_index(surface, p.sample_pixels, p.erode_px)
         band = _gap_band(mask.shape[1], k, p.gap_width_fraction)
         top_rows = top_edge_rows(mask, band, depth_m=depth_m, refine_px=_outline_refine_px(p))
+        hole = mask & self._filled
+        hole_object = bool(
+            np.count_nonzero(hole) >= p.hole_object_fraction * np.count_nonzero(mask)
+        )
         self._reference = _Reference(
             frame=frame.index,
             grey=normalise_brightness(grey, mask),
@@ -1720,10 +1788,8 @@ class ReferenceSlipDetector:
             object_depth_m=depth,
             edge_depth_m=_edge_depth_m(top_rows, depth_m, band, p.mask_step_px, depth),
             region=region,
-            hole_object=bool(
-                np.count_nonzero(mask & self._filled)
-                >= p.hole_object_fraction * np.count_nonzero(mask)
-            ),
+            hole_object=hole_object,
+            hole=hole if hole_object else None,
         )
         self._slipping = False
         self._still_frames = 0
