@@ -276,27 +276,27 @@ def fill_near_holes(
     keep[np.unique(labels[-1, :])] = True
     big = stats[:, cv2.CC_STAT_AREA] >= max(1.0, params.min_object_fraction * h * w)
     big[0] = False
-    if params.hole_beside_gripper and (big & ~keep).any():
-        keep |= _holes_beside_gripper(
-            depth_m[::step, ::step],
-            np.asarray(opened, dtype=np.uint8),
-            np.asarray(labels, dtype=np.int32),
-            np.asarray(stats, dtype=np.int32),
-            big & ~keep,
-            params,
-            band,
-            step,
-        )
-    if params.hole_follow and follow is not None and (big & ~keep).any():
-        keep |= _holes_following(
-            labels,
-            np.asarray(stats, dtype=np.int32),
-            big & ~keep,
-            follow[::step, ::step],
-            params,
-            band,
-            step,
-        )
+    if not params.hole_follow:
+        follow = None
+    beside = params.hole_beside_gripper
+    if (beside or follow is not None) and (big & ~keep).any():
+        in_gap = _in_gap_band(labels, np.asarray(stats, dtype=np.int32), params, band, step)
+        if beside:
+            keep |= _holes_beside_gripper(
+                depth_m[::step, ::step],
+                np.asarray(opened, dtype=np.uint8),
+                labels,
+                big & ~keep & in_gap,
+                params,
+            )
+        if follow is not None:
+            keep |= _holes_following(
+                labels,
+                np.asarray(stats, dtype=np.int32),
+                big & ~keep & in_gap,
+                follow[::step, ::step],
+                params.lost_fraction,
+            )
     keep &= big
     near_small = np.take(keep, labels).view(np.uint8)
     if not near_small.any():
@@ -338,25 +338,18 @@ def _holes_following(
     stats: NDArray[np.int32],
     candidates: NDArray[np.bool_],
     follow: NDArray[np.bool_],
-    params: ReferenceParams,
-    band: slice | None,
-    step: int,
+    fraction: float,
 ) -> NDArray[np.bool_]:
-    """Which of the ``candidates`` hole components are the reference's hole
-    ``follow`` again: mostly in the gap band, holding at least ``lost_fraction`` of it
-    and at most 1 / ``lost_fraction`` times its size (arrays on every ``step``-th
-    pixel)."""
+    """Which of the ``candidates`` hole components are the reference's hole ``follow``
+    again: holding at least ``fraction`` of it and at most 1 / ``fraction`` times its
+    size (arrays on every ``step``-th pixel)."""
     ref_area = int(np.count_nonzero(follow))
     if ref_area == 0:
         return np.zeros(candidates.shape, dtype=bool)
     held = np.bincount(labels[follow], minlength=stats.shape[0])
     area = stats[:, cv2.CC_STAT_AREA]
-    fraction = params.lost_fraction
     out: NDArray[np.bool_] = (
-        candidates
-        & (held >= fraction * ref_area)
-        & (area * fraction <= ref_area)
-        & _in_gap_band(labels, stats, params, band, step)
+        candidates & (held >= fraction * ref_area) & (area * fraction <= ref_area)
     )
     return out
 
@@ -365,29 +358,24 @@ def _holes_beside_gripper(
     depth_small: NDArray[np.float32],
     opened: NDArray[np.uint8],
     labels: NDArray[np.int32],
-    stats: NDArray[np.int32],
     candidates: NDArray[np.bool_],
     params: ReferenceParams,
-    band: slice | None,
-    step: int,
 ) -> NDArray[np.bool_]:
-    """Which of the ``candidates`` hole components lie mostly in the gap band and touch
+    """Which of the ``candidates`` hole components (those mostly in the gap band) touch
     a near surface that reaches the image bottom (arrays on every ``step``-th pixel)."""
-    count = stats.shape[0]
-    chosen = candidates & _in_gap_band(labels, stats, params, band, step)
-    if not chosen.any():  # most frames: no labelling of the near surfaces
-        return chosen
+    if not candidates.any():  # most frames: no labelling of the near surfaces
+        return candidates
     near_surface = ((depth_small > 0) & (depth_small < params.hole_palm_depth_m)).view(np.uint8)
     # Holes and near surfaces together: a hole in one piece with the bottom row.
     _, joined_img = cv2.connectedComponents(cv2.bitwise_or(opened, near_surface), connectivity=8)
     joined: NDArray[np.int32] = np.asarray(joined_img, dtype=np.int32)
     bottom = np.unique(joined[-1, :])
     bottom = bottom[bottom > 0]
-    touching = np.zeros(count, dtype=bool)
+    touching = np.zeros(candidates.shape[0], dtype=bool)
     at_bottom = np.zeros(int(joined.max()) + 1, dtype=bool)
     at_bottom[bottom] = True
     touching[labels[np.take(at_bottom, joined) & (opened > 0)]] = True
-    out: NDArray[np.bool_] = chosen & touching
+    out: NDArray[np.bool_] = candidates & touching
     return out
 
 
