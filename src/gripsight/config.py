@@ -609,6 +609,17 @@ class ClosureParams:
     #: camera's 2 and 3, before ``still_change``).
     enter_frames: Annotated[int, Range(ge=1)] = 1
     leave_frames: Annotated[int, Range(ge=1)] = 1
+    #: While held, a closure that moves more than this from where the fingers settled is
+    #: a grip that gave way (loosened, or closed further on an object sliding between the
+    #: pads): ``gripsight watch`` reports ``slipping`` until the closure is still again.
+    #: Set above one count of an 8-bit position reading (0.004), as ``still_change``, not
+    #: fitted to any draw; 0 turns it off. docs/grasp.md has what it finds.
+    give_way_change: Annotated[float, Range(ge=0, lt=1)] = 0.005
+    #: The closure has settled once it has stayed within ``still_change`` of the reading
+    #: before for this many readings in a row: the fingers seat on the object for a few
+    #: frames after they stop (on world A up to 0.026 some 5 frames on). Chosen on world
+    #: A (seeds 21 and 33): 5 fired on 2 of 24 stable trials, 8 and 10 on none.
+    settle_readings: Annotated[int, Range(ge=1)] = 10
 
     def __post_init__(self) -> None:
         _check(self.enter_frames >= 1, "grasp.closure.enter_frames", ">= 1", self.enter_frames)
@@ -1359,7 +1370,8 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 gripper_isolation="arm",
                 enter_frames=1,
                 leave_frames=1,
-                closure=ClosureParams(mode="ignore"),
+                # S2 judges from the frame alone: no finger readings, so no grip giving way.
+                closure=ClosureParams(mode="ignore", give_way_change=0.0),
             ),
             # S1 §2.4.1: every frame searched from the reference, no consistency check,
             # corners found once.

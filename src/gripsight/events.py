@@ -166,7 +166,8 @@ class WatchEvent:
     held : bool or None
         The grasp monitor's verdict (S2); None when the frame could not be judged.
     slip : bool
-        The slip detector's verdict (S0) on the held object; False when not held.
+        Slipping: the slip detector's verdict (S0) on the held object, or a grip that gave
+        way by the finger readings (``reason`` then says so); False when not held.
     direction_deg : float or None
         Slip direction in image coordinates (0 = +x right, 90 = +y down) when slipping.
     magnitude_px : float or None
@@ -174,8 +175,8 @@ class WatchEvent:
     contact_points : int
         Contact points between the fingers (S2).
     reason : str or None
-        Why the state is ``unknown``, or why the slip detector did not judge a held
-        frame (``"first frame"``, ...).
+        Why the state is ``unknown``, why the slip detector did not judge a held frame
+        (``"first frame"``, ...), or that the finger readings say the grip gave way.
     """
 
     FIELDS: ClassVar[tuple[str, ...]] = (

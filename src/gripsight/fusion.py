@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from gripsight.config import Config
 from gripsight.events import GraspState, WatchEvent
 from gripsight.frames import CameraPlacement, Frame, Intrinsics
+from gripsight.grasp.closure import GiveWay
 from gripsight.grasp.monitor import GraspAnalysis, GraspMonitor, at_frame_size
 from gripsight.slip.detector import SlipAnalysis, SlipDetector
 
@@ -62,7 +63,10 @@ class Watcher:
 
     The slip detector sees every frame (so its layers have history) but judges only the
     object between the fingers while the monitor says it is held; when the object is not
-    held its filters are reset.
+    held its filters are reset. Where the frames carry finger readings, a held grip that
+    gave way (:class:`~gripsight.grasp.closure.GiveWay`: the closure moved from where the
+    fingers settled) is slipping too, with that as the event's ``reason``; it is the only
+    slip cue a head camera has so far (docs/grasp.md).
 
     Parameters
     ----------
@@ -84,12 +88,14 @@ class Watcher:
         self.config = config
         self._monitor = GraspMonitor(config.grasp, intrinsics=intrinsics)
         self._detector = SlipDetector(config.slip, camera=camera)
+        self._give_way = GiveWay(config.grasp.closure)
         self._was_held = False
 
     def reset(self) -> None:
         """Forget the grasp (call between grasps)."""
         self._monitor.reset()
         self._detector.reset()
+        self._give_way.reset()
         self._was_held = False
 
     def update(self, frame: Frame) -> WatchEvent:
@@ -111,6 +117,11 @@ class Watcher:
             # Keep the detector's history going, without judging what is not held.
             self._detector.analyse(frame, object_mask=_nothing(frame))
         slipping = bool(slip is not None and slip.event.slip)
+        closure = None if frame.gripper is None else frame.gripper.closure
+        if self._give_way.update(closure, bool(held)) and not slipping:
+            # The finger readings: the grip gave way while held.
+            slipping = True
+            reason = "the grip gave way (the finger readings moved while held)"
         event = WatchEvent(
             frame=frame.index,
             stamp_s=frame.stamp_s,

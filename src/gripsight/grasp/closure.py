@@ -19,7 +19,7 @@ from __future__ import annotations
 from gripsight.config import ClosureParams
 from gripsight.frames import GripperState
 
-__all__ = ["closure_of", "fingers_on_object"]
+__all__ = ["GiveWay", "closure_of", "fingers_on_object"]
 
 _DEFAULT = ClosureParams()
 
@@ -79,3 +79,58 @@ def fingers_on_object(
         return True
     rate_per_s = change / dt_s
     return -params.max_opening_per_s <= rate_per_s <= params.max_closing_per_s
+
+
+class GiveWay:
+    """Whether a held grip gave way: the closure moved from where the fingers settled.
+
+    A force-limited grip on an object that stays put holds its closure. When the
+    squeeze loosens the fingers open a little, and an object sliding or turning between
+    the pads lets them close further. Feed one reading per frame with the held verdict;
+    :meth:`update` is True from the first reading more than ``give_way_change`` from the
+    settled closure until the closure has been still (``still_change``) for
+    ``settle_readings`` readings again, which then is the settled closure. Nothing is
+    judged before the first settling, and a frame not held (or without a reading) starts
+    again.
+
+    Parameters
+    ----------
+    params : ClosureParams
+
+    Examples
+    --------
+    >>> give_way = GiveWay()  # settled after 10 still readings
+    >>> readings = [0.5] * 11 + [0.49, 0.48] + [0.48] * 11
+    >>> flags = [give_way.update(c, True) for c in readings]
+    >>> flags.index(True), flags.count(True), flags[-1]
+    (11, 11, False)
+    """
+
+    def __init__(self, params: ClosureParams = _DEFAULT) -> None:
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the grip."""
+        self._settled: float | None = None
+        self._previous: float | None = None
+        self._still = 0
+        self._gave_way = False
+
+    def update(self, closure: float | None, held: bool) -> bool:
+        """Judge one frame's reading (``closure`` None: the frame has none)."""
+        p = self.params
+        if closure is None or not held or p.give_way_change <= 0:
+            self.reset()
+            return False
+        still = self._previous is not None and abs(closure - self._previous) <= p.still_change
+        self._still = self._still + 1 if still else 0
+        self._previous = closure
+        if self._settled is not None and abs(closure - self._settled) > p.give_way_change:
+            self._gave_way = True
+        if self._still >= p.settle_readings:
+            # Still for long enough: this is where the fingers stand now.
+            if self._settled is None or self._gave_way:
+                self._settled = closure
+            self._gave_way = False
+        return self._gave_way
