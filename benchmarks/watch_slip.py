@@ -61,10 +61,14 @@ def run_trial(folder: Path, config: Config) -> tuple[int | None, str | None]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("datasets", nargs="+", metavar="NAME=DIR")
+    parser.add_argument("--default-only", action="store_true",
+                        help="skip the run with the camera's cue alone")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     assert ClosureParams().give_way_change > 0
     settings = {"default": Config(), "camera cue only": _off(Config())}
+    if args.default_only:
+        del settings["camera cue only"]
     print(f"{'data':<22}{'setting':<18}{'slips found':>14}{'by readings':>13}"
           f"{'by camera':>11}{'stable firing':>15}{'delay':>7}")
     for item in args.datasets:

@@ -618,7 +618,7 @@ class ClosureParams:
     #: The closure has settled once it has stayed within ``still_change`` of the reading
     #: before for this many readings in a row: the fingers seat on the object for a few
     #: frames after they stop (on world A up to 0.026 some 5 frames on). Chosen on world
-    #: A (seeds 21 and 33): 5 fired on 2 of 24 stable trials, 8 and 10 on none.
+    #: A (seeds 21 and 33): 5 fired on 2 of 24 stable trials, 8 to 15 on none.
     settle_readings: Annotated[int, Range(ge=1)] = 10
 
     def __post_init__(self) -> None:

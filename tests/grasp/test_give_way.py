@@ -48,16 +48,27 @@ def test_a_one_count_jitter_and_a_slow_creep_are_not_a_give_way() -> None:
     assert not any(flags(creep))
 
 
-def test_not_held_or_no_reading_starts_again_and_zero_turns_it_off() -> None:
-    closures = [0.5] * (S + 1) + [0.45] + [0.45] * (S + 2)
-    held = [True] * (S + 1) + [False] + [True] * (S + 2)
-    # The frame not held forgets the settled 0.5: 0.45 is the next grip's settled closure.
+def test_two_frames_not_held_or_no_reading_start_again_and_zero_turns_it_off() -> None:
+    closures = [0.5] * (S + 1) + [0.45, 0.45] + [0.45] * (S + 2)
+    held = [True] * (S + 1) + [False, False] + [True] * (S + 2)
+    # Two frames not held forget the settled 0.5: 0.45 is the next grip's settled closure.
     assert not any(flags(closures, held))
     give_way = GiveWay()
     assert not any(give_way.update(c, True) for c in [0.5] * (S + 1))
     assert give_way.update(None, True) is False
     assert give_way.update(0.45, True) is False  # forgot 0.5
     assert not any(flags([0.5] * (S + 1) + [0.4] * 3, give_way_change=0.0))
+
+
+def test_one_frame_not_held_amid_a_grip_that_catches_again_is_kept() -> None:
+    # The fingers close fast on the sliding object (not held by the readings on that
+    # frame) and stop 0.008 further on: a grip that gave way, read from the next frame.
+    closures = [0.5] * (S + 1) + [0.508] + [0.508] * (S + 1)
+    held = [True] * (S + 1) + [False] + [True] * (S + 1)
+    assert flags(closures, held) == [False] * (S + 2) + [True] * (S - 1) + [False] * 2
+    # Opening that fast is a release, as the readings' held rule reads it: another grip.
+    opened = [0.5] * (S + 1) + [0.475] + [0.475] * (S + 1)
+    assert not any(flags(opened, held))
 
 
 def test_the_paper_preset_reads_no_give_way_and_bad_values_are_refused_with_the_key() -> None:

@@ -90,8 +90,10 @@ class GiveWay:
     :meth:`update` is True from the first reading more than ``give_way_change`` from the
     settled closure until the closure has been still (``still_change``) for
     ``settle_readings`` readings again, which then is the settled closure. Nothing is
-    judged before the first settling, and a frame not held (or without a reading) starts
-    again.
+    judged before the first settling. A frame without a reading, two frames in a row not
+    held, or a frame not held with the fingers opening (a release) start again; one frame
+    not held with the fingers closing, between held ones, does not (fingers closing fast
+    on a sliding object read as not stopped on anything).
 
     Parameters
     ----------
@@ -116,13 +118,29 @@ class GiveWay:
         self._previous: float | None = None
         self._still = 0
         self._gave_way = False
+        self._released = False
 
     def update(self, closure: float | None, held: bool) -> bool:
-        """Judge one frame's reading (``closure`` None: the frame has none)."""
+        """Judge one frame's reading (``closure`` None: the frame has none).
+
+        One frame not held with the fingers closing, between held ones (the readings read
+        fingers closing fast as not stopped on anything: a grip that gave way catching
+        the object again), keeps the settled closure, and its reading counts; a second in
+        a row, or one with the fingers opening (a release), starts again.
+        """
         p = self.params
-        if closure is None or not held or p.give_way_change <= 0:
+        if closure is None or p.give_way_change <= 0:
             self.reset()
             return False
+        if not held:
+            opening = self._previous is not None and closure < self._previous
+            if self._released or opening:
+                # A release (opening), or a second frame not held: another grip.
+                self.reset()
+                return False
+            self._released = True
+        else:
+            self._released = False
         still = self._previous is not None and abs(closure - self._previous) <= p.still_change
         self._still = self._still + 1 if still else 0
         self._previous = closure
@@ -133,4 +151,4 @@ class GiveWay:
             if self._settled is None or self._gave_way:
                 self._settled = closure
             self._gave_way = False
-        return self._gave_way
+        return self._gave_way and held
