@@ -116,7 +116,8 @@ class Watcher:
         else:
             # Keep the detector's history going, without judging what is not held.
             self._detector.analyse(frame, object_mask=_nothing(frame))
-        slipping = bool(slip is not None and slip.event.slip)
+        detector_slip = bool(slip is not None and slip.event.slip)
+        slipping = detector_slip
         closure = None if frame.gripper is None else frame.gripper.closure
         if self._give_way.update(closure, bool(held)) and not slipping:
             # The finger readings: the grip gave way while held.
@@ -128,7 +129,7 @@ class Watcher:
             state=grasp_state(held, slipping, self._was_held),
             held=held,
             slip=slipping,
-            direction_deg=slip.event.direction_deg if slipping and slip is not None else None,
+            direction_deg=slip.event.direction_deg if detector_slip and slip is not None else None,
             magnitude_px=slip.event.magnitude_px if slip is not None else None,
             contact_points=status.contact_points,
             reason=reason,

@@ -86,24 +86,27 @@ SCENE = HeadScene(width=320, height=240, frames=30, seed=12, grasp_frame=3)
 CLOSURES = [0.0, 0.2, 0.4] + [0.5] * 14 + [0.49] + [0.48] * 12
 
 
-def watch(config: Config) -> list[tuple[str, str | None]]:
+def watch(config: Config) -> list[tuple[str, str | None, float | None]]:
     source = SyntheticHeadSource(SCENE)
     watcher = Watcher(config, camera="external", intrinsics=source.info.intrinsics)
     out = []
     for frame, closure in zip(source, CLOSURES, strict=True):
         event = watcher.update(replace(frame, gripper=GripperState(closure, closure)))
-        out.append((event.state, event.reason))
+        out.append((event.state, event.reason, event.direction_deg))
     return out
 
 
 def test_watch_reports_a_grip_that_gave_way_as_slipping_with_its_reason() -> None:
     events = watch(Config())
-    states = [state for state, _ in events]
+    states = [state for state, _, _ in events]
     # Held by the readings from frame 4 (still), settled at 13 (ten still readings);
     # slipping from the change at 17 until 0.48 has been still for ten readings (28).
     assert S == 10
     assert states == ["empty"] * 4 + ["holding"] * 13 + ["slipping"] * 11 + ["holding"] * 2
-    assert all("grip gave way" in (reason or "") for state, reason in events if state == "slipping")
+    slipping = [(reason, direction) for state, reason, direction in events if state == "slipping"]
+    # The readings say the grip gave way, not which way the object went.
+    assert all("grip gave way" in (reason or "") and direction is None
+               for reason, direction in slipping)
     off = replace(Config(), grasp=replace(
         Config().grasp, closure=replace(ClosureParams(), give_way_change=0.0)))
-    assert [state for state, _ in watch(off)] == ["empty"] * 4 + ["holding"] * 26
+    assert [state for state, _, _ in watch(off)] == ["empty"] * 4 + ["holding"] * 26
