@@ -1,8 +1,8 @@
 """`gripsight watch` slipping on simulated head views, trial by trial, against the labels.
 
 Each ``NAME=DIR`` is a ``gripsight simulate DIR --camera head --world W`` dataset. Every
-head trial runs through :class:`gripsight.fusion.Watcher` as ``gripsight watch`` does
-(gripper colour from each trial's ``calibration/``, its intrinsics, its finger readings).
+head trial runs through :func:`gripsight.watch`, as ``gripsight watch`` does (gripper
+colour from each trial's ``calibration/``, its intrinsics, its finger readings).
 A trial reads "slip" when a frame from the first held one on is ``slipping``; a frame is
 put down to the finger readings when its ``reason`` says the grip gave way, else to the
 camera (the S0 detector on the object the monitor found). Once with the defaults and once
@@ -26,10 +26,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gripsight.config import ClosureParams, Config
-from gripsight.evaluation.grasp import sequence_lab_range
-from gripsight.fusion import Watcher
-from gripsight.sources.sequence import SequenceSource
+import gripsight
+from gripsight.config import Config
 
 _GIVE_WAY = "grip gave way"
 
@@ -41,20 +39,12 @@ def _off(config: Config) -> Config:
 
 def run_trial(folder: Path, config: Config) -> tuple[int | None, str | None]:
     """The first slipping frame from the first held one on, and its cue."""
-    own = sequence_lab_range(folder, config.grasp)
-    if own is not None:
-        config = dataclasses.replace(
-            config, grasp=dataclasses.replace(config.grasp, gripper_lab=own)
-        )
-    source = SequenceSource(folder)
-    watcher = Watcher(config, camera=source.info.camera, intrinsics=source.info.intrinsics)
     held_once = False
-    for frame in source:
-        event = watcher.update(frame)
+    for event in gripsight.watch(folder, config):
         held_once = held_once or bool(event.held)
         if held_once and event.state == "slipping":
             cue = "readings" if event.reason and _GIVE_WAY in event.reason else "camera"
-            return frame.index, cue
+            return event.frame, cue
     return None, None
 
 
@@ -65,18 +55,20 @@ def main() -> None:
                         help="skip the run with the camera's cue alone")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    assert ClosureParams().give_way_change > 0
     settings = {"default": Config(), "camera cue only": _off(Config())}
     if args.default_only:
         del settings["camera cue only"]
-    print(f"{'data':<22}{'setting':<18}{'slips found':>14}{'by readings':>13}"
-          f"{'by camera':>11}{'stable firing':>15}{'delay':>7}")
+    sets = []
     for item in args.datasets:
         name, _, folder = item.rpartition("=")
         trials = sorted((Path(folder) / "head").glob("trial-*"))
         if not trials:
             parser.error(f"{folder}: no head/trial-* folders (a gripsight simulate "
                          "--camera head dataset?)")
+        sets.append((name or folder, trials))
+    print(f"{'data':<22}{'setting':<18}{'slips found':>14}{'by readings':>13}"
+          f"{'by camera':>11}{'stable firing':>15}{'delay':>7}")
+    for name, trials in sets:
         for setting, config in settings.items():
             found = slips = stable = false = 0
             cues = {"readings": 0, "camera": 0}
@@ -95,7 +87,7 @@ def main() -> None:
                     stable += 1
                     false += first is not None
             delay = f"{np.median(delays):.0f}" if delays else "-"
-            print(f"{name or folder:<22}{setting:<18}{f'{found} of {slips}':>14}"
+            print(f"{name:<22}{setting:<18}{f'{found} of {slips}':>14}"
                   f"{cues['readings']:>13}{cues['camera']:>11}"
                   f"{f'{false} of {stable}':>15}{delay:>7}", flush=True)
 

@@ -280,22 +280,21 @@ def fill_near_holes(
         follow = None
     beside = params.hole_beside_gripper
     if (beside or follow is not None) and (big & ~keep).any():
-        in_gap = _in_gap_band(labels, np.asarray(stats, dtype=np.int32), params, band, step)
+        stats32 = np.asarray(stats, dtype=np.int32)
+        # Large holes not at the image bottom, mostly in the gap band: either rule may
+        # keep them.
+        candidates = big & ~keep & _in_gap_band(labels, stats32, params, band, step)
         if beside:
             keep |= _holes_beside_gripper(
                 depth_m[::step, ::step],
                 np.asarray(opened, dtype=np.uint8),
                 labels,
-                big & ~keep & in_gap,
+                candidates,
                 params,
             )
         if follow is not None:
             keep |= _holes_following(
-                labels,
-                np.asarray(stats, dtype=np.int32),
-                big & ~keep & in_gap,
-                follow[::step, ::step],
-                params.lost_fraction,
+                labels, stats32, candidates, follow[::step, ::step], params.lost_fraction
             )
     keep &= big
     near_small = np.take(keep, labels).view(np.uint8)
