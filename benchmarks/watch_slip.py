@@ -5,15 +5,18 @@ head trial runs through :func:`gripsight.watch`, as ``gripsight watch`` does (gr
 colour from each trial's ``calibration/``, its intrinsics, its finger readings).
 A trial reads "slip" when a frame from the first held one on is ``slipping``; a frame is
 put down to the finger readings when its ``reason`` says the grip gave way, else to the
-camera (the S0 detector on the object the monitor found). Once with the defaults and once
-with ``grasp.closure.give_way_change = 0`` (the camera's cue alone). Name the roles in
-NAME:
+camera (the S0 detector, stabilised, on the object the monitor found). Three settings: the
+defaults (on a head camera the readings alone: ``slip.watch_external = false``), the
+camera's cue counted beside them (``slip.watch_external = true``), and the camera's cue
+alone (that, with ``grasp.closure.give_way_change = 0``). Name the roles in NAME:
 
     python benchmarks/watch_slip.py "A21 (tune)=simA" "B61 (held out)=simB"
 
-Prints, per dataset and setting: slips found of those labelled (and by which cue), stable
-trials that read slip, and the median frames from the labelled onset to the first
-slipping frame.
+Prints, per dataset and setting: slips found of those labelled (and by which cue), how
+many of those found first read slipping 5 or more frames before their labelled onset (a
+false alarm that a slip then followed: a grip that gives way is felt a frame or two before
+the object has moved the labels' 2 mm), stable trials that read slip, and the median
+frames from the labelled onset to the first slipping frame.
 """
 
 from __future__ import annotations
@@ -30,11 +33,18 @@ import gripsight
 from gripsight.config import Config
 
 _GIVE_WAY = "grip gave way"
+#: A slip found this many frames or more before its labelled onset is counted apart.
+EARLY_FRAMES = 5
 
 
-def _off(config: Config) -> Config:
+def _with_camera(config: Config) -> Config:
+    return dataclasses.replace(config, slip=dataclasses.replace(config.slip, watch_external=True))
+
+
+def _camera_alone(config: Config) -> Config:
     closure = dataclasses.replace(config.grasp.closure, give_way_change=0.0)
-    return dataclasses.replace(config, grasp=dataclasses.replace(config.grasp, closure=closure))
+    grasp = dataclasses.replace(config.grasp, closure=closure)
+    return dataclasses.replace(_with_camera(config), grasp=grasp)
 
 
 def run_trial(folder: Path, config: Config) -> tuple[int | None, str | None]:
@@ -52,12 +62,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("datasets", nargs="+", metavar="NAME=DIR")
     parser.add_argument("--default-only", action="store_true",
-                        help="skip the run with the camera's cue alone")
+                        help="the defaults only (skip the runs that count the camera's cue)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    settings = {"default": Config(), "camera cue only": _off(Config())}
+    settings = {"default": Config(), "with camera cue": _with_camera(Config()),
+                "camera cue only": _camera_alone(Config())}
     if args.default_only:
-        del settings["camera cue only"]
+        settings = {"default": settings["default"]}
     sets = []
     for item in args.datasets:
         name, _, folder = item.rpartition("=")
@@ -66,11 +77,11 @@ def main() -> None:
             parser.error(f"{folder}: no head/trial-* folders (a gripsight simulate "
                          "--camera head dataset?)")
         sets.append((name or folder, trials))
-    print(f"{'data':<22}{'setting':<18}{'slips found':>14}{'by readings':>13}"
-          f"{'by camera':>11}{'stable firing':>15}{'delay':>7}")
+    print(f"{'data':<26}{'setting':<18}{'slips found':>14}{'by readings':>13}"
+          f"{'by camera':>11}{'5+ early':>10}{'stable firing':>15}{'delay':>7}")
     for name, trials in sets:
         for setting, config in settings.items():
-            found = slips = stable = false = 0
+            found = slips = stable = false = early = 0
             cues = {"readings": 0, "camera": 0}
             delays: list[int] = []
             for trial in trials:
@@ -83,12 +94,13 @@ def main() -> None:
                         cues[cue or "camera"] += 1
                         if label.get("onset_frame") is not None:
                             delays.append(first - int(label["onset_frame"]))
+                            early += first <= int(label["onset_frame"]) - EARLY_FRAMES
                 else:
                     stable += 1
                     false += first is not None
             delay = f"{np.median(delays):.0f}" if delays else "-"
-            print(f"{name:<22}{setting:<18}{f'{found} of {slips}':>14}"
-                  f"{cues['readings']:>13}{cues['camera']:>11}"
+            print(f"{name:<26}{setting:<18}{f'{found} of {slips}':>14}"
+                  f"{cues['readings']:>13}{cues['camera']:>11}{early:>10}"
                   f"{f'{false} of {stable}':>15}{delay:>7}", flush=True)
 
 

@@ -466,6 +466,15 @@ class SlipParams:
     #: (:mod:`gripsight.slip.reference`). ``layers``: S0's temporal layers (``--paper``;
     #: always used for an external camera).
     method: Literal["reference", "layers"] = "reference"
+    #: Whether ``gripsight watch`` (:class:`gripsight.fusion.Watcher`) calls a held frame
+    #: slipping on this detector's verdict when the camera is external (S0's layers,
+    #: stabilised on the gripper, S0 §2.4). *gripsight*: false. On head-camera views the
+    #: detector's largest magnitude while held was higher on stable lifts than on slips
+    #: (``gripsight simulate --camera head --world A``, seeds 21 and 33, 48 trials:
+    #: AUC 0.36; it fired on 5 of the 24 stable lifts and 4 of the 24 slips), so it is
+    #: run and its magnitude reported, but not counted. True under ``--paper``. A wrist
+    #: camera's detector always counts.
+    watch_external: bool = False
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     background: BackgroundParams = field(default_factory=BackgroundParams)
     fingers: FingerParams = field(default_factory=FingerParams)
@@ -1352,6 +1361,7 @@ def preset_config(preset: Preset = "gripsight") -> Config:
                 threshold_px=1.0,
                 horizontal_test="mean",
                 early_stop=False,
+                watch_external=True,  # S0 judges slip from an external camera
                 min_magnitude_px=0.0,
                 vote_pixels=0,  # every mask pixel votes, as S0
                 background=replace(slip.background, missing_depth="invalid"),

@@ -166,8 +166,9 @@ class WatchEvent:
     held : bool or None
         The grasp monitor's verdict (S2); None when the frame could not be judged.
     slip : bool
-        Slipping: the slip detector's verdict (S0) on the held object, or a grip that gave
-        way by the finger readings (``reason`` then says so); False when not held.
+        Slipping: the slip detector's verdict on the held object (a wrist camera's; an
+        external camera's S0 verdict only with ``slip.watch_external``), or a grip that
+        gave way by the finger readings (``reason`` then says so); False when not held.
     direction_deg : float or None
         Slip direction in image coordinates (0 = +x right, 90 = +y down) when slipping.
     magnitude_px : float or None

@@ -65,8 +65,11 @@ class Watcher:
     object between the fingers while the monitor says it is held; when the object is not
     held its filters are reset. Where the frames carry finger readings, a held grip that
     gave way (:class:`~gripsight.grasp.closure.GiveWay`: the closure moved from where the
-    fingers settled) is slipping too, with that as the event's ``reason``; it is the only
-    slip cue a head camera has so far (docs/grasp.md).
+    fingers settled) is slipping too, with that as the event's ``reason``. On an external
+    camera (a head camera) that is the only slip cue counted by default: the detector
+    (S0's layers, stabilised) still runs and gives ``magnitude_px``, but its verdict
+    counts only with ``config.slip.watch_external`` (``--paper``), as on head views it
+    fired on stable lifts as often as on slips (docs/grasp.md).
 
     Parameters
     ----------
@@ -89,6 +92,8 @@ class Watcher:
         self._monitor = GraspMonitor(config.grasp, intrinsics=intrinsics)
         self._detector = SlipDetector(config.slip, camera=camera)
         self._give_way = GiveWay(config.grasp.closure)
+        # An external camera's S0 verdict counts only where asked (slip.watch_external).
+        self._detector_counts = camera == "eye-in-hand" or config.slip.watch_external
         self._was_held = False
 
     def reset(self) -> None:
@@ -116,7 +121,7 @@ class Watcher:
         else:
             # Keep the detector's history going, without judging what is not held.
             self._detector.analyse(frame, object_mask=_nothing(frame))
-        detector_slip = bool(slip is not None and slip.event.slip)
+        detector_slip = bool(slip is not None and slip.event.slip and self._detector_counts)
         slipping = detector_slip
         closure = None if frame.gripper is None else frame.gripper.closure
         if self._give_way.update(closure, bool(held)) and not slipping:

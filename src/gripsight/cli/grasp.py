@@ -54,13 +54,16 @@ separates gripper from background on those images."""
 
 _WATCH_DESCRIPTION = """\
 One record per frame for a robot controller: the S2 grasp monitor says whether the
-object is held, and while it is, the S0 slip detector judges the object the monitor
+object is held, and while it is, the slip detector judges the object the monitor
 found between the fingers. state is holding, slipping, lost (not held after having
 been held), empty (not held yet) or unknown (the monitor could not judge the frame).
 Where the frames carry finger readings, a held grip that gives way (the closure moves
 more than grasp.closure.give_way_change from where the fingers settled) is slipping
-too, with reason "the grip gave way ..."; from a head camera this is the only slip
-cue that holds (docs/grasp.md). The gripper colour is found as for `gripsight grasp`."""
+too, with reason "the grip gave way ..."; from a head camera (an external camera)
+this is the only slip cue counted: S0's stabilised detector still runs and gives
+magnitude_px, but fired on stable lifts as often as on slips there, so it counts only
+with --set slip.watch_external=true (or --paper) (docs/grasp.md). The gripper colour
+is found as for `gripsight grasp`."""
 
 
 def add_grasp_parsers(
