@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from pathlib import Path
 
 import cv2
+from _head_sets import head_sets  # benchmarks/_head_sets.py, beside this script
 
 from gripsight.config import ClosureParams, GraspParams
 from gripsight.evaluation.execute import Skipped
@@ -46,14 +46,7 @@ def main() -> None:
     parser.add_argument("datasets", nargs="+", metavar="NAME=DIR")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    sets = []
-    for item in args.datasets:
-        name, _, folder = item.rpartition("=")
-        trials = sorted((Path(folder) / "head").glob("trial-*"))
-        if not trials:
-            parser.error(f"{folder}: no head/trial-* folders (a gripsight simulate "
-                         "--camera head dataset?)")
-        sets.append((name or folder, trials))
+    sets = head_sets(parser, args.datasets)
     print(f"{'data':<22}{'setting':<22}{'frames':>8}{'accuracy':>10}{'recall':>9}"
           f"{'false held':>14}")
     for name, trials in sets:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from _head_sets import head_sets  # benchmarks/_head_sets.py, beside this script
 
 import gripsight
 from gripsight.config import Config
@@ -69,14 +70,7 @@ def main() -> None:
                 "camera cue only": _camera_alone(Config())}
     if args.default_only:
         settings = {"default": settings["default"]}
-    sets = []
-    for item in args.datasets:
-        name, _, folder = item.rpartition("=")
-        trials = sorted((Path(folder) / "head").glob("trial-*"))
-        if not trials:
-            parser.error(f"{folder}: no head/trial-* folders (a gripsight simulate "
-                         "--camera head dataset?)")
-        sets.append((name or folder, trials))
+    sets = head_sets(parser, args.datasets)
     print(f"{'data':<26}{'setting':<18}{'slips found':>14}{'by readings':>13}"
           f"{'by camera':>11}{'5+ early':>10}{'stable firing':>15}{'delay':>7}")
     for name, trials in sets:

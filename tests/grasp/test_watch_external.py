@@ -15,18 +15,18 @@ from gripsight.synthetic.head import HeadScene, SyntheticHeadSource
 SCENE = HeadScene(width=320, height=240, frames=24, seed=0, grasp_frame=6)
 
 
-def watch(camera: str, **slip: object) -> list[WatchEvent]:
+def watch(**slip: object) -> list[WatchEvent]:
     # threshold 0: the S0 detector fires on every held frame it judges (sensor noise moves
     # every pixel a little), so what the watch makes of its verdict is all that is tested.
     config = Config()
     config = replace(config, slip=replace(config.slip, threshold_px=0.0, **slip))
     source = SyntheticHeadSource(SCENE)
-    watcher = Watcher(config, camera=camera, intrinsics=source.info.intrinsics)  # type: ignore[arg-type]
+    watcher = Watcher(config, camera="external", intrinsics=source.info.intrinsics)
     return [watcher.update(frame) for frame in source]
 
 
 def test_an_external_cameras_verdict_is_reported_but_not_counted_by_default() -> None:
-    events = watch("external")
+    events = watch()
     judged = [e for e in events if e.magnitude_px is not None]
     assert len(judged) >= 10 and all(e.held for e in judged)
     assert all(e.state == "holding" and not e.slip and e.direction_deg is None for e in judged)
@@ -34,12 +34,12 @@ def test_an_external_cameras_verdict_is_reported_but_not_counted_by_default() ->
 
 
 def test_watch_external_counts_it_as_under_the_paper_preset() -> None:
-    counted = watch("external", watch_external=True)
+    counted = watch(watch_external=True)
     judged = [e for e in counted if e.magnitude_px is not None]
     assert len(judged) >= 10
     assert all(e.state == "slipping" and e.slip for e in judged)
     # The same frames judged, the same magnitudes: only the verdict's weight differs.
-    default = [e.magnitude_px for e in watch("external")]
+    default = [e.magnitude_px for e in watch()]
     assert [e.magnitude_px for e in counted] == default
     assert preset_config("paper").slip.watch_external is True
     assert preset_config("gripsight").slip.watch_external is False
